@@ -1,0 +1,1 @@
+"""The agent: command line, executor, episode recording and end-to-end evaluation."""

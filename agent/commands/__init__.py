@@ -1,0 +1,1 @@
+"""Sub-command groups of the `agent` CLI; each module exposes register(subparsers)."""

@@ -1,0 +1,1 @@
+"""Perception: RGB-D to point clouds, voxelization, augmentation, detection, maps."""

@@ -1,0 +1,1 @@
+"""Task planner: skill-code grammar, task-family dataset generator, LLaMA planner, benchmark."""

@@ -1,0 +1,1 @@
+"""Skills: registry, heuristic skills (search, goto, pick, place) and learned SLAP skills."""

@@ -1,0 +1,11 @@
+"""The simulated Stretch 3 apartment: robot model, procedural world, sensors, controllers, success checks.
+
+This package is the bottom of the import graph: it imports nothing else of the project.
+"""
+
+from worlds.control import GRIPPER_CLOSED, GRIPPER_OPEN, RobotCommand
+from worlds.observation import CameraImage, Observation, Proprioception
+from worlds.world import PhysicsFault, StepResult, World, WorldConfig, make
+
+__all__ = ["GRIPPER_CLOSED", "GRIPPER_OPEN", "CameraImage", "Observation", "PhysicsFault", "Proprioception",
+           "RobotCommand", "StepResult", "World", "WorldConfig", "make"]

@@ -1,0 +1,1 @@
+"""The procedural apartment: layout, furniture, objects."""

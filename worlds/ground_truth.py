@@ -1,0 +1,239 @@
+"""Ground truth: the simulator's state of the apartment, by name.
+
+Only success checks, scripted experts and the detector's simulated sensor model
+may use this (DESIGN.md). Policies get an `Observation` instead.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+
+from worlds.apartment.parts import Articulation, FurnitureInfo, ObjectInfo, Surface, Volume
+from worlds.scene import Scene
+
+AT_REST_LINEAR = 0.02
+AT_REST_ANGULAR = 0.5
+
+
+@dataclass(frozen=True)
+class Instance:
+    """One segmentation instance: id, name, category, and what it is (robot, structure, furniture,
+    part (a drawer or door), object)."""
+
+    id: int
+    name: str
+    category: str
+    kind: str
+
+
+class SceneIndex:
+    """Lookup tables built once per compiled scene: names to ids, geoms to instances."""
+
+    def __init__(self, scene: Scene) -> None:
+        model = scene.model
+        apt = scene.apartment
+        self.model = model
+        self.objects: dict[str, ObjectInfo] = {o.name: o for o in apt.objects}
+        self.furniture: dict[str, FurnitureInfo] = {f.name: f for f in apt.furniture}
+        self.articulations: dict[str, Articulation] = {
+            a.name: a for f in apt.furniture for a in f.articulations}
+        self.surfaces: tuple[Surface, ...] = tuple(s for f in apt.furniture for s in f.surfaces)
+        self.volumes: dict[str, Volume] = {v.name: v for f in apt.furniture for v in f.volumes}
+        for o in apt.objects:
+            if o.volume is not None:
+                self.volumes[o.name] = o.volume
+        self.robot_bodies = scene.robot_bodies
+        self.body_id = {model.body(b).name: b for b in range(model.nbody)}
+        self.instances: list[Instance] = [Instance(0, "none", "none", "none")]
+        body_instance = np.zeros(model.nbody, dtype=np.int32)
+        robot_id = self._new_instance("robot", "robot", "robot")
+        for b in self.robot_bodies:
+            body_instance[b] = robot_id
+        for f in apt.furniture:
+            fid = self._new_instance(f.name, f.category, "furniture")
+            for b in self._subtree(self.body_id[f.body]):
+                body_instance[b] = fid
+            for a in f.articulations:
+                pid = self._new_instance(a.name, a.category, "part")
+                for b in self._subtree(self.body_id[a.name]):
+                    body_instance[b] = pid
+        for o in apt.objects:
+            body_instance[self.body_id[o.body]] = self._new_instance(o.name, o.category, "object")
+        geom_instance = body_instance[model.geom_bodyid].copy()
+        floor = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, apt.floor_geom)
+        geom_instance[floor] = self._new_instance("floor", "floor", "structure")
+        wall_id = self._new_instance("walls", "wall", "structure")
+        for name in apt.wall_geoms:
+            geom_instance[mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, name)] = wall_id
+        self.geom_instance = geom_instance
+        kinds = np.array([self.instances[i].kind for i in geom_instance])
+        self.robot_geom = kinds == "robot"
+        self.static_furniture_geom = (kinds == "furniture") | (geom_instance == wall_id)
+        self.part_geom = kinds == "part"
+        self.person_geoms = frozenset(
+            g for f in apt.furniture if f.category == "human" for s in f.surfaces for g in s.geoms)
+        left, right = (self._subtree_geoms(n) for n in ("link_gripper_finger_left", "link_gripper_finger_right"))
+        self.finger_geoms = (left, right)
+
+    def _new_instance(self, name: str, category: str, kind: str) -> int:
+        self.instances.append(Instance(len(self.instances), name, category, kind))
+        return len(self.instances) - 1
+
+    def _subtree(self, root: int) -> list[int]:
+        out = [root]
+        for b in range(root + 1, self.model.nbody):
+            parent = self.model.body_parentid[b]
+            if parent in out:
+                out.append(b)
+        return out
+
+    def _subtree_geoms(self, body_name: str) -> frozenset[int]:
+        bodies = set(self._subtree(self.body_id[body_name]))
+        return frozenset(g for g in range(self.model.ngeom) if self.model.geom_bodyid[g] in bodies)
+
+    def geom_ids(self, names: tuple[str, ...]) -> frozenset[int]:
+        return frozenset(mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_GEOM, n) for n in names)
+
+
+@dataclass(frozen=True)
+class Contact:
+    """A contact between two geoms, with the bodies they belong to and the normal force (N)."""
+
+    geom1: int
+    geom2: int
+    body1: str
+    body2: str
+    force: float
+
+
+class GroundTruth:
+    """Read-only view of the live simulation for success checks, experts and sensor models."""
+
+    def __init__(self, index: SceneIndex, data: mujoco.MjData) -> None:
+        self.index = index
+        self._data = data
+
+    @property
+    def model(self) -> mujoco.MjModel:
+        return self.index.model
+
+    @property
+    def time(self) -> float:
+        return float(self._data.time)
+
+    # ---- objects -------------------------------------------------------------------------------
+    def object_names(self, role: str | None = None) -> list[str]:
+        return [n for n, o in self.index.objects.items() if role is None or o.role == role]
+
+    def object(self, name: str) -> ObjectInfo:
+        try:
+            return self.index.objects[name]
+        except KeyError:
+            raise KeyError(f"unknown object {name!r}; this apartment has: "
+                           f"{', '.join(self.object_names(role='target') + self.object_names(role='distractor'))}"
+                           ) from None
+
+    def body_pose(self, body: str) -> np.ndarray:
+        b = self.index.body_id[body]
+        pose = np.eye(4)
+        pose[:3, :3] = self._data.xmat[b].reshape(3, 3)
+        pose[:3, 3] = self._data.xpos[b]
+        return pose
+
+    def object_pose(self, name: str) -> np.ndarray:
+        return self.body_pose(self.object(name).body)
+
+    def object_position(self, name: str) -> np.ndarray:
+        return self.object_pose(name)[:3, 3]
+
+    def object_velocity(self, name: str) -> tuple[float, float]:
+        """Linear (m/s) and angular (rad/s) speed of an object's free joint."""
+        b = self.index.body_id[self.object(name).body]
+        dof = self.model.jnt_dofadr[self.model.body_jntadr[b]]
+        v = self._data.qvel[dof:dof + 6]
+        return float(np.linalg.norm(v[:3])), float(np.linalg.norm(v[3:]))
+
+    def at_rest(self, name: str) -> bool:
+        lin, ang = self.object_velocity(name)
+        return lin < AT_REST_LINEAR and ang < AT_REST_ANGULAR
+
+    # ---- furniture -----------------------------------------------------------------------------
+    def articulation(self, name: str) -> Articulation:
+        try:
+            return self.index.articulations[name]
+        except KeyError:
+            raise KeyError(f"unknown drawer or door {name!r}; known: {', '.join(self.index.articulations)}") from None
+
+    def joint_position(self, articulation: str) -> float:
+        a = self.articulation(articulation)
+        j = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_JOINT, a.joint)
+        return float(self._data.qpos[self.model.jnt_qposadr[j]])
+
+    def open_fraction(self, articulation: str) -> float:
+        """0 when closed, 1 when fully open."""
+        a = self.articulation(articulation)
+        lo, hi = a.open_range
+        return (self.joint_position(articulation) - lo) / (hi - lo)
+
+    def volume(self, name: str) -> Volume:
+        try:
+            return self.index.volumes[name]
+        except KeyError:
+            raise KeyError(f"unknown receptacle {name!r}; known: {', '.join(self.index.volumes)}") from None
+
+    def in_volume(self, point: np.ndarray, volume: Volume) -> bool:
+        pose = self.body_pose(volume.body)
+        local = pose[:3, :3].T @ (np.asarray(point) - pose[:3, 3])
+        return volume.contains_local(local)
+
+    def surfaces(self, target: str) -> list[Surface]:
+        """Surfaces matching a furniture instance name, a surface name or a category."""
+        return [s for s in self.index.surfaces
+                if target in (s.name, s.category, s.body) or s.name.startswith(f"{target}/")]
+
+    def surface_local(self, point: np.ndarray, surface: Surface) -> np.ndarray:
+        pose = self.body_pose(surface.body)
+        return pose[:3, :3].T @ (np.asarray(point) - pose[:3, 3])
+
+    # ---- contacts ------------------------------------------------------------------------------
+    def contacts(self) -> list[Contact]:
+        out = []
+        force = np.zeros(6)
+        names = self.model.names
+        for i in range(self._data.ncon):
+            c = self._data.contact[i]
+            mujoco.mj_contactForce(self.model, self._data, i, force)
+            b1, b2 = self.model.geom_bodyid[c.geom1], self.model.geom_bodyid[c.geom2]
+            out.append(Contact(int(c.geom1), int(c.geom2), _name(names, self.model.name_bodyadr[b1]),
+                               _name(names, self.model.name_bodyadr[b2]), float(abs(force[0]))))
+        return out
+
+    def geoms_touching(self, body: str) -> set[int]:
+        """Geoms (of other bodies) in contact with ``body``."""
+        b = self.index.body_id[body]
+        out = set()
+        for c in self.contacts():
+            g1b, g2b = self.model.geom_bodyid[c.geom1], self.model.geom_bodyid[c.geom2]
+            if g1b == b and g2b != b:
+                out.add(c.geom2)
+            elif g2b == b and g1b != b:
+                out.add(c.geom1)
+        return out
+
+    def robot_furniture_contacts(self, min_force: float = 1.0) -> list[Contact]:
+        """Robot touching static furniture or walls (drawers and doors excluded) with > min_force N."""
+        rg, fg = self.index.robot_geom, self.index.static_furniture_geom
+        return [c for c in self.contacts() if c.force > min_force
+                and ((rg[c.geom1] and fg[c.geom2]) or (rg[c.geom2] and fg[c.geom1]))]
+
+    def instance_labels(self) -> dict[int, tuple[str, str]]:
+        """Segmentation id -> (instance name, category): the detector's sensor model reads this."""
+        return {i.id: (i.name, i.category) for i in self.index.instances}
+
+
+def _name(names: bytes, adr: int) -> str:
+    end = names.index(b"\0", adr)
+    return names[adr:end].decode()

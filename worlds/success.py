@@ -1,0 +1,109 @@
+"""Success checks: each a function of the ground truth, its condition in its docstring.
+
+A skill or task succeeds only when one of these says so after physics has
+settled (DESIGN.md). They read the simulator through `GroundTruth` and nothing
+else, so they can be checked in constructed states.
+"""
+
+from __future__ import annotations
+
+from worlds.ground_truth import GroundTruth
+
+FULLY_OPEN = 0.95
+CLOSED = 0.10
+
+
+def object_on_surface(truth: GroundTruth, obj: str, target: str) -> bool:
+    """True when ``obj`` rests on a surface of ``target`` (a furniture name, surface name or category).
+
+    Condition: the object is at rest, touches one of that surface's geoms, and its
+    centre of mass lies above the surface's top and over its usable rectangle
+    (in the furniture's frame).
+    """
+    surfaces = truth.surfaces(target)
+    if not surfaces:
+        raise KeyError(f"no surface called {target!r}")
+    if not truth.at_rest(obj):
+        return False
+    touching = truth.geoms_touching(truth.object(obj).body)
+    com = truth.object_position(obj)
+    for s in surfaces:
+        if not touching & truth.index.geom_ids(s.geoms):
+            continue
+        local = truth.surface_local(com, s)
+        if local[2] > s.z - 0.005 and s.rect.expanded(0.02).contains(local[0], local[1]):
+            return True
+    return False
+
+
+def object_inside(truth: GroundTruth, obj: str, receptacle: str) -> bool:
+    """True when ``obj`` is inside ``receptacle`` (a drawer, cabinet, fridge, sink, bowl or basket).
+
+    Condition: the object is at rest and its centre of mass lies within the
+    receptacle's inner box, taken in the receptacle's own (possibly moving) frame.
+    """
+    volume = truth.volume(receptacle)
+    return truth.at_rest(obj) and truth.in_volume(truth.object_position(obj), volume)
+
+
+def articulation_open(truth: GroundTruth, articulation: str, fraction: float = 0.5) -> bool:
+    """True when a drawer or door is open at least ``fraction`` of its travel.
+
+    ``fraction=1.0`` means fully open, taken as >= 95% of the travel (the joint
+    limit is soft, so exactly 100% is never measured).
+    """
+    if not 0.0 < fraction <= 1.0:
+        raise ValueError(f"fraction must be in (0, 1], got {fraction}")
+    return truth.open_fraction(articulation) >= min(fraction, FULLY_OPEN)
+
+
+def articulation_closed(truth: GroundTruth, articulation: str, tolerance: float = CLOSED) -> bool:
+    """True when a drawer or door is closed to within ``tolerance`` (10%) of its travel."""
+    return truth.open_fraction(articulation) <= tolerance
+
+
+def object_held(truth: GroundTruth, obj: str) -> bool:
+    """True when the robot holds ``obj``: both fingers touch it and nothing but the robot does.
+
+    So the object is lifted off every support and pinched between the fingers.
+    """
+    touching = truth.geoms_touching(truth.object(obj).body)
+    if not touching:
+        return False
+    left, right = truth.index.finger_geoms
+    robot = truth.index.robot_geom
+    only_robot = all(robot[g] for g in touching)
+    return only_robot and bool(touching & left) and bool(touching & right)
+
+
+def candies_in(truth: GroundTruth, container: str, fraction: float = 0.5) -> bool:
+    """True when at least ``fraction`` (50%) of the candies lie inside ``container`` (e.g. the bowl).
+
+    Each candy counts when its centre is inside the container's inner box; candies need not
+    be at rest (a poured pile settles slowly).
+    """
+    volume = truth.volume(container)
+    candies = truth.object_names(role="candy")
+    if not candies:
+        raise KeyError("this apartment has no candies")
+    inside = sum(truth.in_volume(truth.object_position(c), volume) for c in candies)
+    return inside >= fraction * len(candies)
+
+
+def object_in_hand(truth: GroundTruth, obj: str) -> bool:
+    """True when ``obj`` rests in the person's open hand and the robot has let go.
+
+    Condition: at rest, touching the hand's geoms, touching no robot geom.
+    """
+    touching = truth.geoms_touching(truth.object(obj).body)
+    robot = truth.index.robot_geom
+    return (truth.at_rest(obj) and bool(touching & truth.index.person_geoms)
+            and not any(robot[g] for g in touching))
+
+
+def robot_collided_with_furniture(truth: GroundTruth, min_force: float = 1.0) -> bool:
+    """True when any robot geom presses on static furniture or a wall with more than ``min_force`` N.
+
+    Drawers and doors are excluded: the robot touches them on purpose to open and close them.
+    """
+    return bool(truth.robot_furniture_contacts(min_force))
