@@ -3,6 +3,14 @@
 This package is the bottom of the import graph: it imports nothing else of the project.
 """
 
+import os
+
+# MuJoCo picks its OpenGL backend when it is first imported, and its default needs a display.
+# EGL renders headless on the CPU; set it before anything below imports mujoco.
+os.environ.setdefault("MUJOCO_GL", "egl")
+
+# ruff: noqa: E402
+
 from worlds.control import GRIPPER_CLOSED, GRIPPER_OPEN, RobotCommand
 from worlds.observation import CameraImage, Observation, Proprioception
 from worlds.world import PhysicsFault, StepResult, World, WorldConfig, make

@@ -85,39 +85,42 @@ JOINT_TOLERANCES = {"lift": 0.005, "arm": 0.005, "wrist_yaw": 0.03, "wrist_pitch
 class JointController:
     """Rate-limited set-points toward the latest targets.
 
-    State: ``setpoint`` (what the servos are told now) and ``target`` (where the
-    last command asked to go), both by actuator name, plus the base's current
-    commanded velocity (accelerations are limited too).
+    State, as arrays ordered like `JOINT_NAMES`: ``setpoint`` (what the servos are told now)
+    and ``target`` (where the last command asked to go); plus the base's commanded velocity
+    (forward, yaw rate), whose changes are acceleration-limited.
     """
 
     limits: ControlLimits
-    setpoint: dict[str, float]
-    target: dict[str, float]
-    ranges: dict[str, tuple[float, float]]
+    lower: np.ndarray
+    upper: np.ndarray
+    setpoint: np.ndarray = field(default_factory=lambda: np.zeros(len(JOINT_NAMES)))
+    target: np.ndarray = field(default_factory=lambda: np.zeros(len(JOINT_NAMES)))
     base_velocity: np.ndarray = field(default_factory=lambda: np.zeros(2))
     base_goal: np.ndarray = field(default_factory=lambda: np.zeros(2))
 
+    def __post_init__(self) -> None:
+        self._speed = np.array([self.limits.joint_speed[n] for n in JOINT_NAMES])
+        self._base_accel = np.array([self.limits.base_linear_accel, self.limits.base_angular_accel])
+
     def command(self, cmd: RobotCommand) -> None:
         for name, value in cmd.joint_targets().items():
-            lo, hi = self.ranges[name]
-            self.target[name] = float(np.clip(value, lo, hi))
+            i = JOINT_NAMES.index(name)
+            self.target[i] = float(np.clip(value, self.lower[i], self.upper[i]))
         self.base_goal = np.array([
             np.clip(cmd.base_linear, -self.limits.base_max_linear, self.limits.base_max_linear),
             np.clip(cmd.base_angular, -self.limits.base_max_angular, self.limits.base_max_angular)])
 
     def advance(self, dt: float) -> None:
         """Move set-points and base velocity one physics step toward their goals."""
-        for name, goal in self.target.items():
-            step = self.limits.joint_speed[name] * dt
-            current = self.setpoint[name]
-            self.setpoint[name] = current + float(np.clip(goal - current, -step, step))
-        accel = np.array([self.limits.base_linear_accel, self.limits.base_angular_accel]) * dt
+        step = self._speed * dt
+        self.setpoint = self.setpoint + np.clip(self.target - self.setpoint, -step, step)
+        accel = self._base_accel * dt
         self.base_velocity = self.base_velocity + np.clip(self.base_goal - self.base_velocity, -accel, accel)
 
-    def hold(self, positions: dict[str, float]) -> None:
+    def hold(self, positions: np.ndarray) -> None:
         """Stop where the joints are now (used at reset and after a fault)."""
-        self.setpoint = dict(positions)
-        self.target = dict(positions)
+        self.setpoint = np.array(positions, dtype=float)
+        self.target = self.setpoint.copy()
         self.base_velocity = np.zeros(2)
         self.base_goal = np.zeros(2)
 

@@ -19,22 +19,32 @@ from worlds.stretch import CameraSpec
 ROBOT_VISUAL_GROUP = 2
 
 
-def ensure_headless_gl() -> None:
-    """MuJoCo's default GL backend needs a display; EGL renders headless on the CPU."""
-    os.environ.setdefault("MUJOCO_GL", "egl")
+def _gl_context(width: int, height: int):
+    """A headless OpenGL context: EGL unless MUJOCO_GL names another backend.
+
+    Imported explicitly, so rendering works even when mujoco was imported (and picked its
+    display-bound default) before this package set MUJOCO_GL.
+    """
+    backend = os.environ.get("MUJOCO_GL", "egl").lower()
+    if backend == "egl":
+        from mujoco.egl import GLContext
+    elif backend == "osmesa":
+        from mujoco.osmesa import GLContext
+    else:
+        GLContext = mujoco.GLContext  # noqa: N806
+    return GLContext(width, height)
 
 
 class OffscreenRenderer:
     """An OpenGL context, a MuJoCo scene and buffers for one image size."""
 
     def __init__(self, model: mujoco.MjModel, width: int, height: int, max_geoms: int = 4000) -> None:
-        ensure_headless_gl()
         if width > model.vis.global_.offwidth or height > model.vis.global_.offheight:
             raise ValueError(f"{width}x{height} exceeds the model's offscreen buffer "
                              f"{model.vis.global_.offwidth}x{model.vis.global_.offheight}")
         self.model = model
         self.width, self.height = width, height
-        self._gl = mujoco.GLContext(width, height)
+        self._gl = _gl_context(width, height)
         self._gl.make_current()
         self._context = mujoco.MjrContext(model, mujoco.mjtFontScale.mjFONTSCALE_100)
         mujoco.mjr_setBuffer(mujoco.mjtFramebuffer.mjFB_OFFSCREEN, self._context)

@@ -380,6 +380,8 @@ def _set_physics_options(spec: mujoco.MjSpec) -> None:
     opt.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
     opt.cone = mujoco.mjtCone.mjCONE_ELLIPTIC
     opt.impratio = 10.0
+    # Without the no-slip pass a pinched lemon creeps ~3 mm/s through the soft contacts.
+    opt.noslip_iterations = 3
     # Bodies at rest sleep until something touches them: a still apartment costs almost nothing,
     # which is what lets physics run > 10x real time with ~40 loose objects.
     opt.enableflags |= int(mujoco.mjtEnableBit.mjENBL_SLEEP)

@@ -102,8 +102,11 @@ class World:
             "base_x", "base_y", "base_yaw", "joint_lift", "joint_wrist_yaw", "joint_wrist_pitch",
             "joint_wrist_roll", "joint_gripper_finger_left", "joint_head_pan", "joint_head_tilt", *ARM_SEGMENTS)}
         self._fingertips = [self.model.body(b).id for b in FINGERTIP_BODIES]
-        ranges = {name: tuple(self.model.actuator_ctrlrange[getattr(self._act, name)]) for name in JOINT_NAMES}
-        self._controller = JointController(config.limits, {}, {}, ranges)
+        self._joint_act = np.array([getattr(self._act, name) for name in JOINT_NAMES])
+        ranges = self.model.actuator_ctrlrange[self._joint_act]
+        self._controller = JointController(config.limits, ranges[:, 0].copy(), ranges[:, 1].copy())
+        self._yaw_adr = self._joint_qpos["base_yaw"]
+        self._base_act = np.array([self._act.base_x, self._act.base_y, self._act.base_yaw])
         self._fault: str | None = None
         self.collision_steps = 0
         self.reset()
@@ -122,7 +125,7 @@ class World:
         key = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_KEY, self.config.start_pose)
         mujoco.mj_resetDataKeyframe(self.model, self.data, key)
         mujoco.mj_forward(self.model, self.data)
-        self._controller.hold({name: float(self.data.ctrl[getattr(self._act, name)]) for name in JOINT_NAMES})
+        self._controller.hold(self.data.ctrl[self._joint_act])
         self._fault = None
         self.collision_steps = 0
         return self.observe()
@@ -131,7 +134,8 @@ class World:
         """Apply a command and simulate ``duration`` seconds (default ``control_dt``).
 
         A physics failure ends the episode: the result carries the reason and later calls
-        raise `PhysicsFault` until `reset`.
+        raise `PhysicsFault` until `reset`. (MuJoCo flags a diverging step and resets the state
+        itself; the flag and the velocities are checked once per call.)
         """
         if self._fault is not None:
             raise PhysicsFault(f"world must be reset after a physics fault: {self._fault}")
@@ -147,24 +151,19 @@ class World:
             mujoco.mj_step(self.model, self.data)
             if self.data.ncon and self._robot_hits_furniture():
                 collisions += 1
-            fault = self._check_physics()
-            if fault is not None:
-                self._fault = fault
-                self._controller.hold({})
-                break
+        fault = self._check_physics()
+        if fault is not None:
+            self._fault = fault
+            self._controller.hold(self._controller.setpoint)
         self.collision_steps += collisions
         return StepResult(self.time, collisions, self._fault)
 
     def _apply_controls(self, dt: float) -> None:
         c = self._controller
         c.advance(dt)
-        for name, value in c.setpoint.items():
-            self.data.ctrl[getattr(self._act, name)] = value
-        yaw = self.data.qpos[self._joint_qpos["base_yaw"]]
-        vx, vy, wz = base_world_velocity(float(c.base_velocity[0]), float(c.base_velocity[1]), float(yaw))
-        self.data.ctrl[self._act.base_x] = vx
-        self.data.ctrl[self._act.base_y] = vy
-        self.data.ctrl[self._act.base_yaw] = wz
+        self.data.ctrl[self._joint_act] = c.setpoint
+        yaw = float(self.data.qpos[self._yaw_adr])
+        self.data.ctrl[self._base_act] = base_world_velocity(float(c.base_velocity[0]), float(c.base_velocity[1]), yaw)
 
     def _robot_hits_furniture(self) -> bool:
         geoms = self.data.contact.geom[: self.data.ncon]
