@@ -73,8 +73,8 @@ class SceneIndex:
         self.robot_geom = kinds == "robot"
         self.static_furniture_geom = (kinds == "furniture") | (geom_instance == wall_id)
         self.part_geom = kinds == "part"
-        self.person_geoms = frozenset(
-            g for f in apt.furniture if f.category == "human" for s in f.surfaces for g in s.geoms)
+        self.person_geoms = self.geom_ids(tuple(
+            g for f in apt.furniture if f.category == "human" for s in f.surfaces for g in s.geoms))
         left, right = (self._subtree_geoms(n) for n in ("link_gripper_finger_left", "link_gripper_finger_right"))
         self.finger_geoms = (left, right)
 
@@ -115,6 +115,7 @@ class GroundTruth:
     def __init__(self, index: SceneIndex, data: mujoco.MjData) -> None:
         self.index = index
         self._data = data
+        self._scratch = mujoco.MjData(index.model)
 
     @property
     def model(self) -> mujoco.MjModel:
@@ -147,7 +148,12 @@ class GroundTruth:
         return self.body_pose(self.object(name).body)
 
     def object_position(self, name: str) -> np.ndarray:
+        """Origin of the object's frame: the centre of its base."""
         return self.object_pose(name)[:3, 3]
+
+    def object_com(self, name: str) -> np.ndarray:
+        """The object's centre of mass."""
+        return self._data.xipos[self.index.body_id[self.object(name).body]].copy()
 
     def object_velocity(self, name: str) -> tuple[float, float]:
         """Linear (m/s) and angular (rad/s) speed of an object's free joint."""
@@ -199,13 +205,37 @@ class GroundTruth:
         return pose[:3, :3].T @ (np.asarray(point) - pose[:3, 3])
 
     # ---- contacts ------------------------------------------------------------------------------
+    def _all_contacts(self) -> mujoco.MjData:
+        """The current state re-evaluated with sleeping disabled.
+
+        MuJoCo skips collision detection for bodies that sleep (objects at rest), so the live
+        contact list misses a bottle standing still on a table. A scratch copy of the state,
+        forwarded with every body awake, has all of them; the live simulation is untouched.
+        """
+        m, d, s = self.model, self._data, self._scratch
+        s.qpos[:] = d.qpos
+        s.qvel[:] = d.qvel
+        s.act[:] = d.act
+        s.ctrl[:] = d.ctrl
+        s.time = d.time
+        sleep = int(mujoco.mjtEnableBit.mjENBL_SLEEP)
+        flags = m.opt.enableflags
+        m.opt.enableflags = flags & ~sleep
+        try:
+            mujoco.mj_forward(m, s)
+        finally:
+            m.opt.enableflags = flags
+        return s
+
     def contacts(self) -> list[Contact]:
+        """Every contact in the current state, sleeping bodies included, with normal forces."""
+        data = self._all_contacts()
         out = []
         force = np.zeros(6)
         names = self.model.names
-        for i in range(self._data.ncon):
-            c = self._data.contact[i]
-            mujoco.mj_contactForce(self.model, self._data, i, force)
+        for i in range(data.ncon):
+            c = data.contact[i]
+            mujoco.mj_contactForce(self.model, data, i, force)
             b1, b2 = self.model.geom_bodyid[c.geom1], self.model.geom_bodyid[c.geom2]
             out.append(Contact(int(c.geom1), int(c.geom2), _name(names, self.model.name_bodyadr[b1]),
                                _name(names, self.model.name_bodyadr[b2]), float(abs(force[0]))))

@@ -26,7 +26,7 @@ def object_on_surface(truth: GroundTruth, obj: str, target: str) -> bool:
     if not truth.at_rest(obj):
         return False
     touching = truth.geoms_touching(truth.object(obj).body)
-    com = truth.object_position(obj)
+    com = truth.object_com(obj)
     for s in surfaces:
         if not touching & truth.index.geom_ids(s.geoms):
             continue
@@ -43,7 +43,7 @@ def object_inside(truth: GroundTruth, obj: str, receptacle: str) -> bool:
     receptacle's inner box, taken in the receptacle's own (possibly moving) frame.
     """
     volume = truth.volume(receptacle)
-    return truth.at_rest(obj) and truth.in_volume(truth.object_position(obj), volume)
+    return truth.at_rest(obj) and truth.in_volume(truth.object_com(obj), volume)
 
 
 def articulation_open(truth: GroundTruth, articulation: str, fraction: float = 0.5) -> bool:
@@ -86,7 +86,7 @@ def candies_in(truth: GroundTruth, container: str, fraction: float = 0.5) -> boo
     candies = truth.object_names(role="candy")
     if not candies:
         raise KeyError("this apartment has no candies")
-    inside = sum(truth.in_volume(truth.object_position(c), volume) for c in candies)
+    inside = sum(truth.in_volume(truth.object_com(c), volume) for c in candies)
     return inside >= fraction * len(candies)
 
 

@@ -101,7 +101,9 @@ class World:
         self._joint_qpos = {name: self.model.jnt_qposadr[self.model.joint(name).id] for name in (
             "base_x", "base_y", "base_yaw", "joint_lift", "joint_wrist_yaw", "joint_wrist_pitch",
             "joint_wrist_roll", "joint_gripper_finger_left", "joint_head_pan", "joint_head_tilt", *ARM_SEGMENTS)}
-        self._fingertips = [self.model.body(b).id for b in FINGERTIP_BODIES]
+        self._fingertip_pads = [next(g for g in range(self.model.ngeom)
+                                     if self.model.geom_bodyid[g] == self.model.body(b).id
+                                     and self.model.geom_contype[g]) for b in FINGERTIP_BODIES]
         self._joint_act = np.array([getattr(self._act, name) for name in JOINT_NAMES])
         ranges = self.model.actuator_ctrlrange[self._joint_act]
         self._controller = JointController(config.limits, ranges[:, 0].copy(), ranges[:, 1].copy())
@@ -193,7 +195,7 @@ class World:
 
     def gripper_width(self) -> float:
         """Gap between the fingertip pads (m), from the finger encoders through the robot model."""
-        a, b = (self.data.xpos[i] for i in self._fingertips)
+        a, b = (self.data.geom_xpos[g] for g in self._fingertip_pads)
         return max(0.0, float(np.linalg.norm(a - b)) - FINGERTIP_THICKNESS)
 
     def observe(self, gripper_camera: bool | None = None) -> Observation:

@@ -1,0 +1,52 @@
+"""Constructing states for tests: tests may reach into the simulator; policies never do."""
+
+import mujoco
+import numpy as np
+
+from worlds import World
+
+
+def place_object(world: World, name: str, position, yaw: float = 0.0) -> None:
+    """Put an object's base at ``position`` at rest (a constructed state, not a robot action)."""
+    m, d = world.model, world.data
+    body = m.body(world.ground_truth().object(name).body).id
+    adr = m.jnt_qposadr[m.body_jntadr[body]]
+    dof = m.jnt_dofadr[m.body_jntadr[body]]
+    d.qpos[adr:adr + 3] = position
+    d.qpos[adr + 3:adr + 7] = [np.cos(yaw / 2), 0, 0, np.sin(yaw / 2)]
+    d.qvel[dof:dof + 6] = 0
+    mujoco.mj_forward(m, d)
+
+
+def set_articulation(world: World, name: str, value: float) -> None:
+    m, d = world.model, world.data
+    joint = m.joint(world.ground_truth().articulation(name).joint)
+    d.qpos[m.jnt_qposadr[joint.id]] = value
+    d.qvel[m.jnt_dofadr[joint.id]] = 0
+    mujoco.mj_forward(m, d)
+
+
+def volume_centre(world: World, volume_name: str, lift: float = 0.0) -> np.ndarray:
+    """World position of the bottom-centre of a receptacle's inside (plus ``lift`` metres)."""
+    truth = world.ground_truth()
+    v = truth.volume(volume_name)
+    local = np.array([(v.lo[0] + v.hi[0]) / 2, (v.lo[1] + v.hi[1]) / 2, v.lo[2] + lift])
+    pose = truth.body_pose(v.body)
+    return pose[:3, :3] @ local + pose[:3, 3]
+
+
+def free_floor_point(world: World) -> np.ndarray:
+    """The middle of a doorway: always clear floor."""
+    door = world.apartment.layout.doorways[0]
+    return np.array([door.x, door.y_center, 0.0])
+
+
+def push_joint(world: World, joint_name: str, effort: float, seconds: float) -> None:
+    """Apply a generalized force (N or N*m) to a furniture joint for a while, then release it."""
+    m, d = world.model, world.data
+    dof = m.jnt_dofadr[m.joint(joint_name).id]
+    d.qfrc_applied[dof] = effort
+    try:
+        world.step(duration=seconds)
+    finally:
+        d.qfrc_applied[dof] = 0.0
