@@ -114,7 +114,7 @@ class StretchConfig:
 
     head_camera: CameraSpec = CameraSpec(424, 240, 42.0)
     gripper_camera: CameraSpec = CameraSpec(424, 240, 58.0)
-    lift: JointGains = JointGains(kp=20000.0, damping=800.0, armature=1.0, force_limit=300.0)
+    lift: JointGains = JointGains(kp=20000.0, damping=400.0, armature=1.0, force_limit=300.0)
     arm: JointGains = JointGains(kp=4000.0, damping=20.0, armature=0.25, force_limit=100.0)
     wrist_yaw: JointGains = JointGains(kp=50.0, damping=3.0, armature=0.02, force_limit=10.0)
     wrist_pitch: JointGains = JointGains(kp=100.0, damping=4.0, armature=0.02, force_limit=10.0)
@@ -196,9 +196,15 @@ def _lighten_visual_meshes(spec: mujoco.MjSpec, max_faces: int) -> None:
 
 
 def _set_gains(spec: mujoco.MjSpec, joint: str, gains: JointGains) -> None:
+    """Joint damping and armature; force limits live on the actuators.
+
+    The URDF gives every joint the same placeholder effort (100), which MuJoCo would turn
+    into a joint-level force clamp; our per-actuator force ranges replace it.
+    """
     j = spec.joint(joint)
     j.damping = [gains.damping, 0.0, 0.0]
     j.armature = gains.armature
+    j.actfrclimited = mujoco.mjtLimited.mjLIMITED_FALSE
 
 
 def _add_position_actuator(spec: mujoco.MjSpec, name: str, gains: JointGains, ctrlrange,
@@ -266,7 +272,7 @@ def _add_base_joints(spec: mujoco.MjSpec, config: StretchConfig) -> None:
         j.name = name
         j.type = kind
         j.axis = axis
-        j.damping = [5.0, 0.0, 0.0]
+        # No joint damping: the velocity servo is the only drag, so it tracks without offset.
         j.armature = 0.1
     _add_velocity_actuator(spec, "base_x_vel", "base_x", config.base_linear_kv, config.base_force_limit)
     _add_velocity_actuator(spec, "base_y_vel", "base_y", config.base_linear_kv, config.base_force_limit)
