@@ -28,9 +28,9 @@ def test_unknown_start_pose_and_control_period():
 def test_unknown_object_names_the_known_ones():
     with pytest.raises(KeyError, match="bottle"):
         tabletop("unicorn", (0.0, -0.7))
-    with make(seed=0, render_gripper_camera=False) as world:
-        with pytest.raises(KeyError, match="this apartment has: .*bottle"):
-            world.ground_truth().object("unicorn")
+    with make(seed=0, render_gripper_camera=False) as world, \
+            pytest.raises(KeyError, match="this apartment has: .*bottle"):
+        world.ground_truth().object("unicorn")
 
 
 def test_step_rejects_bad_durations():
