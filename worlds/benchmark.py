@@ -44,6 +44,7 @@ class WorldBenchResult:
 
     def as_dict(self) -> dict:
         return {"build_s_median": statistics.median(self.build_seconds),
+                "first_build_s": self.build_seconds[0],
                 "real_time_factor_median": statistics.median(self.real_time_factor),
                 "idle_real_time_factor_median": statistics.median(self.idle_real_time_factor),
                 "head_rgbd_seg_fps_median": statistics.median(self.head_fps),
@@ -54,7 +55,8 @@ class WorldBenchResult:
     def report_lines(self) -> list[str]:
         d = self.as_dict()
         return [f"world benchmark ({self.config.seeds} apartments, split {self.config.split}; {self.machine})",
-                f"  build time          median {d['build_s_median']:.2f} s   (target < 3 s)",
+                f"  build time          median {d['build_s_median']:.2f} s, first in process "
+                f"{d['first_build_s']:.2f} s   (target < 3 s)",
                 f"  physics, robot busy median {d['real_time_factor_median']:.1f}x real time   (target >= 10x)",
                 f"  physics, robot idle median {d['idle_real_time_factor_median']:.1f}x real time",
                 f"  head RGB+depth+seg  median {d['head_rgbd_seg_fps_median']:.1f}"
