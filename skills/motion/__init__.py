@@ -1,0 +1,1 @@
+"""Motion: inverse kinematics, base path planning and following, collision-checked arm motion."""
