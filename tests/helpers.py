@@ -50,3 +50,24 @@ def push_joint(world: World, joint_name: str, effort: float, seconds: float) -> 
         world.step(duration=seconds)
     finally:
         d.qfrc_applied[dof] = 0.0
+
+
+def ground_truth_grid(world: World, resolution: float = 0.05):
+    """Occupancy from the apartment's own description (walls and furniture footprints).
+
+    For testing planners and followers apart from perception; skills build their maps from depth.
+    """
+    from skills.motion.base_planner import GridMap
+    from worlds.apartment.geometry import footprint_rect
+
+    apt = world.apartment
+    b = apt.layout.bounds
+    nx, ny = int(np.ceil(b.width / resolution)), int(np.ceil(b.depth / resolution))
+    blocked = np.zeros((nx, ny), dtype=bool)
+    rects = [w.footprint for w in apt.layout.walls]
+    rects += [footprint_rect(f.pose, f.size[0], f.size[1]) for f in apt.furniture]
+    for r in rects:
+        i0, i1 = int((r.x0 - b.x0) / resolution), int(np.ceil((r.x1 - b.x0) / resolution))
+        j0, j1 = int((r.y0 - b.y0) / resolution), int(np.ceil((r.y1 - b.y0) / resolution))
+        blocked[max(i0, 0):i1, max(j0, 0):j1] = True
+    return GridMap(blocked, (b.x0, b.y0), resolution)

@@ -4,7 +4,7 @@ import mujoco
 import numpy as np
 import pytest
 
-from worlds import make
+from worlds import RobotCommand, make
 from worlds.kinematics import GRIPPER_OPTICAL_FRAME, HEAD_OPTICAL_FRAME, JointState, StretchKinematics
 from worlds.stretch import ARM_SEGMENTS, CameraSpec
 
@@ -25,7 +25,7 @@ def deproject(image, rows, cols):
 @pytest.fixture(scope="module")
 def world():
     w = make(seed=4, split="seen")
-    w.step(duration=0.5)
+    w.step(RobotCommand(head_tilt=-0.9), duration=1.5)
     yield w
     w.close()
 

@@ -198,16 +198,21 @@ class World:
         a, b = (self.data.geom_xpos[g] for g in self._fingertip_pads)
         return max(0.0, float(np.linalg.norm(a - b)) - FINGERTIP_THICKNESS)
 
+    def proprioception(self) -> Proprioception:
+        """Odometry and joint encoders only: cheap enough to read every control step."""
+        return Proprioception(self.joint_state(), self.gripper_width(), self.time)
+
     def observe(self, gripper_camera: bool | None = None) -> Observation:
         """Render the cameras and read proprioception. Camera poses come from pinocchio FK."""
-        state = self.joint_state()
+        proprio = self.proprioception()
+        state = proprio.joints
         want_gripper = self.config.render_gripper_camera if gripper_camera is None else gripper_camera
         frames = (HEAD_OPTICAL_FRAME, GRIPPER_OPTICAL_FRAME) if want_gripper else (HEAD_OPTICAL_FRAME,)
         poses = self._kinematics.frame_poses(state, frames)
         head = self._image(HEAD_CAMERA, self.config.robot.head_camera, poses[HEAD_OPTICAL_FRAME])
         grip = (self._image(GRIPPER_CAMERA, self.config.robot.gripper_camera, poses[GRIPPER_OPTICAL_FRAME])
                 if want_gripper else None)
-        return Observation(head, grip, Proprioception(state, self.gripper_width(), self.time))
+        return Observation(head, grip, proprio)
 
     def _image(self, camera: str, spec, pose: np.ndarray) -> CameraImage:
         if camera not in self._renderers:

@@ -49,7 +49,8 @@ from worlds.apartment.objects import (
 from worlds.apartment.parts import FurnitureInfo, GeomStyle, ObjectInfo, Surface, Volume, add_box
 
 SPLITS = ("seen", "unseen")
-ROBOT_RADIUS = 0.3
+# Clearance kept around the robot's start and along corridors: enough for it to turn in place.
+ROBOT_RADIUS = 0.4
 GRID_CELL = 0.05
 PERSON_HOLDS = ("apple", "sponge", "cup")
 
