@@ -71,3 +71,12 @@ def ground_truth_grid(world: World, resolution: float = 0.05):
         j0, j1 = int((r.y0 - b.y0) / resolution), int(np.ceil((r.y1 - b.y0) / resolution))
         blocked[max(i0, 0):i1, max(j0, 0):j1] = True
     return GridMap(blocked, (b.x0, b.y0), resolution)
+
+
+def place_on_floor_ahead(world: World, placements: dict[str, tuple[float, float]], settle: float = 0.3) -> None:
+    """Put objects on the floor at (forward, left) metres in the robot's base frame, then let them settle."""
+    x, y, yaw = world.proprioception().base_pose
+    c, s = np.cos(yaw), np.sin(yaw)
+    for name, (fx, fy) in placements.items():
+        place_object(world, name, (x + c * fx - s * fy, y + s * fx + c * fy, 0.002), yaw)
+    world.step(duration=settle)

@@ -1,0 +1,295 @@
+"""Maps built while the robot moves: 2D occupancy and explored area from depth, and an instance map.
+
+Heuristic skills (search, go to) need to know where the robot can drive, which
+parts of the apartment it has seen, and where it saw what. Both maps are
+updated from observations only: depth through the kinematic camera pose, and
+detections from the detector.
+
+Occupancy: 5 cm cells in the odometry frame. In each frame, a cell with enough points
+between ``obstacle_min_height`` and ``obstacle_max_height`` (the robot's height) is evidence of
+an obstacle; a cell where the floor is seen (and no obstacle) is evidence of free space.
+Evidence accumulates as log-odds, so a door that swings open is cleared after being seen
+open a few times. Points on the robot itself (its base footprint and the arm, located by
+forward kinematics) are ignored, and the cells under the base are free: the robot stands there.
+Free space is only what was seen as floor; rays are not traced through it.
+
+Instances: detections with 3D centroids, fused with earlier ones of the same category within
+``merge_distance``; each keeps a running mean position, a count and its best score.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from functools import cached_property
+
+import numpy as np
+
+from perception.detector import Detection
+from perception.pointcloud import deproject
+from worlds.kinematics import JointState, StretchKinematics
+from worlds.observation import CameraImage, Observation
+
+# Robot frames that the arm's self-filter runs through, from the lift carriage to the grasp point.
+ARM_FRAMES = ("link_lift", "link_arm_l0", "link_wrist_yaw", "link_grasp_center")
+
+
+@dataclass(frozen=True)
+class OccupancyConfig:
+    """Grid geometry and evidence rules.
+
+    Fields:
+        cell_size: m (5 cm).
+        bounds: (x_min, y_min, x_max, y_max) of the mapped area in the odometry frame, m.
+        floor_height: points below this height (m) are floor.
+        obstacle_min_height, obstacle_max_height: points between these heights (m) are obstacles;
+            the top is the robot's height, above which nothing can hit it.
+        min_points: points an obstacle cell needs in one frame (single stray points don't count).
+        hit_log_odds, free_log_odds: evidence added per frame for an obstacle / free observation;
+            hits weigh more, so a table top seen once is not erased by the floor seen beneath it.
+        clamp: log-odds are kept in [-clamp, clamp] so that the map can change its mind.
+        max_range: m; depth beyond it is not used (too noisy on a real sensor).
+        base_radius: m; points within this horizontal distance of the base origin are the robot's
+            own, and its cells are free.
+        arm_radius: m; points within this of the arm's kinematic chain are the robot's own
+            (0 turns the arm filter off).
+    """
+
+    cell_size: float = 0.05
+    bounds: tuple[float, float, float, float] = (-5.0, -5.0, 20.0, 20.0)
+    floor_height: float = 0.03
+    obstacle_min_height: float = 0.05
+    obstacle_max_height: float = 1.6
+    min_points: int = 2
+    hit_log_odds: float = 0.85
+    free_log_odds: float = 0.4
+    clamp: float = 4.0
+    max_range: float = 3.5
+    base_radius: float = 0.3
+    arm_radius: float = 0.12
+
+    def __post_init__(self) -> None:
+        if self.cell_size <= 0:
+            raise ValueError(f"cell_size must be positive (m), got {self.cell_size}")
+        x0, y0, x1, y1 = self.bounds
+        if not (x0 < x1 and y0 < y1):
+            raise ValueError(f"bounds must be (x_min, y_min, x_max, y_max) with min < max, got {self.bounds}")
+        if not self.floor_height <= self.obstacle_min_height < self.obstacle_max_height:
+            raise ValueError("need floor_height <= obstacle_min_height < obstacle_max_height, got "
+                             f"{self.floor_height}, {self.obstacle_min_height}, {self.obstacle_max_height}")
+        if self.min_points < 1:
+            raise ValueError(f"min_points must be at least 1, got {self.min_points}")
+        if self.hit_log_odds <= 0 or self.free_log_odds <= 0 or self.clamp <= 0:
+            raise ValueError("hit_log_odds, free_log_odds and clamp must be positive")
+        if self.max_range <= 0 or self.base_radius < 0 or self.arm_radius < 0:
+            raise ValueError("max_range must be positive; base_radius and arm_radius non-negative")
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        x0, y0, x1, y1 = self.bounds
+        return math.ceil((x1 - x0) / self.cell_size - 1e-9), math.ceil((y1 - y0) / self.cell_size - 1e-9)
+
+
+def _segment_distance(points: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    ab = b - a
+    t = np.clip((points - a) @ ab / max(float(ab @ ab), 1e-12), 0.0, 1.0)
+    return np.linalg.norm(points - (a + t[:, None] * ab), axis=1)
+
+
+class OccupancyMap:
+    """Log-odds occupancy and an explored mask on a 2D grid indexed [ix, iy] (x first)."""
+
+    def __init__(self, config: OccupancyConfig | None = None) -> None:
+        self.config = config or OccupancyConfig()
+        self.log_odds = np.zeros(self.config.shape, dtype=np.float32)
+        self.explored = np.zeros(self.config.shape, dtype=bool)
+        self.frames = 0
+
+    @cached_property
+    def _kinematics(self) -> StretchKinematics:
+        return StretchKinematics()
+
+    @property
+    def occupied(self) -> np.ndarray:
+        return self.log_odds > 0.0
+
+    @property
+    def free(self) -> np.ndarray:
+        return self.explored & (self.log_odds <= 0.0)
+
+    def cells(self, xy: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Cell indices (ix, iy) of (N, 2) odometry positions, and which fall inside the map."""
+        xy = np.asarray(xy, dtype=np.float64).reshape(-1, 2)
+        x0, y0, _, _ = self.config.bounds
+        ix = np.floor((xy[:, 0] - x0) / self.config.cell_size).astype(np.int64)
+        iy = np.floor((xy[:, 1] - y0) / self.config.cell_size).astype(np.int64)
+        nx, ny = self.config.shape
+        inside = (ix >= 0) & (ix < nx) & (iy >= 0) & (iy < ny)
+        return ix, iy, inside
+
+    def cell_centre(self, ix: int, iy: int) -> np.ndarray:
+        x0, y0, _, _ = self.config.bounds
+        return np.array([x0 + (ix + 0.5) * self.config.cell_size, y0 + (iy + 0.5) * self.config.cell_size])
+
+    def value_at(self, grid: np.ndarray, xy: np.ndarray) -> np.ndarray:
+        """A grid's values at odometry positions (False / 0 outside the map)."""
+        ix, iy, inside = self.cells(xy)
+        out = np.zeros(len(ix), dtype=grid.dtype)
+        out[inside] = grid[ix[inside], iy[inside]]
+        return out
+
+    def self_mask(self, xyz: np.ndarray, joints: JointState) -> np.ndarray:
+        """Points that lie on the robot: its base footprint column and its arm."""
+        cfg = self.config
+        bx, by, _ = joints.base
+        mine = np.hypot(xyz[:, 0] - bx, xyz[:, 1] - by) <= cfg.base_radius
+        if cfg.arm_radius > 0 and len(xyz):
+            poses = self._kinematics.frame_poses(joints, ARM_FRAMES)
+            chain = [poses[f][:3, 3] for f in ARM_FRAMES]
+            for a, b in zip(chain[:-1], chain[1:], strict=True):
+                mine |= _segment_distance(xyz, a, b) <= cfg.arm_radius
+        return mine
+
+    def update(self, image: CameraImage, joints: JointState) -> None:
+        """Add one depth frame taken with the robot at ``joints``."""
+        cfg = self.config
+        xyz = deproject(image, max_range=cfg.max_range).xyz.astype(np.float64)
+        xyz = xyz[~self.self_mask(xyz, joints)]
+        z = xyz[:, 2]
+        floor = z < cfg.floor_height
+        obstacle = (z >= cfg.obstacle_min_height) & (z <= cfg.obstacle_max_height)
+        shape = cfg.shape
+        hits = self._count(xyz[obstacle, :2], shape) >= cfg.min_points
+        seen_floor = self._count(xyz[floor, :2], shape) > 0
+        seen_free = seen_floor & ~hits
+        footprint = self._footprint(joints)
+        seen_free |= footprint
+        hits &= ~footprint
+        self.log_odds[hits] += cfg.hit_log_odds
+        self.log_odds[seen_free] -= cfg.free_log_odds
+        np.clip(self.log_odds, -cfg.clamp, cfg.clamp, out=self.log_odds)
+        self.explored |= hits | seen_free
+        self.frames += 1
+
+    def update_observation(self, obs: Observation) -> None:
+        """Add the head frame of an observation."""
+        self.update(obs.head, obs.proprio.joints)
+
+    def _count(self, xy: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
+        ix, iy, inside = self.cells(xy)
+        flat = ix[inside] * shape[1] + iy[inside]
+        return np.bincount(flat, minlength=shape[0] * shape[1]).reshape(shape)
+
+    def _footprint(self, joints: JointState) -> np.ndarray:
+        """Cells whose centre lies under the robot's base."""
+        cfg = self.config
+        bx, by, _ = joints.base
+        r = cfg.base_radius
+        ix, iy, _ = self.cells(np.array([[bx - r, by - r], [bx + r, by + r]]))
+        nx, ny = cfg.shape
+        out = np.zeros(cfg.shape, dtype=bool)
+        i0, i1 = max(0, int(ix[0])), min(nx, int(ix[1]) + 1)
+        j0, j1 = max(0, int(iy[0])), min(ny, int(iy[1]) + 1)
+        if i0 >= i1 or j0 >= j1:
+            return out
+        gi, gj = np.meshgrid(np.arange(i0, i1), np.arange(j0, j1), indexing="ij")
+        x0, y0, _, _ = cfg.bounds
+        cx = x0 + (gi + 0.5) * cfg.cell_size
+        cy = y0 + (gj + 0.5) * cfg.cell_size
+        out[i0:i1, j0:j1] = np.hypot(cx - bx, cy - by) <= r
+        return out
+
+
+@dataclass(frozen=True)
+class InstanceMapConfig:
+    """How detections are fused into instances.
+
+    Fields:
+        merge_distance: m; a detection joins the nearest instance of its category within this
+            distance (3D, between centroids), else it starts a new one.
+        min_score: detections scoring below this are ignored.
+    """
+
+    merge_distance: float = 0.3
+    min_score: float = 0.0
+
+    def __post_init__(self) -> None:
+        if self.merge_distance <= 0:
+            raise ValueError(f"merge_distance must be positive (m), got {self.merge_distance}")
+        if not 0.0 <= self.min_score <= 1.0:
+            raise ValueError(f"min_score must be in [0, 1], got {self.min_score}")
+
+
+@dataclass(eq=False)
+class MappedInstance:
+    """An object the robot has seen: map id, category, mean position (odometry, m), how many
+    detections support it, its best score and when it was last seen (sim time, s)."""
+
+    id: int
+    category: str
+    position: np.ndarray
+    observations: int
+    score: float
+    last_seen: float
+
+
+@dataclass
+class InstanceMap:
+    """Instances of detected categories with 3D positions, updated frame by frame."""
+
+    config: InstanceMapConfig = field(default_factory=InstanceMapConfig)
+    _instances: list[MappedInstance] = field(default_factory=list)
+
+    def __len__(self) -> int:
+        return len(self._instances)
+
+    def update(self, detections: list[Detection], time: float) -> list[int]:
+        """Fuse one frame's detections; returns the ids of the instances they went to.
+
+        Within one frame each instance takes at most one detection (two bottles side by side stay
+        two), matched greedily from the closest pair.
+        """
+        usable = [d for d in detections if d.centroid is not None and d.score >= self.config.min_score]
+        pairs = []
+        for di, d in enumerate(usable):
+            for inst in self._instances:
+                if inst.category == d.category:
+                    dist = float(np.linalg.norm(inst.position - d.centroid))
+                    if dist <= self.config.merge_distance:
+                        pairs.append((dist, di, inst.id))
+        taken_det: dict[int, int] = {}
+        taken_inst: set[int] = set()
+        for _, di, iid in sorted(pairs):
+            if di not in taken_det and iid not in taken_inst:
+                taken_det[di] = iid
+                taken_inst.add(iid)
+        ids = []
+        for di, d in enumerate(usable):
+            if di in taken_det:
+                inst = self._instances[taken_det[di]]
+                n = inst.observations
+                inst.position = (inst.position * n + d.centroid) / (n + 1)
+                inst.observations = n + 1
+                inst.score = max(inst.score, d.score)
+                inst.last_seen = time
+            else:
+                inst = MappedInstance(len(self._instances), d.category, np.array(d.centroid, dtype=np.float64),
+                                      1, d.score, time)
+                self._instances.append(inst)
+            ids.append(inst.id)
+        return ids
+
+    def instances(self, category: str | None = None, min_observations: int = 1) -> list[MappedInstance]:
+        """Instances (of one category, if given) seen at least ``min_observations`` times,
+        best supported first."""
+        found = [i for i in self._instances
+                 if (category is None or i.category == category) and i.observations >= min_observations]
+        return sorted(found, key=lambda i: (-i.observations, -i.score, i.id))
+
+    def nearest(self, category: str, position: np.ndarray, min_observations: int = 1) -> MappedInstance | None:
+        """The instance of ``category`` closest (in the plane) to ``position``, if any."""
+        found = self.instances(category, min_observations)
+        if not found:
+            return None
+        p = np.asarray(position, dtype=np.float64)[:2]
+        return min(found, key=lambda i: float(np.linalg.norm(i.position[:2] - p)))

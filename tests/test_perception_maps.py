@@ -1,0 +1,148 @@
+"""Maps from depth and detections: occupancy agrees with what the camera saw, explored area grows
+as the robot looks around, evidence can change, the robot does not map itself, and detections
+fuse by category and distance (the end-to-end sweep with the detector is in test_perception_detector)."""
+
+import numpy as np
+import pytest
+
+from perception.detector import Detection
+from perception.maps import InstanceMap, InstanceMapConfig, OccupancyConfig, OccupancyMap
+from perception.pointcloud import deproject
+from worlds import RobotCommand, World, WorldConfig, make
+from worlds.kinematics import JointState
+from worlds.observation import CameraImage, frozen_array
+from worlds.testbeds import tabletop
+
+
+def seg_ids(world, *, names=(), kinds=()):
+    index = world.ground_truth().index
+    return [i.id for i in index.instances if i.name in names or i.kind in kinds]
+
+
+@pytest.fixture(scope="module")
+def apartment():
+    w = make(seed=2, render_gripper_camera=False)
+    w.step(RobotCommand(head_pan=0.0, head_tilt=-0.7), 1.5)
+    yield w
+    w.close()
+
+
+def test_occupancy_marks_seen_floor_free_and_furniture_occupied(apartment):
+    w = apartment
+    obs = w.observe()
+    grid = OccupancyMap()
+    grid.update_observation(obs)
+    image = obs.head
+    floor = deproject(image, mask=np.isin(image.segmentation, seg_ids(w, names=("floor",))), max_range=3.5)
+    furniture = deproject(image, mask=np.isin(image.segmentation, seg_ids(w, kinds=("furniture",))), max_range=3.5)
+    furniture = furniture.select((furniture.xyz[:, 2] > 0.1) & (furniture.xyz[:, 2] < 1.5))
+    assert len(floor) > 10000 and len(furniture) > 5000
+    assert grid.value_at(grid.free, floor.xyz[:, :2]).mean() > 0.9
+    assert grid.value_at(grid.occupied, furniture.xyz[:, :2]).mean() > 0.9
+    x, y, yaw = obs.proprio.base_pose
+    assert grid.value_at(grid.free, np.array([[x, y]]))[0], "the robot stands on free space"
+    behind = np.array([[x - 1.5 * np.cos(yaw), y - 1.5 * np.sin(yaw)]])
+    assert not grid.value_at(grid.explored, behind)[0], "the head looked forward only"
+    assert grid.explored.sum() == (grid.free | grid.occupied).sum()
+
+
+def test_explored_area_grows_as_the_head_looks_around():
+    w = make(seed=2, render_gripper_camera=False)
+    try:
+        grid = OccupancyMap()
+        sizes = []
+        for pan in (0.0, -1.2, -2.4, 1.2):
+            w.step(RobotCommand(head_pan=pan, head_tilt=-0.7), 1.5)
+            grid.update_observation(w.observe())
+            sizes.append(int(grid.explored.sum()))
+        assert all(b > a for a, b in zip(sizes, sizes[1:], strict=False))
+        assert sizes[-1] > 1.5 * sizes[0], sizes
+        assert grid.frames == 4
+    finally:
+        w.close()
+
+
+def looking_down(height: float, at=(1.0, 1.0), size=(80, 80)) -> CameraImage:
+    """A synthetic frame: a camera ``height`` m above ``at`` looking straight down at a flat surface."""
+    pose = np.eye(4)
+    pose[:3, :3] = np.diag([1.0, -1.0, -1.0])
+    pose[:3, 3] = [at[0], at[1], 2.0]
+    h, w = size
+    k = np.array([[80.0, 0, w / 2], [0, 80.0, h / 2], [0, 0, 1]])
+    return CameraImage("test", frozen_array(np.zeros((h, w, 3), np.uint8)),
+                       frozen_array(np.full(size, height, np.float32)), frozen_array(np.zeros(size, np.int32)),
+                       frozen_array(k), frozen_array(pose))
+
+
+FAR_AWAY = JointState((-4.0, -4.0, 0.0), 0.5, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+
+
+def test_evidence_accumulates_and_can_change_its_mind():
+    grid = OccupancyMap()
+    cell = np.array([[1.0, 1.0]])
+    grid.update(looking_down(1.5), FAR_AWAY)  # a surface 0.5 m above the floor: an obstacle
+    assert grid.value_at(grid.occupied, cell)[0]
+    grid.update(looking_down(2.0), FAR_AWAY)  # now the floor: the obstacle has moved away
+    assert grid.value_at(grid.occupied, cell)[0], "one look at the floor does not erase a hit"
+    for _ in range(2):
+        grid.update(looking_down(2.0), FAR_AWAY)
+    assert grid.value_at(grid.free, cell)[0] and grid.value_at(grid.explored, cell)[0]
+    assert grid.log_odds.min() >= -grid.config.clamp
+    high = OccupancyMap()
+    high.update(looking_down(0.2), FAR_AWAY)  # 1.8 m up: above the robot, not an obstacle
+    assert not high.occupied.any() and not high.value_at(high.explored, cell)[0]
+
+
+def test_grid_geometry_and_config_validation():
+    grid = OccupancyMap(OccupancyConfig(cell_size=0.05, bounds=(0.0, 0.0, 1.0, 2.0)))
+    assert grid.log_odds.shape == (20, 40)
+    ix, iy, inside = grid.cells(np.array([[0.07, 0.12], [1.5, 0.0], [-0.01, 0.5]]))
+    assert (ix[0], iy[0]) == (1, 2) and inside.tolist() == [True, False, False]
+    assert np.allclose(grid.cell_centre(1, 2), [0.075, 0.125])
+    with pytest.raises(ValueError, match="bounds"):
+        OccupancyConfig(bounds=(1.0, 0.0, 0.0, 1.0))
+    with pytest.raises(ValueError, match="obstacle_min_height"):
+        OccupancyConfig(obstacle_min_height=2.0)
+    with pytest.raises(ValueError, match="merge_distance"):
+        InstanceMapConfig(merge_distance=0.0)
+
+
+def test_the_robot_does_not_map_its_own_arm():
+    w = World(WorldConfig(start_pose="home", render_gripper_camera=False), scene=tabletop("sponge", (0.3, -0.65)))
+    try:
+        w.step(RobotCommand(head_pan=-1.57, head_tilt=-0.8), 1.5)
+        obs = w.observe()
+        robot = deproject(obs.head, mask=np.isin(obs.head.segmentation, seg_ids(w, kinds=("robot",))))
+        assert len(robot) > 3000
+        grid = OccupancyMap()
+        assert grid.self_mask(robot.xyz.astype(np.float64), obs.proprio.joints).mean() > 0.97
+        table = deproject(obs.head, mask=np.isin(obs.head.segmentation, seg_ids(w, names=("table",))))
+        assert grid.self_mask(table.xyz.astype(np.float64), obs.proprio.joints).mean() < 0.3
+    finally:
+        w.close()
+
+
+def detection(category, centroid, score=0.9):
+    return Detection(category, score, np.zeros((2, 2), bool), np.asarray(centroid, float), 0, 10, "head_camera")
+
+
+def test_instance_map_fuses_by_category_and_distance():
+    imap = InstanceMap()
+    imap.update([detection("bottle", [1.0, 1.0, 0.1]), detection("cup", [1.05, 1.0, 0.1])], time=0.0)
+    imap.update([detection("bottle", [1.1, 1.0, 0.1], 0.95), detection("bottle", [3.0, 1.0, 0.1])], time=1.0)
+    assert len(imap) == 3, "the near bottle fused, the far one is new, the cup stays a cup"
+    best = imap.instances("bottle")[0]
+    assert best.observations == 2 and best.score == 0.95 and best.last_seen == 1.0
+    assert np.allclose(best.position, [1.05, 1.0, 0.1])
+    assert [i.category for i in imap.instances("cup")] == ["cup"]
+    assert imap.instances("bottle", min_observations=2) == [best]
+    assert imap.nearest("bottle", np.array([2.9, 1.0])).observations == 1
+    assert imap.nearest("sofa", np.zeros(2)) is None
+    # Two bottles side by side in one frame stay two, even within the merge distance.
+    pair = InstanceMap(InstanceMapConfig(merge_distance=0.3))
+    ids = pair.update([detection("bottle", [0.0, 0.0, 0.1]), detection("bottle", [0.1, 0.0, 0.1])], time=0.0)
+    assert len(set(ids)) == 2
+    ids = pair.update([detection("bottle", [0.02, 0.0, 0.1]), detection("bottle", [0.12, 0.0, 0.1])], time=1.0)
+    assert sorted(ids) == [0, 1] and all(i.observations == 2 for i in pair.instances())
+    none = Detection("bottle", 0.9, np.zeros((2, 2), bool), None, 0, 0, "head_camera")
+    assert InstanceMap().update([none], time=0.0) == []
