@@ -242,7 +242,9 @@ class SegmentationDetector:
                    if int(i) in labels and labels[int(i)] not in cfg.ignored_categories]
         if not present:
             return []
-        categories = sorted({labels[i] for i, _ in present})
+        # Match against every category the detector knows, not only those in view: otherwise a
+        # "mug" query with no mug in sight would take the best visible match (a cup) instead.
+        categories = sorted({c for c in labels.values() if c not in cfg.ignored_categories})
         sim = self.match(queries, categories)
         out: list[Detection] = []
         detected_by: set[int] = set()

@@ -341,9 +341,9 @@ def _add_cameras_and_sites(spec: mujoco.MjSpec, config: StretchConfig) -> None:
 
 
 def _add_gravity_compensation(spec: mujoco.MjSpec) -> None:
-    """Everything carried by the lift is weight-compensated, as the lift motor holds it."""
-    lift = spec.body("link_lift")
-    stack = [lift]
+    """Everything carried by the lift is weight-compensated, as the lift motor holds it; so is
+    the head (its servos hold their angle under gravity)."""
+    stack = [spec.body("link_lift"), spec.body("link_head_pan")]
     while stack:
         body = stack.pop()
         body.gravcomp = 1.0

@@ -85,11 +85,13 @@ class Footprint:
 @dataclass(frozen=True)
 class PlannerConfig:
     """margin: extra clearance (m) beyond the footprint; solve_time: OMPL budget (s);
-    check_step: spacing (m / rad) at which straight drives and in-place turns are re-checked."""
+    check_step: spacing (m / rad) at which straight drives and in-place turns are checked;
+    max_step: longest motion (m) RRT-Connect tries in one extension."""
 
     margin: float = 0.05
-    solve_time: float = 1.0
+    solve_time: float = 3.0
     check_step: float = 0.05
+    max_step: float = 0.8
     seed: int = 0
 
     def __post_init__(self) -> None:
@@ -132,7 +134,12 @@ class ClearanceField:
 
 
 class BasePlanner:
-    """Plans collision-free base motions on one occupancy grid."""
+    """Plans collision-free base motions on one occupancy grid.
+
+    Motions between planner states are what a differential drive does: turn in place toward
+    the next state (or away from it, to back up), drive straight, turn to the state's heading.
+    OMPL checks exactly these motions (`segment_problem`), so every plan can be driven.
+    """
 
     def __init__(self, grid: GridMap, footprint: Footprint | None = None, config: PlannerConfig | None = None):
         self.grid = grid
@@ -145,106 +152,93 @@ class BasePlanner:
         obstacles are at least one cell, thicker than the outline's gaps)."""
         return bool(np.all(self.clearance.at(self.footprint.points(x, y, yaw)) > self.config.margin))
 
-    @property
-    def sweep_radius(self) -> float:
-        return self.footprint.sweep_radius
+    def body_heading(self, x0: float, y0: float, yaw0: float, x1: float, y1: float) -> float:
+        """Heading to hold while driving from (x0, y0) to (x1, y1): facing the way, or facing away
+        (driving backwards) when that needs the smaller turn from ``yaw0``."""
+        forward = math.atan2(y1 - y0, x1 - x0)
+        backward = forward + math.pi
+        return forward if abs(_wrap(forward - yaw0)) <= abs(_wrap(backward - yaw0)) else _wrap(backward)
 
-    def rotation_safe(self, x: float, y: float) -> bool:
-        """Whether the base can turn in place here, whatever its heading."""
-        return bool(self.clearance.at(np.array([[x, y]]))[0] > self.sweep_radius + self.config.margin)
+    def segment_problem(self, a: tuple[float, float, float], b: tuple[float, float, float]) -> str | None:
+        """Why turn-drive-turn from pose a to pose b would collide, or None if it would not."""
+        step = self.config.check_step
+        (x0, y0, yaw0), (x1, y1, yaw1) = a, b
+        dist = math.hypot(x1 - x0, y1 - y0)
+        heading = self.body_heading(x0, y0, yaw0, x1, y1) if dist > 1e-6 else yaw1
+        for yaw in _turn(yaw0, heading, step):
+            if not self.valid(x0, y0, yaw):
+                return f"turning in place at ({x0:.2f}, {y0:.2f}) would collide"
+        for t in np.linspace(0.0, 1.0, max(2, int(dist / step) + 1)):
+            if not self.valid(x0 + t * (x1 - x0), y0 + t * (y1 - y0), heading):
+                return f"driving from ({x0:.2f}, {y0:.2f}) to ({x1:.2f}, {y1:.2f}) would collide"
+        for yaw in _turn(heading, yaw1, step):
+            if not self.valid(x1, y1, yaw):
+                return f"turning in place at ({x1:.2f}, {y1:.2f}) would collide"
+        return None
 
     def executable(self, waypoints) -> str | None:
-        """Why driving through ``waypoints`` would collide, or None if it would not.
-
-        Each waypoint's yaw is the body heading while driving the segment that ends there:
-        the base first turns in place to it, then drives straight (backwards when the
-        heading points away from the segment).
-        """
-        step = self.config.check_step
+        """Why driving through ``waypoints`` would collide, or None. Each waypoint's yaw is the body
+        heading held while driving the segment that ends there; zero-length segments are turns."""
         yaw = waypoints[0][2]
         for (x0, y0, _), (x1, y1, heading) in zip(waypoints, waypoints[1:], strict=False):
-            for a in _turn(yaw, heading, step):
-                if not self.valid(x0, y0, a):
-                    return f"turning in place at ({x0:.2f}, {y0:.2f}) would collide"
-            dist = math.hypot(x1 - x0, y1 - y0)
-            for t in np.linspace(0.0, 1.0, max(2, int(dist / step) + 1)):
-                if not self.valid(x0 + t * (x1 - x0), y0 + t * (y1 - y0), heading):
-                    return f"driving from ({x0:.2f}, {y0:.2f}) to ({x1:.2f}, {y1:.2f}) would collide"
+            problem = self.segment_problem((x0, y0, yaw), (x1, y1, heading))
+            if problem is not None:
+                return problem
             yaw = heading
         return None
 
-    def _connected(self, start, goal) -> bool:
-        """Whether start and goal share a region where the base can turn.
+    def passable_cells(self) -> np.ndarray:
+        """Cells where the footprint's centre can be in some orientation (necessary, not sufficient)."""
+        half = self.footprint.box[2]
+        return self.clearance.distance > half + self.config.margin
 
-        A necessary condition for a path, so an enclosed goal fails at once instead of
-        after the whole OMPL budget."""
-        free = self.clearance.distance > self.sweep_radius + self.config.margin
-        labels, _ = ndimage.label(free)
-        a, b = self.grid.cell(*start[:2]), self.grid.cell(*goal[:2])
-        return bool(labels[a] and labels[a] == labels[b])
+    def region(self, pose: tuple[float, float, float]) -> np.ndarray:
+        """The passable region (mask) that holds the footprint centre of ``pose``."""
+        labels, _ = ndimage.label(self.passable_cells())
+        i, j = self.grid.cell(*self._centre(pose))
+        nx, ny = labels.shape
+        label = labels[i, j] if 0 <= i < nx and 0 <= j < ny else 0
+        return labels == label if label else np.zeros(labels.shape, dtype=bool)
 
-    def _straight_to_turnable(self, pose) -> tuple[float, float] | None:
-        """The nearest point straight ahead or behind ``pose`` where the base can turn,
-        reachable without turning; None if there is none within 0.8 m."""
-        x, y, yaw = pose
-        c, s = math.cos(yaw), math.sin(yaw)
-        for d in np.arange(0.0, 0.8, 0.02):
-            for signed in (d, -d):
-                px, py = x + signed * c, y + signed * s
-                if not self.rotation_safe(px, py):
-                    continue
-                line = np.linspace(0.0, signed, max(2, int(abs(signed) / 0.02) + 1))
-                if all(self.valid(x + t * c, y + t * s, yaw) for t in line):
-                    return px, py
-        return None
+    def can_reach(self, start: tuple[float, float, float], goal: tuple[float, float, float],
+                  region: np.ndarray | None = None) -> bool:
+        """Quick necessary test for a plan: the goal pose is free and in the start's region
+        (pass ``region`` from `region(start)` to reuse it across many goals)."""
+        if not self.valid(*goal):
+            return False
+        region = self.region(start) if region is None else region
+        i, j = self.grid.cell(*self._centre(goal))
+        nx, ny = region.shape
+        return bool(0 <= i < nx and 0 <= j < ny and region[i, j])
+
+    def _centre(self, pose) -> tuple[float, float]:
+        x0, x1, _ = self.footprint.box
+        mid = (x0 + x1) / 2
+        return pose[0] + mid * math.cos(pose[2]), pose[1] + mid * math.sin(pose[2])
 
     def plan(self, start: tuple[float, float, float], goal: tuple[float, float, float]) -> BasePath:
-        """A path from start to goal poses, or an empty path saying why there is none.
-
-        The base leaves the start by driving straight (forward or back) to a spot where it
-        can turn, OMPL connects that to a turnable spot on the goal's heading line, and the
-        base drives straight along that line into the goal.
-        """
+        """A path from start to goal poses, or an empty path saying why there is none."""
         if not self.valid(*start):
             return BasePath((), "the start pose is in collision on the map")
         if not self.valid(*goal):
             return BasePath((), "the goal pose is in collision on the map")
-        exit_point = self._straight_to_turnable(start)
-        if exit_point is None:
-            return BasePath((), "boxed in: the base can neither turn nor drive straight to where it could")
-        entry_point = self._straight_to_turnable(goal)
-        if entry_point is None:
-            return BasePath((), "the goal cannot be approached: there is no room to turn near it")
-        a = (*exit_point, start[2])
-        b = (*entry_point, goal[2])
-        if not self._connected(a, b):
+        if not self.can_reach(start, goal):
             return BasePath((), "the goal is enclosed: no free corridor on the map connects it to the start")
-        if math.hypot(a[0] - b[0], a[1] - b[1]) < 1e-6:
-            middle = [a]
-        else:
-            middle = _solve_ompl(self, a, b)
-            if middle is None:
+        states = [tuple(start), tuple(goal)]
+        if self.segment_problem(start, goal) is not None:
+            states = _solve_ompl(self, start, goal)
+            if states is None:
                 return BasePath((), f"no collision-free path found in {self.config.solve_time:.1f} s")
-        waypoints = [tuple(start), a]
-        for (x0, y0, _), (x1, y1, _) in zip(middle, middle[1:], strict=False):
-            if math.hypot(x1 - x0, y1 - y0) > 1e-6:
-                waypoints.append((x1, y1, math.atan2(y1 - y0, x1 - x0)))
-        waypoints += [(b[0], b[1], waypoints[-1][2]), (goal[0], goal[1], goal[2])]
-        waypoints = _drop_repeats(waypoints)
+            states[0], states[-1] = tuple(start), tuple(goal)
+        waypoints = [tuple(start)]
+        for a, b in zip(states, states[1:], strict=False):
+            if math.hypot(b[0] - a[0], b[1] - a[1]) > 1e-6:
+                waypoints.append((b[0], b[1], self.body_heading(a[0], a[1], a[2], b[0], b[1])))
+            waypoints.append((b[0], b[1], b[2]))
         problem = self.executable(waypoints)
         if problem is not None:
             return BasePath((), f"the path cannot be driven: {problem}")
         return BasePath(tuple((float(x), float(y), float(t)) for x, y, t in waypoints))
-
-
-def _drop_repeats(waypoints: list) -> list:
-    out = [waypoints[0]]
-    for w in waypoints[1:]:
-        if math.hypot(w[0] - out[-1][0], w[1] - out[-1][1]) > 1e-6:
-            out.append(w)
-        else:
-            out[-1] = (out[-1][0], out[-1][1], w[2])
-    return out
 
 
 def _wrap(a: float) -> float:
@@ -254,6 +248,27 @@ def _wrap(a: float) -> float:
 def _turn(a0: float, a1: float, step: float) -> np.ndarray:
     delta = (a1 - a0 + math.pi) % (2 * math.pi) - math.pi
     return a0 + np.linspace(0.0, delta, max(2, int(abs(delta) / step) + 1))
+
+
+def _motion_validator_class():
+    from ompl import base as ob
+
+    class TurnDriveValidator(ob.MotionValidator):
+        """Checks the motion a differential drive makes between two states (see segment_problem)."""
+
+        def __init__(self, space_info, planner: BasePlanner) -> None:
+            super().__init__(space_info)
+            self.planner = planner
+
+        def checkMotion(self, s1, s2, *_) -> bool:  # noqa: N802 (OMPL's name)
+            return self.planner.segment_problem((s1.getX(), s1.getY(), s1.getYaw()),
+                                                (s2.getX(), s2.getY(), s2.getYaw())) is None
+
+    return TurnDriveValidator
+
+
+def _TurnDriveValidator(space_info, planner: BasePlanner):  # noqa: N802
+    return _motion_validator_class()(space_info, planner)
 
 
 @cache
@@ -282,11 +297,10 @@ def _solve_ompl(planner: BasePlanner, start, goal) -> list[tuple[float, float, f
     bounds.setHigh(1, y1)
     space.setBounds(bounds)
     setup = og.SimpleSetup(space)
-    setup.setStateValidityChecker(
-        lambda s: planner.rotation_safe(s.getX(), s.getY()) and planner.valid(s.getX(), s.getY(), s.getYaw()))
+    setup.setStateValidityChecker(lambda s: planner.valid(s.getX(), s.getY(), s.getYaw()))
     space_info = setup.getSpaceInformation()
-    space_info.setStateValidityCheckingResolution(
-        planner.config.check_step / max(x1 - x0, y1 - y0))
+    validator = _TurnDriveValidator(space_info, planner)
+    space_info.setMotionValidator(validator)
     s, g = space.allocState(), space.allocState()
     # OMPL's SO(2) bounds are [-pi, pi): a heading of exactly pi reads as out of bounds.
     s.setXY(float(start[0]), float(start[1]))
@@ -294,10 +308,25 @@ def _solve_ompl(planner: BasePlanner, start, goal) -> list[tuple[float, float, f
     g.setXY(float(goal[0]), float(goal[1]))
     g.setYaw(_wrap(goal[2]))
     setup.setStartAndGoalStates(s, g)
-    setup.setPlanner(og.RRTConnect(space_info))
+    rrt = og.RRTConnect(space_info)
+    rrt.setRange(planner.config.max_step)
+    setup.setPlanner(rrt)
     status = setup.solve(planner.config.solve_time)
     if not setup.haveExactSolutionPath() or "Exact" not in str(status):
         return None
-    setup.simplifySolution(0.5)
     path = setup.getSolutionPath()
+    raw = _states(path)
+    # Only the simplifier steps that check whole motions: the others ask the validator for the
+    # last valid point along a motion, which a Python validator cannot report.
+    simplifier = og.PathSimplifier(space_info)
+    simplifier.reduceVertices(path)
+    simplifier.ropeShortcutPath(path)
+    simplified = _states(path)
+    del validator
+    if any(planner.segment_problem(a, b) for a, b in zip(simplified, simplified[1:], strict=False)):
+        return raw
+    return simplified
+
+
+def _states(path) -> list[tuple[float, float, float]]:
     return [(st.getX(), st.getY(), st.getYaw()) for st in (path.getState(i) for i in range(path.getStateCount()))]

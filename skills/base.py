@@ -1,0 +1,108 @@
+"""Skills: what they are given, what they return, and the registry that finds them by verb.
+
+A skill sees the robot (commands in, observations out), the robot's own
+world model and the execution state; never the simulator's ground truth. It
+returns a `SkillResult` with a success flag and, when it fails, a reason a
+person (or a replanning planner) can act on. Skills report their own belief of
+success; evaluations judge them with the world's success checks instead.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable, Iterable
+from dataclasses import dataclass, field
+from typing import Protocol
+
+import numpy as np
+
+from skills.motion.arm import ArmMotion
+from skills.motion.follower import Robot
+from skills.motion.ik import StretchIK
+from skills.world_model import WorldModel
+
+
+@dataclass(frozen=True)
+class SkillResult:
+    """Outcome of one skill call: success, reason (empty on success), simulated and wall seconds."""
+
+    verb: str
+    argument: str
+    success: bool
+    reason: str
+    sim_seconds: float
+    wall_seconds: float
+    details: dict = field(default_factory=dict)
+
+
+@dataclass
+class ExecutionState:
+    """What the agent believes it has done: the object in the gripper, the last goto target
+    (name and estimated position) and which receptacles it opened."""
+
+    held: str | None = None
+    target: str | None = None
+    target_position: np.ndarray | None = None
+    opened: set[str] = field(default_factory=set)
+
+
+@dataclass
+class SkillContext:
+    """Everything a skill may use."""
+
+    robot: Robot
+    world_model: WorldModel
+    ik: StretchIK
+    arm: ArmMotion
+    state: ExecutionState = field(default_factory=ExecutionState)
+
+
+class Skill(Protocol):
+    verb: str
+
+    def run(self, ctx: SkillContext, argument: str) -> SkillResult: ...
+
+
+class SkillFailure(Exception):
+    """Raised inside a skill to stop it with a reason; `timed_run` turns it into a result."""
+
+    def __init__(self, reason: str, **details) -> None:
+        super().__init__(reason)
+        self.reason = reason
+        self.details = details
+
+
+def timed_run(verb: str, argument: str, ctx: SkillContext, body: Callable[[], dict | None]) -> SkillResult:
+    """Run a skill body, timing it; a `SkillFailure` becomes a failed result, not an exception."""
+    sim0 = ctx.robot.proprioception().time
+    wall0 = time.perf_counter()
+    try:
+        details = body() or {}
+        success, reason = True, ""
+    except SkillFailure as failure:
+        details, success, reason = failure.details, False, failure.reason
+    return SkillResult(verb, argument, success, reason, ctx.robot.proprioception().time - sim0,
+                       time.perf_counter() - wall0, details)
+
+
+class SkillRegistry:
+    """Skills by verb. Built explicitly (no import-time registration), so two agents can hold
+    different registries, e.g. heuristic-only and heuristic+SLAP."""
+
+    def __init__(self, skills: Iterable[Skill] = ()) -> None:
+        self._skills: dict[str, Skill] = {}
+        for skill in skills:
+            self.register(skill)
+
+    def register(self, skill: Skill) -> None:
+        self._skills[skill.verb] = skill
+
+    def get(self, verb: str) -> Skill:
+        try:
+            return self._skills[verb]
+        except KeyError:
+            raise KeyError(f"no skill for verb {verb!r}; registered: {', '.join(sorted(self._skills))}") from None
+
+    @property
+    def verbs(self) -> tuple[str, ...]:
+        return tuple(sorted(self._skills))

@@ -1,0 +1,143 @@
+"""goto(X): search until X is seen, then drive to a standoff pose facing it.
+
+Search is frontier exploration: look all around, and if X is not among the
+detections, drive to the nearest reachable frontier of the explored map and
+look again. Once X is mapped, the standoff pose (`skills.motion.standoff`)
+puts X within the arm's reach on the arm side; a final look from there refines
+X's position for the skill that follows.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from skills.base import SkillContext, SkillFailure, SkillResult, timed_run
+from skills.heuristic.common import NavigationConfig, drive_to, look_around, look_at, stow_arm
+from skills.motion.base_planner import BasePlanner
+from skills.motion.standoff import StandoffConfig, choose_standoff
+
+
+@dataclass(frozen=True)
+class GotoConfig:
+    """max_frontiers: frontiers visited before giving up; standoff: distance and directions;
+    min_frontier_distance: frontiers closer than this (m) are not worth a drive."""
+
+    max_frontiers: int = 6
+    standoff: StandoffConfig = StandoffConfig()
+    navigation: NavigationConfig = NavigationConfig()
+    min_frontier_distance: float = 0.8
+
+    def __post_init__(self) -> None:
+        if self.max_frontiers < 0:
+            raise ValueError("max_frontiers must be >= 0")
+
+
+class GotoSkill:
+    verb = "goto"
+
+    def __init__(self, config: GotoConfig | None = None) -> None:
+        self.config = config or GotoConfig()
+
+    def run(self, ctx: SkillContext, argument: str) -> SkillResult:
+        return timed_run(self.verb, argument, ctx, lambda: self._run(ctx, argument))
+
+    def _run(self, ctx: SkillContext, target: str) -> dict:
+        stow_arm(ctx, holding=ctx.state.held is not None)
+        look_around(ctx, [target])
+        visited = 0
+        tried: list[np.ndarray] = []
+        while True:
+            found = ctx.world_model.instances.nearest(target, np.array(ctx.robot.proprioception().base_pose[:2]))
+            if found is not None:
+                return self._approach(ctx, target, found.position)
+            if visited >= self.config.max_frontiers:
+                raise SkillFailure(f"not found: {target!r} not seen after exploring {visited} frontiers")
+            goal = self._next_frontier(ctx, tried)
+            if goal is None:
+                raise SkillFailure(f"not found: {target!r} not seen and no reachable frontier is left")
+            with contextlib.suppress(SkillFailure):
+                drive_to(ctx, goal, self.config.navigation, [target])
+            visited += 1
+            look_around(ctx, [target])
+
+    def _next_frontier(self, ctx: SkillContext, tried: list[np.ndarray]) -> tuple[float, float, float] | None:
+        """A pose on seen floor, in the robot's region, next to the nearest frontier worth
+        visiting (frontiers touch the unknown, which the planner treats as blocked)."""
+        here = ctx.robot.proprioception().base_pose
+        planner = BasePlanner(ctx.world_model.grid(here), config=self.config.navigation.planner)
+        cells = np.argwhere(planner.region(here))
+        if len(cells) == 0:
+            return None
+        spots = np.array(planner.grid.origin) + (cells + 0.5) * planner.grid.resolution
+        options = []
+        for f in ctx.world_model.frontiers():
+            if np.linalg.norm(f - np.array(here[:2])) < self.config.min_frontier_distance:
+                continue
+            if any(np.linalg.norm(f - t) < 0.5 for t in tried):
+                continue
+            d = np.linalg.norm(spots - f, axis=1)
+            for k in np.argsort(d)[:40]:
+                if d[k] > 1.0:
+                    break
+                x, y = spots[k]
+                pose = (float(x), float(y), float(math.atan2(f[1] - y, f[0] - x)))
+                if planner.valid(*pose):
+                    options.append((float(np.linalg.norm(f - np.array(here[:2]))), pose, f))
+                    break
+        if not options:
+            return None
+        _, pose, frontier = min(options, key=lambda o: o[0])
+        tried.append(frontier)
+        return pose
+
+    def _approach(self, ctx: SkillContext, target: str, position: np.ndarray) -> dict:
+        """Drive to a standoff at ``position``; if the floor around it is not mapped yet, first
+        drive as close as the map allows and look again."""
+        for _ in range(3):
+            pose_now = ctx.robot.proprioception().base_pose
+            planner = BasePlanner(ctx.world_model.grid(pose_now), config=self.config.navigation.planner)
+            choice = choose_standoff(planner, (float(position[0]), float(position[1])), pose_now,
+                                     self.config.standoff)
+            if choice is not None:
+                break
+            closer = _closest_reachable(planner, position, pose_now)
+            if closer is None:
+                raise SkillFailure(f"unreachable: no free floor to stand at near {target!r}")
+            drive_to(ctx, closer, self.config.navigation, [target])
+            look_around(ctx, [target])
+            refined = ctx.world_model.instances.nearest(target, position)
+            position = refined.position if refined is not None else position
+        else:
+            raise SkillFailure(f"unreachable: no free floor to stand at near {target!r}")
+        pose, direction = choice
+        drive_to(ctx, pose, self.config.navigation, [target])
+        _, detections = look_at(ctx, position, [target])
+        refined = ctx.world_model.instances.nearest(target, position)
+        final = refined.position if refined is not None else position
+        ctx.state.target = target
+        ctx.state.target_position = np.array(final, dtype=float)
+        return {"standoff": pose, "direction": direction, "target_position": [float(v) for v in final],
+                "seen_at_standoff": bool(detections)}
+
+
+def _closest_reachable(planner: BasePlanner, point: np.ndarray, here) -> tuple[float, float, float] | None:
+    """A free pose in the robot's region as near ``point`` as possible but at least 0.7 m away,
+    heading toward the point."""
+    cells = np.argwhere(planner.region(here))
+    if len(cells) == 0:
+        return None
+    spots = np.array(planner.grid.origin) + (cells + 0.5) * planner.grid.resolution
+    d = np.linalg.norm(spots - np.asarray(point)[:2], axis=1)
+    d[d < 0.7] = np.inf
+    for k in np.argsort(d)[:200]:
+        if not np.isfinite(d[k]):
+            return None
+        x, y = spots[k]
+        pose = (float(x), float(y), float(math.atan2(point[1] - y, point[0] - x)))
+        if planner.valid(*pose):
+            return pose
+    return None

@@ -1,0 +1,155 @@
+"""Joint-space arm motion between keyframes, checked against the observed point cloud.
+
+The Stretch's arm joints move independently, so a motion between two
+configurations can be made in several orders: all joints together, lift first,
+or arm (extension) first, with the wrist turned before or after. Each order is
+sampled densely; at every sample the robot's arm, wrist and gripper are
+approximated by spheres (from pinocchio forward kinematics) and tested against
+the obstacle points. The first order that stays clear is executed. The SLAP
+paper's motion was not collision-aware; this is.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, replace
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from skills.motion.follower import Robot
+from worlds.control import JOINT_TOLERANCES, RobotCommand
+from worlds.kinematics import JointState, StretchKinematics
+
+ARM_JOINTS = ("lift", "arm", "wrist_yaw", "wrist_pitch", "wrist_roll")
+
+# Spheres (frame, offset in that frame, radius) approximating the moving parts.
+_SPHERES = (
+    ("link_grasp_center", (0.0, 0.0, 0.0), 0.025),
+    ("link_gripper_fingertip_left", (0.0, 0.0, 0.0), 0.02),
+    ("link_gripper_fingertip_right", (0.0, 0.0, 0.0), 0.02),
+    ("link_gripper_s3_body", (0.0, 0.0, 0.05), 0.045),
+    ("link_wrist_pitch", (0.0, 0.0, 0.0), 0.04),
+    ("link_wrist_yaw", (0.0, 0.0, 0.0), 0.035),
+    ("link_arm_l0", (0.0, 0.0, 0.0), 0.04),
+)
+
+
+@dataclass(frozen=True)
+class ArmMotionConfig:
+    """step: joint-space sampling (m for lift/arm, rad for the wrist); clearance: required gap (m)
+    between the arm's spheres and obstacle points; settle: seconds allowed per metre/radian moved."""
+
+    step: float = 0.02
+    clearance: float = 0.01
+    timeout_per_unit: float = 6.0
+    min_timeout: float = 1.5
+
+    def __post_init__(self) -> None:
+        if self.step <= 0 or self.clearance < 0:
+            raise ValueError("step must be > 0 and clearance >= 0")
+
+
+@dataclass(frozen=True)
+class MotionResult:
+    success: bool
+    reason: str
+    order: str = ""
+
+
+def _vector(state: JointState) -> np.ndarray:
+    return np.array([getattr(state, j) for j in ARM_JOINTS])
+
+
+def _with(state: JointState, values: np.ndarray) -> JointState:
+    return replace(state, **{j: float(v) for j, v in zip(ARM_JOINTS, values, strict=True)})
+
+
+class ArmMotion:
+    """Plans and runs collision-checked arm motions for one robot."""
+
+    def __init__(self, robot: Robot, config: ArmMotionConfig | None = None,
+                 kinematics: StretchKinematics | None = None) -> None:
+        self.robot = robot
+        self.config = config or ArmMotionConfig()
+        self.kin = kinematics or StretchKinematics()
+
+    def spheres(self, state: JointState) -> tuple[np.ndarray, np.ndarray]:
+        """Centres (n, 3) and radii (n,) of the arm's bounding spheres in the odometry frame."""
+        frames = self.kin.frame_poses(state, tuple(dict.fromkeys(f for f, _, _ in _SPHERES)))
+        centres = np.array([frames[f][:3, :3] @ np.array(o) + frames[f][:3, 3] for f, o, _ in _SPHERES])
+        return centres, np.array([r for _, _, r in _SPHERES])
+
+    def _orders(self, start: JointState, goal: JointState) -> dict[str, list[np.ndarray]]:
+        a, b = _vector(start), _vector(goal)
+        lift_first = a.copy()
+        lift_first[0] = b[0]
+        arm_first = a.copy()
+        arm_first[1] = b[1]
+        wrist_first = a.copy()
+        wrist_first[2:] = b[2:]
+        retract_raise = a.copy()
+        retract_raise[1] = 0.0
+        retract_raise[0] = max(a[0], b[0])
+        return {"together": [a, b], "lift first": [a, lift_first, b], "arm first": [a, arm_first, b],
+                "wrist first": [a, wrist_first, b],
+                "retract, raise, extend": [a, retract_raise, _raised(retract_raise, b), b]}
+
+    def _samples(self, corners: list[np.ndarray]) -> list[np.ndarray]:
+        out = []
+        for p, q in zip(corners, corners[1:], strict=False):
+            n = max(2, int(np.max(np.abs(q - p)) / self.config.step) + 1)
+            out.extend(p + t * (q - p) for t in np.linspace(0.0, 1.0, n))
+        return out
+
+    def first_clear_order(self, start: JointState, goal: JointState,
+                          obstacles: np.ndarray | None) -> tuple[str, list[np.ndarray]] | None:
+        """The first motion order whose samples all keep clear of ``obstacles`` (odometry-frame points)."""
+        tree = cKDTree(obstacles) if obstacles is not None and len(obstacles) else None
+        for name, corners in self._orders(start, goal).items():
+            if tree is None or all(self._clear(_with(start, s), tree) for s in self._samples(corners)):
+                return name, corners
+        return None
+
+    def _clear(self, state: JointState, tree: cKDTree) -> bool:
+        centres, radii = self.spheres(state)
+        dist, _ = tree.query(centres)
+        return bool(np.all(dist > radii + self.config.clearance))
+
+    def move_to(self, goal: JointState, obstacles: np.ndarray | None = None, gripper: float | None = None
+                ) -> MotionResult:
+        """Move lift, arm and wrist to ``goal`` along a collision-free order (base does not move)."""
+        start = self.robot.proprioception().joints
+        choice = self.first_clear_order(start, goal, obstacles)
+        if choice is None:
+            return MotionResult(False, "no collision-free arm motion to the target")
+        name, corners = choice
+        for corner in corners[1:]:
+            if not self._go(corner, gripper):
+                return MotionResult(False, "the arm did not reach its target (blocked or too slow)", name)
+        return MotionResult(True, "", name)
+
+    def _go(self, target: np.ndarray, gripper: float | None) -> bool:
+        now = _vector(self.robot.proprioception().joints)
+        command = RobotCommand(**{j: float(v) for j, v in zip(ARM_JOINTS, target, strict=True)}, gripper=gripper)
+        distance = float(np.max(np.abs(target - now)))
+        timeout = max(self.config.min_timeout, distance * self.config.timeout_per_unit)
+        tol = np.array([JOINT_TOLERANCES[j] for j in ARM_JOINTS]) * 1.5
+        elapsed = 0.0
+        self.robot.step(command, duration=0.1)
+        while elapsed < timeout:
+            now = _vector(self.robot.proprioception().joints)
+            err = np.abs(target - now)
+            err[2:] = np.abs((target[2:] - now[2:] + math.pi) % (2 * math.pi) - math.pi)
+            if np.all(err < tol):
+                return True
+            self.robot.step(duration=0.1)
+            elapsed += 0.1
+        return False
+
+
+def _raised(via: np.ndarray, goal: np.ndarray) -> np.ndarray:
+    """The goal's wrist at the raised, retracted configuration."""
+    out = via.copy()
+    out[2:] = goal[2:]
+    return out

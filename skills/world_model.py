@@ -1,0 +1,103 @@
+"""What the robot believes about the apartment: occupancy, explored area and detected instances.
+
+Built only from observations (depth, the detector's masks) and proprioception.
+Skills share one `WorldModel` through an episode, so what `goto` learned about
+the room is there for `pick_up` and `place_on`.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy import ndimage
+
+from perception.detector import Detection, SegmentationDetector
+from perception.maps import InstanceMap, OccupancyConfig, OccupancyMap
+from skills.motion.base_planner import Footprint, GridMap
+from worlds.observation import Observation
+
+
+@dataclass
+class WorldModel:
+    """Maps built as the robot moves, plus the detector that feeds the instance map."""
+
+    detector: SegmentationDetector
+    occupancy: OccupancyMap = field(default_factory=lambda: OccupancyMap(OccupancyConfig()))
+    instances: InstanceMap = field(default_factory=InstanceMap)
+
+    def update(self, obs: Observation, queries: Sequence[str] = ()) -> list[Detection]:
+        """Add a head frame to the maps; detections of ``queries`` go into the instance map."""
+        self.occupancy.update_observation(obs)
+        if not queries:
+            return []
+        detections = self.detector.detect(obs.head, list(queries))
+        self.instances.update(detections, obs.proprio.time)
+        return detections
+
+    def grid(self, base_pose: tuple[float, float, float] | None = None, margin_cells: int = 10,
+             blind_radius: float = 0.55) -> GridMap:
+        """Occupancy for planning, cropped to the explored area (plus a margin).
+
+        Observed obstacles and unexplored cells both block: the robot drives only where it
+        has seen floor, so an unseen wall cannot surprise it. Exploration reaches new floor by
+        driving to frontiers, which lie on seen floor. Around the robot (``base_pose``) the
+        head camera has a blind ring, hidden by the robot's own body: unexplored cells within
+        ``blind_radius`` of the base count as free (the robot stands there, or saw the area
+        while approaching), while obstacles observed there still block.
+        """
+        occ = self.occupancy
+        cfg = occ.config
+        unknown = ~occ.explored
+        if base_pose is not None:
+            unknown &= ~self._under_base(base_pose, 0.1) & ~self._near(base_pose, blind_radius)
+        seen = np.argwhere(~unknown)
+        nx, ny = occ.explored.shape
+        if len(seen) == 0:
+            i0, j0, i1, j1 = 0, 0, nx, ny
+        else:
+            i0, j0 = np.maximum(seen.min(axis=0) - margin_cells, 0)
+            i1, j1 = np.minimum(seen.max(axis=0) + margin_cells + 1, (nx, ny))
+        blocked = (occ.occupied | unknown)[i0:i1, j0:j1].copy()
+        origin = (cfg.bounds[0] + i0 * cfg.cell_size, cfg.bounds[1] + j0 * cfg.cell_size)
+        return GridMap(blocked, origin, cfg.cell_size)
+
+    def _under_base(self, base_pose: tuple[float, float, float], margin: float) -> np.ndarray:
+        x0, x1, half = Footprint().box
+        occ = self.occupancy
+        cfg = occ.config
+        bx, by, yaw = base_pose
+        step = cfg.cell_size / 2
+        u, v = np.meshgrid(np.arange(x0 - margin, x1 + margin + 1e-9, step),
+                           np.arange(-half - margin, half + margin + 1e-9, step), indexing="ij")
+        c, s = np.cos(yaw), np.sin(yaw)
+        xy = np.stack([bx + c * u.ravel() - s * v.ravel(), by + s * u.ravel() + c * v.ravel()], axis=1)
+        ix, iy, inside = occ.cells(xy)
+        mask = np.zeros(occ.explored.shape, dtype=bool)
+        mask[ix[inside], iy[inside]] = True
+        return mask
+
+    def _near(self, base_pose: tuple[float, float, float], radius: float) -> np.ndarray:
+        occ = self.occupancy
+        cfg = occ.config
+        nx, ny = occ.explored.shape
+        x0, y0 = cfg.bounds[0], cfg.bounds[1]
+        i = (np.arange(nx) + 0.5) * cfg.cell_size + x0
+        j = (np.arange(ny) + 0.5) * cfg.cell_size + y0
+        return (i[:, None] - base_pose[0]) ** 2 + (j[None, :] - base_pose[1]) ** 2 <= radius ** 2
+
+    def frontiers(self, min_cells: int = 6) -> list[np.ndarray]:
+        """Centres (x, y) of frontier clusters: free explored cells next to unexplored ones."""
+        occ = self.occupancy
+        free = occ.free
+        unknown = ~occ.explored
+        edge = free & ndimage.binary_dilation(unknown, structure=np.ones((3, 3), bool))
+        labels, n = ndimage.label(edge, structure=np.ones((3, 3), bool))
+        out = []
+        for k in range(1, n + 1):
+            cells = np.argwhere(labels == k)
+            if len(cells) >= min_cells:
+                ix, iy = cells.mean(axis=0)
+                out.append(occ.cell_centre(int(round(ix)), int(round(iy))))
+        return out
