@@ -68,11 +68,17 @@ def look_at(ctx: SkillContext, point: np.ndarray, queries: Sequence[str]):
 
 
 def stow_arm(ctx: SkillContext, holding: bool = False) -> None:
-    """Arm in, wrist over the base; the lift stays high enough for a held object to clear furniture."""
+    """Arm in for driving. Empty-handed the wrist folds over the base; holding something, the
+    wrist stays as it is (the object hangs clear beside the base) and the lift goes high enough
+    for the object to pass over furniture."""
     joints = ctx.robot.proprioception().joints
     lift = max(joints.lift, 0.9) if holding else max(joints.lift, 0.35)
     ctx.robot.step(RobotCommand(lift=lift), duration=0.1)
     _wait(ctx, lambda j: abs(j.lift - lift) < 0.01, 6.0)
+    if holding:
+        ctx.robot.step(RobotCommand(arm=0.0), duration=0.1)
+        _wait(ctx, lambda j: j.arm < 0.01, 6.0)
+        return
     ctx.robot.step(RobotCommand(**STOW_ARM), duration=0.1)
     _wait(ctx, lambda j: j.arm < 0.01 and abs(j.wrist_yaw - STOW_ARM["wrist_yaw"]) < 0.05, 6.0)
 

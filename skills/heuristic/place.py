@@ -1,0 +1,178 @@
+"""place_on(Y): put the held object down on free, flat space of surface Y.
+
+Y's mask, deprojected, gives its horizontal levels (a table has one, a shelf
+several): heights where many points gather. On the chosen level, free space is
+where the level's points are and no other point rises above them; the spot
+nearest to the arm's comfortable reach is chosen. The arm lowers the object
+from above, opens, and rises again.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, replace
+
+import numpy as np
+from scipy import ndimage
+
+from perception.pointcloud import PointCloud, deproject, voxelize
+from skills.base import SkillContext, SkillFailure, SkillResult, timed_run
+from skills.heuristic.common import look_at, stow_arm
+from skills.heuristic.grasping import solve_downward
+from skills.heuristic.pick import move_base_to
+from worlds.control import GRIPPER_CLOSED, GRIPPER_OPEN, RobotCommand
+
+
+@dataclass(frozen=True)
+class PlaceConfig:
+    """cell: resolution (m) of the free-space raster; footprint: radius (m) kept free around the
+    spot; edge_margin: distance (m) kept from the level's edge; release_height: gap (m) between the
+    object's bottom and the surface when the fingers open; reach: preferred distance (m) of the
+    spot from the base axle along the arm."""
+
+    cell: float = 0.02
+    footprint: float = 0.06
+    edge_margin: float = 0.05
+    release_height: float = 0.015
+    reach: float = 0.55
+    max_level_height: float = 1.1
+
+    def __post_init__(self) -> None:
+        if min(self.cell, self.footprint, self.reach) <= 0 or self.edge_margin < 0:
+            raise ValueError("place sizes must be positive")
+
+
+def surface_levels(points: np.ndarray, min_share: float = 0.08) -> list[float]:
+    """Heights (m) of the horizontal levels in a surface's points, highest first."""
+    if len(points) == 0:
+        return []
+    z = points[:, 2]
+    bins = np.arange(z.min() - 0.01, z.max() + 0.02, 0.01)
+    counts, edges = np.histogram(z, bins=bins)
+    threshold = max(10, min_share * counts.max())
+    levels = []
+    for i in np.argsort(-counts):
+        if counts[i] < threshold:
+            break
+        centre = 0.5 * (edges[i] + edges[i + 1])
+        if all(abs(centre - level) > 0.05 for level in levels):
+            levels.append(float(centre))
+    refined = []
+    for level in levels:
+        near = z[np.abs(z - level) < 0.015]
+        refined.append(float(np.median(near)))
+    return sorted(refined, reverse=True)
+
+
+def free_spots(level_points: np.ndarray, obstacles: np.ndarray, height: float, config: PlaceConfig
+               ) -> np.ndarray:
+    """Centres (x, y) of raster cells on a level with room for the object."""
+    xy = level_points[:, :2]
+    lo = xy.min(axis=0) - config.cell
+    shape = tuple(np.ceil((xy.max(axis=0) + config.cell - lo) / config.cell).astype(int) + 1)
+    support = np.zeros(shape, dtype=bool)
+    idx = np.floor((xy - lo) / config.cell).astype(int)
+    support[idx[:, 0], idx[:, 1]] = True
+    support = ndimage.binary_closing(support, iterations=2)
+    blocked = np.zeros(shape, dtype=bool)
+    above = obstacles[(obstacles[:, 2] > height + 0.015) & (obstacles[:, 2] < height + 0.35)]
+    if len(above):
+        oi = np.floor((above[:, :2] - lo) / config.cell).astype(int)
+        keep = (oi[:, 0] >= 0) & (oi[:, 0] < shape[0]) & (oi[:, 1] >= 0) & (oi[:, 1] < shape[1])
+        blocked[oi[keep, 0], oi[keep, 1]] = True
+    inside = ndimage.distance_transform_edt(support) * config.cell > config.edge_margin + config.footprint
+    clear = ndimage.distance_transform_edt(~blocked) * config.cell > config.footprint
+    cells = np.argwhere(inside & clear)
+    return lo + (cells + 0.5) * config.cell
+
+
+class PlaceOnSkill:
+    verb = "place_on"
+
+    def __init__(self, config: PlaceConfig | None = None) -> None:
+        self.config = config or PlaceConfig()
+
+    def run(self, ctx: SkillContext, argument: str) -> SkillResult:
+        return timed_run(self.verb, argument, ctx, lambda: self._run(ctx, argument))
+
+    def _run(self, ctx: SkillContext, surface: str) -> dict:
+        if ctx.state.held is None:
+            raise SkillFailure("nothing held: pick something up first")
+        spot, height, scene = self._find_spot(ctx, surface)
+        joints = ctx.robot.proprioception().joints
+        target_z = height + ctx.state.held_drop + self.config.release_height
+        closing = self._current_closing(ctx)
+        solution = solve_downward(ctx.ik, np.array([spot[0], spot[1], target_z]), closing, joints)
+        if not solution.success:
+            raise SkillFailure(f"unreachable: no arm pose puts the object down there ({solution.reason})")
+        target = replace(solution.state, gripper=joints.gripper)
+        above = ctx.ik.solve(_shifted(ctx, target, 0.1), target)
+        if not above.success:
+            raise SkillFailure(f"unreachable: no arm pose above the spot ({above.reason})")
+        move_base_to(ctx, target.base)
+        approach = ctx.arm.move_to(above.state, _obstacles(ctx, scene, spot), gripper=GRIPPER_CLOSED)
+        if not approach.success:
+            raise SkillFailure(f"unreachable: {approach.reason}")
+        if not ctx.arm.move_to(target, None, gripper=GRIPPER_CLOSED).success:
+            raise SkillFailure("blocked: could not lower the object onto the surface")
+        ctx.robot.step(RobotCommand(gripper=GRIPPER_OPEN), duration=1.2)
+        held = ctx.state.held
+        ctx.state.held = None
+        raised = replace(ctx.robot.proprioception().joints, lift=min(1.1, target.lift + 0.12))
+        ctx.arm.move_to(raised, None, gripper=GRIPPER_OPEN)
+        stow_arm(ctx)
+        return {"placed": held, "spot": [float(spot[0]), float(spot[1]), float(height)]}
+
+    def _find_spot(self, ctx: SkillContext, surface: str) -> tuple[np.ndarray, float, np.ndarray]:
+        """A free spot on the surface, its height, and the rest of the scene's points."""
+        guess = ctx.state.target_position if ctx.state.target == surface else None
+        if guess is None:
+            mapped = ctx.world_model.instances.nearest(surface, np.array(ctx.robot.proprioception().base_pose[:2]))
+            if mapped is None:
+                raise SkillFailure(f"not found: {surface!r} has not been seen; goto it first")
+            guess = mapped.position
+        obs, detections = look_at(ctx, guess, [surface])
+        detections = [d for d in detections if d.centroid is not None]
+        if not detections:
+            raise SkillFailure(f"not found: {surface!r} is not visible from here")
+        mask = np.zeros(obs.head.shape, dtype=bool)
+        for d in detections:
+            if np.linalg.norm(d.centroid[:2] - guess[:2]) < 1.0:
+                mask |= d.mask
+        points = deproject(obs.head, mask=mask, max_range=3.0).xyz.astype(float)
+        scene = deproject(obs.head, mask=~mask, max_range=3.0).xyz.astype(float)
+        base = np.array(obs.proprio.base_pose)
+        arm_dir = np.array([math.cos(base[2] - math.pi / 2), math.sin(base[2] - math.pi / 2)])
+        preferred = base[:2] + self.config.reach * arm_dir
+        for height in surface_levels(points):
+            if height > self.config.max_level_height:
+                continue
+            level = points[np.abs(points[:, 2] - height) < 0.015]
+            if len(level) < 30:
+                continue
+            spots = free_spots(level, np.concatenate([scene, points]), height, self.config)
+            if len(spots):
+                best = spots[np.argmin(np.linalg.norm(spots - preferred, axis=1))]
+                return best, height, scene
+        raise SkillFailure(f"no room: no free flat space found on {surface!r}")
+
+    def _current_closing(self, ctx: SkillContext) -> np.ndarray:
+        frames = ctx.ik.kin.frame_poses(ctx.robot.proprioception().joints,
+                                        ("link_gripper_fingertip_left", "link_gripper_fingertip_right"))
+        axis = frames["link_gripper_fingertip_left"][:2, 3] - frames["link_gripper_fingertip_right"][:2, 3]
+        return axis / max(np.linalg.norm(axis), 1e-9)
+
+
+def _obstacles(ctx: SkillContext, scene: np.ndarray, spot: np.ndarray) -> np.ndarray:
+    """The scene at 2 cm, without the robot's own points and the column above the spot."""
+    sparse = voxelize(PointCloud(scene, np.zeros_like(scene, dtype=np.uint8), "odom"), 0.02,
+                      backend="numpy").xyz.astype(float)
+    own = ctx.world_model.occupancy.self_mask(sparse, ctx.robot.proprioception().joints)
+    far = np.linalg.norm(sparse[:, :2] - spot[:2], axis=1) > 0.12
+    return sparse[~own & far]
+
+
+def _shifted(ctx: SkillContext, state, dz: float) -> np.ndarray:
+    pose = ctx.ik.forward(state)
+    pose[2, 3] += dz
+    return pose
