@@ -87,6 +87,19 @@ class WorldModel:
         j = (np.arange(ny) + 0.5) * cfg.cell_size + y0
         return (i[:, None] - base_pose[0]) ** 2 + (j[None, :] - base_pose[1]) ** 2 <= radius ** 2
 
+    def best_instance(self, category: str, near: np.ndarray | None = None):
+        """The mapped instance of ``category`` most likely real: seen in the most frames (a false
+        detection rarely repeats), ties going to the one nearest ``near``; None if never seen."""
+        found = self.instances.instances(category)
+        if not found:
+            return None
+        most = max(i.observations for i in found)
+        best = [i for i in found if i.observations == most]
+        if near is None:
+            return best[0]
+        p = np.asarray(near, dtype=float)[:2]
+        return min(best, key=lambda i: float(np.linalg.norm(i.position[:2] - p)))
+
     def frontiers(self, min_cells: int = 6) -> list[np.ndarray]:
         """Centres (x, y) of frontier clusters: free explored cells next to unexplored ones."""
         occ = self.occupancy

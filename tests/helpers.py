@@ -52,25 +52,16 @@ def push_joint(world: World, joint_name: str, effort: float, seconds: float) -> 
         d.qfrc_applied[dof] = 0.0
 
 
-def ground_truth_grid(world: World, resolution: float = 0.05):
+def ground_truth_grid(world: World):
     """Occupancy from the apartment's own description (walls and furniture footprints).
 
     For testing planners and followers apart from perception; skills build their maps from depth.
     """
     from skills.motion.base_planner import GridMap
-    from worlds.apartment.geometry import footprint_rect
+    from worlds.apartment.generator import GRID_CELL, furniture_occupancy
 
-    apt = world.apartment
-    b = apt.layout.bounds
-    nx, ny = int(np.ceil(b.width / resolution)), int(np.ceil(b.depth / resolution))
-    blocked = np.zeros((nx, ny), dtype=bool)
-    rects = [w.footprint for w in apt.layout.walls]
-    rects += [footprint_rect(f.pose, f.size[0], f.size[1]) for f in apt.furniture]
-    for r in rects:
-        i0, i1 = int((r.x0 - b.x0) / resolution), int(np.ceil((r.x1 - b.x0) / resolution))
-        j0, j1 = int((r.y0 - b.y0) / resolution), int(np.ceil((r.y1 - b.y0) / resolution))
-        blocked[max(i0, 0):i1, max(j0, 0):j1] = True
-    return GridMap(blocked, (b.x0, b.y0), resolution)
+    b = world.apartment.layout.bounds
+    return GridMap(furniture_occupancy(world.apartment, GRID_CELL), (b.x0, b.y0), GRID_CELL)
 
 
 def place_on_floor_ahead(world: World, placements: dict[str, tuple[float, float]], settle: float = 0.3) -> None:

@@ -51,7 +51,7 @@ class GotoSkill:
         visited = 0
         tried: list[np.ndarray] = []
         while True:
-            found = ctx.world_model.instances.nearest(target, np.array(ctx.robot.proprioception().base_pose[:2]))
+            found = ctx.world_model.best_instance(target, np.array(ctx.robot.proprioception().base_pose[:2]))
             if found is not None:
                 return self._approach(ctx, target, found.position)
             if visited >= self.config.max_frontiers:
@@ -109,7 +109,7 @@ class GotoSkill:
                 raise SkillFailure(f"unreachable: no free floor to stand at near {target!r}")
             drive_to(ctx, closer, self.config.navigation, [target])
             look_around(ctx, [target])
-            refined = ctx.world_model.instances.nearest(target, position)
+            refined = ctx.world_model.best_instance(target, position)
             position = refined.position if refined is not None else position
         else:
             raise SkillFailure(f"unreachable: no free floor to stand at near {target!r}")

@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from skills.motion.ik import StretchIK
+from skills.motion.ik import IKConfig, StretchIK
 from worlds.kinematics import JointState
 
 # link_grasp_center sits 13 mm beyond the fingertip pads' centres along the gripper's axis.
@@ -47,8 +47,14 @@ class GraspPlan:
     rim: bool
 
 
-def plan_top_down(points: np.ndarray, robot_xy: np.ndarray, config: GraspConfig | None = None) -> GraspPlan:
-    """A top-down grasp for an object seen as ``points`` (N x 3, odometry frame)."""
+def plan_top_down(points: np.ndarray, robot_xy: np.ndarray, config: GraspConfig | None = None,
+                  round_closing: np.ndarray | None = None) -> GraspPlan:
+    """A top-down grasp for an object seen as ``points`` (N x 3, odometry frame).
+
+    Elongated objects are pinched across their narrow side; round ones (footprint axes within
+    a factor 1.5) along ``round_closing`` when given (the base's heading, so the open fingers
+    can also slide in sideways, across the arm).
+    """
     config = config or GraspConfig()
     if len(points) < 10:
         raise ValueError(f"too few object points ({len(points)}) to plan a grasp")
@@ -60,6 +66,8 @@ def plan_top_down(points: np.ndarray, robot_xy: np.ndarray, config: GraspConfig 
     cov = np.cov((xy - centre).T) if len(xy) > 2 else np.eye(2)
     evals, evecs = np.linalg.eigh(cov)
     minor = evecs[:, 0]
+    if round_closing is not None and evals[1] < 1.5 ** 2 * max(evals[0], 1e-12):
+        minor = np.asarray(round_closing, dtype=float) / np.linalg.norm(round_closing)
     extent = np.percentile((xy - centre) @ minor, [3, 97])
     width = float(extent[1] - extent[0])
     pinch = max(bottom + config.min_height, top - config.pinch_depth)
@@ -97,9 +105,12 @@ def downward_targets(ik: StretchIK, position: np.ndarray, closing: np.ndarray) -
     return targets
 
 
-def solve_downward(ik: StretchIK, position: np.ndarray, closing: np.ndarray, start: JointState):
-    """The IK solution for a downward grasp that moves the base least, or the best failure."""
-    results = [ik.solve(t, start) for t in downward_targets(ik, position, closing)]
+def solve_downward(ik: StretchIK, position: np.ndarray, closing: np.ndarray, start: JointState,
+                   config: IKConfig | None = None):
+    """The IK solution for a downward grasp that moves the base least, or the best failure.
+    ``config`` overrides the solver's limits (e.g. how far the base may move)."""
+    solver = ik if config is None else StretchIK(config, ik.kin)
+    results = [solver.solve(t, start) for t in downward_targets(ik, position, closing)]
     good = [r for r in results if r.success]
     if not good:
         return min(results, key=lambda r: r.position_error)

@@ -20,8 +20,12 @@ from skills.heuristic.common import look_at, stow_arm
 from skills.heuristic.grasping import GraspConfig, GraspPlan, plan_top_down, solve_downward
 from skills.motion.base_planner import BasePath, BasePlanner
 from skills.motion.follower import PathFollower
+from skills.motion.ik import IKConfig
 from worlds.control import GRIPPER_CLOSED, GRIPPER_OPEN, RobotCommand
 from worlds.kinematics import JointState
+
+# Small base corrections only: the standoff already put the object in reach.
+PICK_IK = IKConfig(base_forward_limit=0.15, base_yaw_limit=0.35)
 
 
 @dataclass(frozen=True)
@@ -44,7 +48,7 @@ def locate(ctx: SkillContext, name: str):
     """Look at the object's believed position; return (its points, the scene's other points)."""
     guess = ctx.state.target_position if ctx.state.target == name else None
     if guess is None:
-        mapped = ctx.world_model.instances.nearest(name, np.array(ctx.robot.proprioception().base_pose[:2]))
+        mapped = ctx.world_model.best_instance(name, np.array(ctx.robot.proprioception().base_pose[:2]))
         if mapped is None:
             raise SkillFailure(f"not found: {name!r} has not been seen; goto it first")
         guess = mapped.position
@@ -85,17 +89,15 @@ def grasp_from_above(ctx: SkillContext, name: str, points: np.ndarray, obstacles
                      config: PickConfig) -> dict:
     """Approach, descend, close and lift; raises SkillFailure with a reason on any failure."""
     joints = ctx.robot.proprioception().joints
-    grasp: GraspPlan = plan_top_down(points, np.array(joints.base[:2]), config.grasp)
-    solution = solve_downward(ctx.ik, grasp.position, grasp.closing, joints)
+    heading = np.array([math.cos(joints.base[2]), math.sin(joints.base[2])])
+    grasp: GraspPlan = plan_top_down(points, np.array(joints.base[:2]), config.grasp, round_closing=heading)
+    solution = solve_downward(ctx.ik, grasp.position, grasp.closing, joints, PICK_IK)
     if not solution.success:
         raise SkillFailure(f"unreachable: no arm pose reaches the grasp ({solution.reason})")
     target: JointState = solution.state
-    above = ctx.ik.solve(_raised(ctx, target, config.grasp.approach_height), target)
-    if not above.success:
-        raise SkillFailure(f"unreachable: no arm pose above the grasp ({above.reason})")
     move_base_to(ctx, target.base)
     near = np.linalg.norm(obstacles[:, :2] - grasp.position[:2], axis=1) > config.object_clearance
-    approach = ctx.arm.move_to(above.state, obstacles[near], gripper=GRIPPER_OPEN)
+    approach = ctx.arm.move_to(pre_grasp(ctx, target, config), obstacles[near], gripper=GRIPPER_OPEN)
     if not approach.success:
         raise SkillFailure(f"unreachable: {approach.reason}")
     descend = ctx.arm.move_to(target, None, gripper=GRIPPER_OPEN)
@@ -114,10 +116,16 @@ def grasp_from_above(ctx: SkillContext, name: str, points: np.ndarray, obstacles
     return {"grasp": [float(v) for v in grasp.position], "rim": grasp.rim, "finger_gap": width}
 
 
-def _raised(ctx: SkillContext, state: JointState, height: float) -> np.ndarray:
-    pose = ctx.ik.forward(state)
-    pose[2, 3] += height
-    return pose
+def pre_grasp(ctx: SkillContext, target: JointState, config: PickConfig) -> JointState:
+    """Where the gripper waits before the final move: above the grasp if the lift reaches that
+    high, else level with it and pulled back along the arm (near the lift's top, e.g. on a
+    kitchen counter, there is no room above)."""
+    pose = ctx.ik.forward(target)
+    pose[2, 3] += config.grasp.approach_height
+    above = ctx.ik.solve(pose, target)
+    if above.success and abs(above.state.base[2] - target.base[2]) < 1e-3:
+        return above.state
+    return replace(target, arm=max(0.0, target.arm - config.grasp.approach_height))
 
 
 class PickUpSkill:

@@ -19,7 +19,7 @@ from perception.pointcloud import PointCloud, deproject, voxelize
 from skills.base import SkillContext, SkillFailure, SkillResult, timed_run
 from skills.heuristic.common import look_at, stow_arm
 from skills.heuristic.grasping import solve_downward
-from skills.heuristic.pick import move_base_to
+from skills.heuristic.pick import PICK_IK, move_base_to
 from worlds.control import GRIPPER_CLOSED, GRIPPER_OPEN, RobotCommand
 
 
@@ -102,7 +102,7 @@ class PlaceOnSkill:
         joints = ctx.robot.proprioception().joints
         target_z = height + ctx.state.held_drop + self.config.release_height
         closing = self._current_closing(ctx)
-        solution = solve_downward(ctx.ik, np.array([spot[0], spot[1], target_z]), closing, joints)
+        solution = solve_downward(ctx.ik, np.array([spot[0], spot[1], target_z]), closing, joints, PICK_IK)
         if not solution.success:
             raise SkillFailure(f"unreachable: no arm pose puts the object down there ({solution.reason})")
         target = replace(solution.state, gripper=joints.gripper)
@@ -127,7 +127,7 @@ class PlaceOnSkill:
         """A free spot on the surface, its height, and the rest of the scene's points."""
         guess = ctx.state.target_position if ctx.state.target == surface else None
         if guess is None:
-            mapped = ctx.world_model.instances.nearest(surface, np.array(ctx.robot.proprioception().base_pose[:2]))
+            mapped = ctx.world_model.best_instance(surface, np.array(ctx.robot.proprioception().base_pose[:2]))
             if mapped is None:
                 raise SkillFailure(f"not found: {surface!r} has not been seen; goto it first")
             guess = mapped.position

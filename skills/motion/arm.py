@@ -25,9 +25,9 @@ ARM_JOINTS = ("lift", "arm", "wrist_yaw", "wrist_pitch", "wrist_roll")
 
 # Spheres (frame, offset in that frame, radius) approximating the moving parts.
 _SPHERES = (
-    ("link_grasp_center", (0.0, 0.0, 0.0), 0.025),
-    ("link_gripper_fingertip_left", (0.0, 0.0, 0.0), 0.02),
-    ("link_gripper_fingertip_right", (0.0, 0.0, 0.0), 0.02),
+    ("link_grasp_center", (0.0, 0.0, 0.0), 0.015),
+    ("link_gripper_fingertip_left", (0.0, 0.0, 0.0), 0.018),
+    ("link_gripper_fingertip_right", (0.0, 0.0, 0.0), 0.018),
     ("link_gripper_s3_body", (0.0, 0.0, 0.05), 0.045),
     ("link_wrist_pitch", (0.0, 0.0, 0.0), 0.04),
     ("link_wrist_yaw", (0.0, 0.0, 0.0), 0.035),
@@ -41,7 +41,7 @@ class ArmMotionConfig:
     between the arm's spheres and obstacle points; settle: seconds allowed per metre/radian moved."""
 
     step: float = 0.02
-    clearance: float = 0.01
+    clearance: float = 0.005
     timeout_per_unit: float = 6.0
     min_timeout: float = 1.5
 

@@ -27,11 +27,13 @@ ARM_SIDE = -math.pi / 2
 
 @dataclass(frozen=True)
 class StandoffConfig:
-    """distance: from p to the base's axle (m); directions: candidates around p; reach tolerance."""
+    """distance: from p to the base's axle (m), where a top-down grasp reaches comfortably (the arm
+    reaches 0.15-0.68 m out pointing down); directions: candidates tried around p; extra_distances:
+    offsets tried when no direction fits at ``distance``."""
 
-    distance: float = 0.62
+    distance: float = 0.55
     directions: int = 24
-    extra_distances: tuple[float, ...] = (0.0, 0.08, -0.06, 0.16)
+    extra_distances: tuple[float, ...] = (0.0, -0.05, 0.05, -0.1, 0.1)
 
     def __post_init__(self) -> None:
         if self.distance <= 0 or self.directions < 4:

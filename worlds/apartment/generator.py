@@ -243,22 +243,36 @@ def _sample_furniture(p: _Placer) -> list[tuple[str, fur.FurnitureKind, str, Pos
     return placed
 
 
-def _occupancy(layout: Layout, rects: list[Rect]) -> tuple[np.ndarray, Rect]:
-    """Boolean grid (True = blocked) over the apartment, obstacles inflated by the robot radius."""
+def rasterize(layout: Layout, rects: list[Rect], cell: float = GRID_CELL) -> np.ndarray:
+    """Boolean grid (True = blocked) over ``layout.bounds``: the walls and the given footprints.
+
+    Index [i, j] covers x in bounds.x0 + [i, i+1) * cell, likewise y.
+    """
     b = layout.bounds
-    nx = int(math.ceil(b.width / GRID_CELL))
-    ny = int(math.ceil(b.depth / GRID_CELL))
+    nx = int(math.ceil(b.width / cell))
+    ny = int(math.ceil(b.depth / cell))
     grid = np.zeros((nx, ny), dtype=bool)
     for r in [w.footprint for w in layout.walls] + rects:
-        i0 = max(0, int((r.x0 - b.x0) / GRID_CELL))
-        i1 = min(nx, int(math.ceil((r.x1 - b.x0) / GRID_CELL)))
-        j0 = max(0, int((r.y0 - b.y0) / GRID_CELL))
-        j1 = min(ny, int(math.ceil((r.y1 - b.y0) / GRID_CELL)))
+        i0 = max(0, int((r.x0 - b.x0) / cell))
+        i1 = min(nx, int(math.ceil((r.x1 - b.x0) / cell)))
+        j0 = max(0, int((r.y0 - b.y0) / cell))
+        j1 = min(ny, int(math.ceil((r.y1 - b.y0) / cell)))
         grid[i0:i1, j0:j1] = True
+    return grid
+
+
+def furniture_occupancy(apartment: ApartmentInfo, cell: float = GRID_CELL) -> np.ndarray:
+    """The apartment's walls and furniture footprints on a grid over its bounds (see `rasterize`)."""
+    rects = [footprint_rect(f.pose, f.size[0], f.size[1]) for f in apartment.furniture]
+    return rasterize(apartment.layout, rects, cell)
+
+
+def _occupancy(layout: Layout, rects: list[Rect]) -> tuple[np.ndarray, Rect]:
+    """Blocked cells with obstacles inflated by the robot radius."""
     k = int(math.ceil(ROBOT_RADIUS / GRID_CELL))
     yy, xx = np.mgrid[-k:k + 1, -k:k + 1]
     disk = xx ** 2 + yy ** 2 <= k ** 2
-    return ndimage.binary_dilation(grid, structure=disk), b
+    return ndimage.binary_dilation(rasterize(layout, rects), structure=disk), layout.bounds
 
 
 def _cell(b: Rect, x: float, y: float) -> tuple[int, int]:
