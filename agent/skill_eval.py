@@ -130,6 +130,7 @@ def run_episode(config: SkillEvalConfig, seed: int) -> EpisodeRecord:
         world_seed = seed * 1000 + attempt
         world = make(seed=world_seed, split=config.split, render_gripper_camera=False)
         with world:
+            world.step(duration=1.0)
             rng = np.random.default_rng(world_seed)
             truth = world.ground_truth()
             if config.skill == "take_from_human":

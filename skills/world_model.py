@@ -26,6 +26,11 @@ class WorldModel:
     detector: SegmentationDetector
     occupancy: OccupancyMap = field(default_factory=lambda: OccupancyMap(OccupancyConfig()))
     instances: InstanceMap = field(default_factory=InstanceMap)
+    rejected: set[int] = field(default_factory=set)
+
+    def reject(self, instance_id: int) -> None:
+        """Forget an instance a closer look did not confirm (a false detection)."""
+        self.rejected.add(instance_id)
 
     def update(self, obs: Observation, queries: Sequence[str] = ()) -> list[Detection]:
         """Add a head frame to the maps; detections of ``queries`` go into the instance map."""
@@ -90,7 +95,7 @@ class WorldModel:
     def best_instance(self, category: str, near: np.ndarray | None = None):
         """The mapped instance of ``category`` most likely real: seen in the most frames (a false
         detection rarely repeats), ties going to the one nearest ``near``; None if never seen."""
-        found = self.instances.instances(category)
+        found = [i for i in self.instances.instances(category) if i.id not in self.rejected]
         if not found:
             return None
         most = max(i.observations for i in found)
@@ -100,7 +105,7 @@ class WorldModel:
         p = np.asarray(near, dtype=float)[:2]
         return min(best, key=lambda i: float(np.linalg.norm(i.position[:2] - p)))
 
-    def frontiers(self, min_cells: int = 6) -> list[np.ndarray]:
+    def frontiers(self, min_cells: int = 8) -> list[np.ndarray]:
         """Centres (x, y) of frontier clusters: free explored cells next to unexplored ones."""
         occ = self.occupancy
         free = occ.free

@@ -35,6 +35,7 @@ from worlds.stretch import (
 
 START_POSES = ("stow", "home")
 MAX_SPEED = 50.0
+BASE_HOLD_GAIN = 10.0
 
 
 @dataclass(frozen=True)
@@ -107,7 +108,8 @@ class World:
         self._joint_act = np.array([getattr(self._act, name) for name in JOINT_NAMES])
         ranges = self.model.actuator_ctrlrange[self._joint_act]
         self._controller = JointController(config.limits, ranges[:, 0].copy(), ranges[:, 1].copy())
-        self._yaw_adr = self._joint_qpos["base_yaw"]
+        self._base_adr = np.array([self._joint_qpos[j] for j in ("base_x", "base_y", "base_yaw")])
+        self._base_hold: np.ndarray | None = None
         self._base_act = np.array([self._act.base_x, self._act.base_y, self._act.base_yaw])
         self._fault: str | None = None
         self.collision_steps = 0
@@ -129,6 +131,7 @@ class World:
         mujoco.mj_forward(self.model, self.data)
         self._controller.hold(self.data.ctrl[self._joint_act])
         self._fault = None
+        self._base_hold = None
         self.collision_steps = 0
         return self.observe()
 
@@ -164,8 +167,19 @@ class World:
         c = self._controller
         c.advance(dt)
         self.data.ctrl[self._joint_act] = c.setpoint
-        yaw = float(self.data.qpos[self._yaw_adr])
-        self.data.ctrl[self._base_act] = base_world_velocity(float(c.base_velocity[0]), float(c.base_velocity[1]), yaw)
+        pose = self.data.qpos[self._base_adr]
+        if np.any(c.base_velocity != 0.0) or np.any(c.base_goal != 0.0):
+            self._base_hold = None
+            self.data.ctrl[self._base_act] = base_world_velocity(float(c.base_velocity[0]),
+                                                                 float(c.base_velocity[1]), float(pose[2]))
+            return
+        # Standing still: the wheels hold the base where it stopped. Without this, the reaction to a
+        # fast arm motion would nudge the velocity-servoed planar base by centimetres.
+        if self._base_hold is None:
+            self._base_hold = pose.copy()
+        error = self._base_hold - pose
+        error[2] = _wrap(error[2])
+        self.data.ctrl[self._base_act] = np.clip(BASE_HOLD_GAIN * error, -0.05, 0.05)
 
     def _robot_hits_furniture(self) -> bool:
         geoms = self.data.contact.geom[: self.data.ncon]

@@ -67,6 +67,19 @@ def look_at(ctx: SkillContext, point: np.ndarray, queries: Sequence[str]):
     return obs, ctx.world_model.update(obs, queries)
 
 
+def find_in_view(ctx: SkillContext, name: str, guess: np.ndarray, radius: float = 0.5, tries: int = 3):
+    """Look toward ``guess`` (a little lower and higher on retries) until ``name`` is detected within
+    ``radius`` of it; returns the observation and those detections (empty if never seen)."""
+    obs = None
+    for dz in (0.0, -0.1, 0.1)[:tries]:
+        obs, detections = look_at(ctx, np.asarray(guess) + np.array([0.0, 0.0, dz]), [name])
+        near = [d for d in detections
+                if d.centroid is not None and np.linalg.norm(d.centroid[:2] - np.asarray(guess)[:2]) < radius]
+        if near:
+            return obs, near
+    return obs, []
+
+
 def stow_arm(ctx: SkillContext, holding: bool = False) -> None:
     """Arm in for driving. Empty-handed the wrist folds over the base; holding something, the
     wrist stays as it is (the object hangs clear beside the base) and the lift goes high enough

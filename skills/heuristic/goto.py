@@ -16,17 +16,19 @@ from dataclasses import dataclass
 import numpy as np
 
 from skills.base import SkillContext, SkillFailure, SkillResult, timed_run
-from skills.heuristic.common import NavigationConfig, drive_to, look_around, look_at, stow_arm
+from skills.heuristic.common import NavigationConfig, drive_to, find_in_view, look_around, stow_arm
 from skills.motion.base_planner import BasePlanner
-from skills.motion.standoff import StandoffConfig, choose_standoff
+from skills.motion.standoff import StandoffConfig, choose_standoff, in_reach
 
 
 @dataclass(frozen=True)
 class GotoConfig:
-    """max_frontiers: frontiers visited before giving up; standoff: distance and directions;
+    """max_frontiers: frontiers visited before giving up; confirm_radius: how near (m) a close look
+    must see X to its mapped position to confirm it; standoff: distance and directions;
     min_frontier_distance: frontiers closer than this (m) are not worth a drive."""
 
-    max_frontiers: int = 6
+    max_frontiers: int = 12
+    confirm_radius: float = 0.35
     standoff: StandoffConfig = StandoffConfig()
     navigation: NavigationConfig = NavigationConfig()
     min_frontier_distance: float = 0.8
@@ -53,7 +55,11 @@ class GotoSkill:
         while True:
             found = ctx.world_model.best_instance(target, np.array(ctx.robot.proprioception().base_pose[:2]))
             if found is not None:
-                return self._approach(ctx, target, found.position)
+                details = self._approach(ctx, target, found.position)
+                if details is not None:
+                    return details
+                ctx.world_model.reject(found.id)
+                continue
             if visited >= self.config.max_frontiers:
                 raise SkillFailure(f"not found: {target!r} not seen after exploring {visited} frontiers")
             goal = self._next_frontier(ctx, tried)
@@ -94,11 +100,15 @@ class GotoSkill:
         tried.append(frontier)
         return pose
 
-    def _approach(self, ctx: SkillContext, target: str, position: np.ndarray) -> dict:
+    def _approach(self, ctx: SkillContext, target: str, position: np.ndarray) -> dict | None:
         """Drive to a standoff at ``position``; if the floor around it is not mapped yet, first
-        drive as close as the map allows and look again."""
+        drive as close as the map allows and look again. None when the target is not there on
+        a close look (it was a false detection)."""
         for _ in range(3):
             pose_now = ctx.robot.proprioception().base_pose
+            if in_reach(pose_now, position):
+                choice = (pose_now, (0.0, 0.0))
+                break
             planner = BasePlanner(ctx.world_model.grid(pose_now), config=self.config.navigation.planner)
             choice = choose_standoff(planner, (float(position[0]), float(position[1])), pose_now,
                                      self.config.standoff)
@@ -114,14 +124,15 @@ class GotoSkill:
         else:
             raise SkillFailure(f"unreachable: no free floor to stand at near {target!r}")
         pose, direction = choice
-        drive_to(ctx, pose, self.config.navigation, [target])
-        _, detections = look_at(ctx, position, [target])
-        refined = ctx.world_model.instances.nearest(target, position)
-        final = refined.position if refined is not None else position
+        if pose != pose_now:
+            drive_to(ctx, pose, self.config.navigation, [target])
+        _, confirmed = find_in_view(ctx, target, position, radius=self.config.confirm_radius)
+        if not confirmed:
+            return None
+        final = np.mean([d.centroid for d in confirmed], axis=0)
         ctx.state.target = target
         ctx.state.target_position = np.array(final, dtype=float)
-        return {"standoff": pose, "direction": direction, "target_position": [float(v) for v in final],
-                "seen_at_standoff": bool(detections)}
+        return {"standoff": pose, "direction": direction, "target_position": [float(v) for v in final]}
 
 
 def _closest_reachable(planner: BasePlanner, point: np.ndarray, here) -> tuple[float, float, float] | None:

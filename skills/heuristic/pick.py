@@ -16,28 +16,47 @@ import numpy as np
 
 from perception.pointcloud import deproject, voxelize
 from skills.base import SkillContext, SkillFailure, SkillResult, timed_run
-from skills.heuristic.common import look_at, stow_arm
+from skills.heuristic.common import find_in_view, stow_arm
 from skills.heuristic.grasping import GraspConfig, GraspPlan, plan_top_down, solve_downward
 from skills.motion.base_planner import BasePath, BasePlanner
-from skills.motion.follower import PathFollower
+from skills.motion.follower import FollowerConfig, PathFollower
 from skills.motion.ik import IKConfig
 from worlds.control import GRIPPER_CLOSED, GRIPPER_OPEN, RobotCommand
 from worlds.kinematics import JointState
 
-# Small base corrections only: the standoff already put the object in reach.
+# Base adjustments before a grasp are small and must be precise.
+FINE_FOLLOWER = FollowerConfig(max_linear=0.1, max_angular=0.4, position_tolerance=0.008,
+                               heading_tolerance=math.radians(0.6))
+# First try to reach without moving the base; then allow small corrections.
+FIXED_BASE_IK = IKConfig(base_forward_limit=0.0, base_yaw_limit=0.0)
 PICK_IK = IKConfig(base_forward_limit=0.15, base_yaw_limit=0.35)
+
+
+def reach_down(ctx: SkillContext, position: np.ndarray, closing: np.ndarray) -> JointState:
+    """A joint state with the gripper pointing down at ``position``, the base moved there if it
+    must be (as little as possible); raises SkillFailure when neither works."""
+    joints = ctx.robot.proprioception().joints
+    fixed = solve_downward(ctx.ik, position, closing, joints, FIXED_BASE_IK)
+    if fixed.success:
+        return fixed.state
+    moved = solve_downward(ctx.ik, position, closing, joints, PICK_IK)
+    if not moved.success:
+        raise SkillFailure(f"unreachable: no arm pose reaches there ({moved.reason})")
+    move_base_to(ctx, moved.state.base)
+    return moved.state
 
 
 @dataclass(frozen=True)
 class PickConfig:
     """grasp: grasp geometry; lift: how far (m) to raise after closing; held_width: least finger gap
-    (m) that means something is held; obstacle_voxel: resolution (m) of the collision cloud."""
+    (m) that means something is held; obstacle_voxel: resolution (m) of the collision cloud.
+    The approach keeps clear of everything seen, the object included; only the final move onto
+    the grasp (straight down, or straight along the arm) goes unchecked."""
 
     grasp: GraspConfig = GraspConfig()
     lift: float = 0.15
     held_width: float = 0.004
     obstacle_voxel: float = 0.02
-    object_clearance: float = 0.07
 
     def __post_init__(self) -> None:
         if self.lift <= 0 or self.held_width < 0:
@@ -52,18 +71,13 @@ def locate(ctx: SkillContext, name: str):
         if mapped is None:
             raise SkillFailure(f"not found: {name!r} has not been seen; goto it first")
         guess = mapped.position
-    for attempt in range(3):
-        obs, detections = look_at(ctx, guess + np.array([0.0, 0.0, -0.05 * attempt]), [name])
-        with_depth = [d for d in detections if d.centroid is not None]
-        if with_depth:
-            best = min(with_depth, key=lambda d: float(np.linalg.norm(d.centroid - guess)))
-            if np.linalg.norm(best.centroid[:2] - guess[:2]) < 0.5:
-                break
-    else:
+    obs, near = find_in_view(ctx, name, guess)
+    if not near:
         raise SkillFailure(f"not found: {name!r} is not visible from here")
+    best = min(near, key=lambda d: float(np.linalg.norm(d.centroid - guess)))
     obj = deproject(obs.head, mask=best.mask, max_range=3.0).xyz.astype(float)
     scene = deproject(obs.head, mask=~best.mask, max_range=2.5)
-    scene_xyz = voxelize(scene, 0.02, backend="numpy").xyz.astype(float)
+    scene_xyz = voxelize(scene, PickConfig().obstacle_voxel, backend="numpy").xyz.astype(float)
     own = ctx.world_model.occupancy.self_mask(scene_xyz, obs.proprio.joints)
     return obj, scene_xyz[~own]
 
@@ -80,7 +94,7 @@ def move_base_to(ctx: SkillContext, pose: tuple[float, float, float]) -> None:
     problem = planner.executable(waypoints)
     if problem is not None:
         raise SkillFailure(f"unreachable: the base cannot shift into position ({problem})")
-    result = PathFollower(ctx.robot).follow(BasePath(waypoints))
+    result = PathFollower(ctx.robot, FINE_FOLLOWER).follow(BasePath(waypoints))
     if not result.reached:
         raise SkillFailure(f"blocked: base adjustment failed ({result.reason})")
 
@@ -91,13 +105,8 @@ def grasp_from_above(ctx: SkillContext, name: str, points: np.ndarray, obstacles
     joints = ctx.robot.proprioception().joints
     heading = np.array([math.cos(joints.base[2]), math.sin(joints.base[2])])
     grasp: GraspPlan = plan_top_down(points, np.array(joints.base[:2]), config.grasp, round_closing=heading)
-    solution = solve_downward(ctx.ik, grasp.position, grasp.closing, joints, PICK_IK)
-    if not solution.success:
-        raise SkillFailure(f"unreachable: no arm pose reaches the grasp ({solution.reason})")
-    target: JointState = solution.state
-    move_base_to(ctx, target.base)
-    near = np.linalg.norm(obstacles[:, :2] - grasp.position[:2], axis=1) > config.object_clearance
-    approach = ctx.arm.move_to(pre_grasp(ctx, target, config), obstacles[near], gripper=GRIPPER_OPEN)
+    target = reach_down(ctx, grasp.position, grasp.closing)
+    approach = ctx.arm.move_to(pre_grasp(target, config), np.concatenate([obstacles, points]), gripper=GRIPPER_OPEN)
     if not approach.success:
         raise SkillFailure(f"unreachable: {approach.reason}")
     descend = ctx.arm.move_to(target, None, gripper=GRIPPER_OPEN)
@@ -116,15 +125,16 @@ def grasp_from_above(ctx: SkillContext, name: str, points: np.ndarray, obstacles
     return {"grasp": [float(v) for v in grasp.position], "rim": grasp.rim, "finger_gap": width}
 
 
-def pre_grasp(ctx: SkillContext, target: JointState, config: PickConfig) -> JointState:
+LIFT_TOP = 1.09
+
+
+def pre_grasp(target: JointState, config: PickConfig) -> JointState:
     """Where the gripper waits before the final move: above the grasp if the lift reaches that
     high, else level with it and pulled back along the arm (near the lift's top, e.g. on a
     kitchen counter, there is no room above)."""
-    pose = ctx.ik.forward(target)
-    pose[2, 3] += config.grasp.approach_height
-    above = ctx.ik.solve(pose, target)
-    if above.success and abs(above.state.base[2] - target.base[2]) < 1e-3:
-        return above.state
+    # The lift moves the gripper straight up, so "above" is the grasp with the lift raised.
+    if target.lift + config.grasp.approach_height <= LIFT_TOP:
+        return replace(target, lift=target.lift + config.grasp.approach_height)
     return replace(target, arm=max(0.0, target.arm - config.grasp.approach_height))
 
 

@@ -17,9 +17,9 @@ from scipy import ndimage
 
 from perception.pointcloud import PointCloud, deproject, voxelize
 from skills.base import SkillContext, SkillFailure, SkillResult, timed_run
-from skills.heuristic.common import look_at, stow_arm
-from skills.heuristic.grasping import solve_downward
-from skills.heuristic.pick import PICK_IK, move_base_to
+from skills.heuristic.common import find_in_view, stow_arm
+from skills.heuristic.grasping import GraspConfig
+from skills.heuristic.pick import PickConfig, pre_grasp, reach_down
 from worlds.control import GRIPPER_CLOSED, GRIPPER_OPEN, RobotCommand
 
 
@@ -102,15 +102,9 @@ class PlaceOnSkill:
         joints = ctx.robot.proprioception().joints
         target_z = height + ctx.state.held_drop + self.config.release_height
         closing = self._current_closing(ctx)
-        solution = solve_downward(ctx.ik, np.array([spot[0], spot[1], target_z]), closing, joints, PICK_IK)
-        if not solution.success:
-            raise SkillFailure(f"unreachable: no arm pose puts the object down there ({solution.reason})")
-        target = replace(solution.state, gripper=joints.gripper)
-        above = ctx.ik.solve(_shifted(ctx, target, 0.1), target)
-        if not above.success:
-            raise SkillFailure(f"unreachable: no arm pose above the spot ({above.reason})")
-        move_base_to(ctx, target.base)
-        approach = ctx.arm.move_to(above.state, _obstacles(ctx, scene, spot), gripper=GRIPPER_CLOSED)
+        target = replace(reach_down(ctx, np.array([spot[0], spot[1], target_z]), closing), gripper=joints.gripper)
+        above = pre_grasp(target, PickConfig(grasp=GraspConfig(approach_height=0.1)))
+        approach = ctx.arm.move_to(above, _obstacles(ctx, scene, spot), gripper=GRIPPER_CLOSED)
         if not approach.success:
             raise SkillFailure(f"unreachable: {approach.reason}")
         if not ctx.arm.move_to(target, None, gripper=GRIPPER_CLOSED).success:
@@ -131,14 +125,12 @@ class PlaceOnSkill:
             if mapped is None:
                 raise SkillFailure(f"not found: {surface!r} has not been seen; goto it first")
             guess = mapped.position
-        obs, detections = look_at(ctx, guess, [surface])
-        detections = [d for d in detections if d.centroid is not None]
+        obs, detections = find_in_view(ctx, surface, guess, radius=1.0)
         if not detections:
             raise SkillFailure(f"not found: {surface!r} is not visible from here")
         mask = np.zeros(obs.head.shape, dtype=bool)
         for d in detections:
-            if np.linalg.norm(d.centroid[:2] - guess[:2]) < 1.0:
-                mask |= d.mask
+            mask |= d.mask
         points = deproject(obs.head, mask=mask, max_range=3.0).xyz.astype(float)
         scene = deproject(obs.head, mask=~mask, max_range=3.0).xyz.astype(float)
         base = np.array(obs.proprio.base_pose)
@@ -170,9 +162,3 @@ def _obstacles(ctx: SkillContext, scene: np.ndarray, spot: np.ndarray) -> np.nda
     own = ctx.world_model.occupancy.self_mask(sparse, ctx.robot.proprioception().joints)
     far = np.linalg.norm(sparse[:, :2] - spot[:2], axis=1) > 0.12
     return sparse[~own & far]
-
-
-def _shifted(ctx: SkillContext, state, dz: float) -> np.ndarray:
-    pose = ctx.ik.forward(state)
-    pose[2, 3] += dz
-    return pose

@@ -18,7 +18,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from skills.motion.follower import Robot
-from worlds.control import JOINT_TOLERANCES, RobotCommand
+from worlds.control import JOINT_TOLERANCES, ControlLimits, RobotCommand
 from worlds.kinematics import JointState, StretchKinematics
 
 ARM_JOINTS = ("lift", "arm", "wrist_yaw", "wrist_pitch", "wrist_roll")
@@ -35,13 +35,22 @@ _SPHERES = (
 )
 
 
+# The arm's tube, from where it leaves the lift to its tip, as a chain of spheres.
+_TUBE = ("link_arm_l4", "link_arm_l0")
+_TUBE_RADIUS = 0.04
+_TUBE_SPACING = 0.05
+
+
 @dataclass(frozen=True)
 class ArmMotionConfig:
-    """step: joint-space sampling (m for lift/arm, rad for the wrist); clearance: required gap (m)
-    between the arm's spheres and obstacle points; settle: seconds allowed per metre/radian moved."""
+    """step: joint-space sampling (m for lift/arm, rad for the wrist) for collision checks;
+    clearance: required gap (m) between the arm's spheres and obstacle points; waypoint_spacing:
+    how densely the checked path is commanded; timeout_per_unit, min_timeout: seconds allowed
+    per metre/radian moved, and at least."""
 
     step: float = 0.02
     clearance: float = 0.005
+    waypoint_spacing: float = 0.05
     timeout_per_unit: float = 6.0
     min_timeout: float = 1.5
 
@@ -69,16 +78,24 @@ class ArmMotion:
     """Plans and runs collision-checked arm motions for one robot."""
 
     def __init__(self, robot: Robot, config: ArmMotionConfig | None = None,
-                 kinematics: StretchKinematics | None = None) -> None:
+                 kinematics: StretchKinematics | None = None, limits: ControlLimits | None = None) -> None:
         self.robot = robot
         self.config = config or ArmMotionConfig()
         self.kin = kinematics or StretchKinematics()
+        self.limits = limits or ControlLimits()
 
     def spheres(self, state: JointState) -> tuple[np.ndarray, np.ndarray]:
-        """Centres (n, 3) and radii (n,) of the arm's bounding spheres in the odometry frame."""
-        frames = self.kin.frame_poses(state, tuple(dict.fromkeys(f for f, _, _ in _SPHERES)))
-        centres = np.array([frames[f][:3, :3] @ np.array(o) + frames[f][:3, 3] for f, o, _ in _SPHERES])
-        return centres, np.array([r for _, _, r in _SPHERES])
+        """Centres (n, 3) and radii (n,) of the arm's bounding spheres in the odometry frame:
+        the gripper and wrist, and the telescoping tube from the lift to the arm's tip."""
+        names = tuple(dict.fromkeys([f for f, _, _ in _SPHERES] + list(_TUBE)))
+        frames = self.kin.frame_poses(state, names)
+        centres = [frames[f][:3, :3] @ np.array(o) + frames[f][:3, 3] for f, o, _ in _SPHERES]
+        radii = [r for _, _, r in _SPHERES]
+        a, b = (frames[f][:3, 3] for f in _TUBE)
+        n = max(2, int(np.linalg.norm(b - a) / _TUBE_SPACING) + 1)
+        centres += [a + t * (b - a) for t in np.linspace(0.0, 1.0, n)]
+        radii += [_TUBE_RADIUS] * n
+        return np.array(centres), np.array(radii)
 
     def _orders(self, start: JointState, goal: JointState) -> dict[str, list[np.ndarray]]:
         a, b = _vector(start), _vector(goal)
@@ -124,10 +141,22 @@ class ArmMotion:
         if choice is None:
             return MotionResult(False, "no collision-free arm motion to the target")
         name, corners = choice
-        for corner in corners[1:]:
-            if not self._go(corner, gripper):
+        # Follow the checked path: the joints' speed limits differ, so commanding only the corners
+        # would let one joint run ahead of the others, off the path that was checked.
+        for p, q in zip(corners, corners[1:], strict=False):
+            n = max(1, int(np.max(np.abs(q - p)) / self.config.waypoint_spacing))
+            for t in np.linspace(0.0, 1.0, n + 1)[1:-1]:
+                self._send(p + t * (q - p), gripper)
+            if not self._go(q, gripper):
                 return MotionResult(False, "the arm did not reach its target (blocked or too slow)", name)
         return MotionResult(True, "", name)
+
+    def _send(self, target: np.ndarray, gripper: float | None) -> None:
+        """Command an intermediate point and give the slowest joint time to get there."""
+        now = _vector(self.robot.proprioception().joints)
+        command = RobotCommand(**{j: float(v) for j, v in zip(ARM_JOINTS, target, strict=True)}, gripper=gripper)
+        speeds = np.array([self.limits.joint_speed[j] for j in ARM_JOINTS])
+        self.robot.step(command, duration=max(0.02, float(np.max(np.abs(target - now) / speeds))))
 
     def _go(self, target: np.ndarray, gripper: float | None) -> bool:
         now = _vector(self.robot.proprioception().joints)

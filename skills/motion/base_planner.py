@@ -89,7 +89,7 @@ class PlannerConfig:
     max_step: longest motion (m) RRT-Connect tries in one extension."""
 
     margin: float = 0.05
-    solve_time: float = 3.0
+    solve_time: float = 5.0
     check_step: float = 0.05
     max_step: float = 0.8
     seed: int = 0

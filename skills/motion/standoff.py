@@ -69,3 +69,13 @@ def choose_standoff(planner: BasePlanner, p: tuple[float, float], robot_pose: Po
             if planner.can_reach(robot_pose, pose, region):
                 return pose, v
     return None
+
+
+def in_reach(pose: Pose, p, out_range: tuple[float, float] = (0.35, 0.65), along_limit: float = 0.25) -> bool:
+    """Whether point p is already where a standoff would put it: on the arm side, ``out_range``
+    metres out from the axle and within ``along_limit`` of it along the heading."""
+    x, y, yaw = pose
+    dx, dy = p[0] - x, p[1] - y
+    along = dx * math.cos(yaw) + dy * math.sin(yaw)
+    out = dx * math.sin(yaw) - dy * math.cos(yaw)
+    return out_range[0] <= out <= out_range[1] and abs(along) <= along_limit

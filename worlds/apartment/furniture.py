@@ -382,7 +382,8 @@ def build_kitchen_counter(body, name, size) -> Built:
 
 
 def build_person(body, name, size) -> Built:
-    """A standing mannequin with its right arm held out, palm up and cupped, at about 0.95 m.
+    """A standing mannequin with its right arm held out, palm up and cupped, at about 0.8 m
+    (offering or receiving at the height of a table top, within the robot's top-down reach).
 
     The hand is a palm plate with low finger and thumb rims, so an object handed over
     rests in it and an object placed in it can be taken.
@@ -401,7 +402,7 @@ def build_person(body, name, size) -> Built:
     add_capsule(body, f"{name}/left_arm", 0.045 * scale, 0.28 * scale, (0, 0.22 * scale, shoulder_z - 0.28 * scale),
                 st)
     # Right arm: upper arm down and slightly forward, forearm straight out in front.
-    hand_z = 0.95 * scale
+    hand_z = 0.8 * scale
     upper_top = (0.0, -0.22 * scale, shoulder_z)
     elbow = (0.12 * scale, -0.22 * scale, hand_z + 0.02)
     _segment(body, f"{name}/upper_arm", upper_top, elbow, 0.045 * scale, st)

@@ -1,0 +1,131 @@
+"""Heuristic skills: grasp and placement geometry, standoff poses, the registry, and short
+real episodes judged by the world's success checks."""
+
+import math
+
+import numpy as np
+import pytest
+
+from perception.detector import DetectorConfig, NoiseModel
+from skills.base import SkillFailure, SkillRegistry, timed_run
+from skills.context import context_for
+from skills.heuristic.goto import GotoSkill
+from skills.heuristic.grasping import GRASP_CENTER_BEYOND_PADS, plan_top_down
+from skills.heuristic.pick import PickUpSkill
+from skills.heuristic.place import PlaceConfig, PlaceOnSkill, free_spots, surface_levels
+from skills.motion.standoff import standoff_pose
+from worlds import World, WorldConfig, make
+from worlds import success as S
+from worlds.kinematics import GRASP_FRAME, JointState, StretchKinematics
+from worlds.testbeds import tabletop
+
+
+def box_points(centre, size, n=2000, seed=0):
+    rng = np.random.default_rng(seed)
+    return np.asarray(centre) + (rng.random((n, 3)) - 0.5) * np.asarray(size)
+
+
+def test_grasp_closes_across_the_narrow_side_at_the_top():
+    pts = box_points((1.0, 2.0, 0.55), (0.16, 0.05, 0.1))
+    plan = plan_top_down(pts, np.array([1.0, 1.0]))
+    assert abs(plan.closing[1]) > 0.99, "fingers close along y, the narrow side"
+    assert plan.position[:2] == pytest.approx([1.0, 2.0], abs=0.01)
+    assert plan.position[2] == pytest.approx(plan.top - 0.03 - GRASP_CENTER_BEYOND_PADS, abs=1e-9)
+    assert not plan.rim
+
+
+def test_wide_objects_are_taken_by_the_rim_nearest_the_robot():
+    pts = box_points((0.0, 0.0, 0.5), (0.2, 0.2, 0.06))
+    plan = plan_top_down(pts, np.array([0.0, -1.0]))
+    assert plan.rim
+    assert plan.position[1] < -0.07, "the rim on the robot's side"
+    assert abs(plan.closing[1]) > 0.99, "fingers pinch the wall radially"
+
+
+def test_too_few_points_is_an_error():
+    with pytest.raises(ValueError, match="too few"):
+        plan_top_down(np.zeros((3, 3)), np.zeros(2))
+
+
+def test_surface_levels_and_free_spots():
+    rng = np.random.default_rng(1)
+    low = np.column_stack([rng.uniform(0, 0.8, 3000), rng.uniform(0, 0.35, 3000), np.full(3000, 0.42)])
+    high = np.column_stack([rng.uniform(0, 0.8, 3000), rng.uniform(0, 0.35, 3000), np.full(3000, 0.78)])
+    levels = surface_levels(np.concatenate([low, high]))
+    assert levels == pytest.approx([0.78, 0.42], abs=0.005)
+    cup = box_points((0.2, 0.17, 0.83), (0.08, 0.08, 0.1))
+    spots = free_spots(high, cup, 0.78, PlaceConfig())
+    assert len(spots)
+    assert np.all(np.linalg.norm(spots - [0.2, 0.17], axis=1) > 0.04 + PlaceConfig().footprint)
+    assert spots[:, 0].min() > 0.05 and spots[:, 0].max() < 0.75, "keeps away from the edges"
+
+
+def test_standoff_puts_the_point_on_the_arm_side():
+    p, v, d = (2.0, 1.0), (0.0, 1.0), 0.55
+    x, y, yaw = standoff_pose(p, v, d)
+    assert (x, y) == pytest.approx((2.0, 0.45))
+    kin = StretchKinematics()
+    reach = kin.frame_pose(JointState((x, y, yaw), 0.5, 0.3, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0), GRASP_FRAME)[:3, 3]
+    direction = (reach[:2] - np.array([x, y])) / np.linalg.norm(reach[:2] - np.array([x, y]))
+    assert direction @ np.array(v) > 0.99, "the arm extends toward p"
+    with pytest.raises(ValueError):
+        standoff_pose(p, (0.0, 0.0), d)
+
+
+def test_registry_names_what_it_has():
+    registry = SkillRegistry([GotoSkill(), PickUpSkill()])
+    assert registry.verbs == ("goto", "pick_up")
+    with pytest.raises(KeyError, match="goto, pick_up"):
+        registry.get("juggle")
+
+
+def test_skill_failures_become_results_with_reasons():
+    class FakeRobot:
+        def proprioception(self):
+            class P:
+                time = 1.0
+            return P()
+
+    class Ctx:
+        robot = FakeRobot()
+
+    def body():
+        raise SkillFailure("not found: no unicorn", tried=3)
+
+    result = timed_run("goto", "unicorn", Ctx(), body)
+    assert not result.success and result.reason == "not found: no unicorn" and result.details == {"tried": 3}
+
+
+def test_pick_and_place_on_a_table_bench():
+    """goto, pick_up and place_on in a small room, with the detector's noise on."""
+    world = World(WorldConfig(render_gripper_camera=False), scene=tabletop("apple", (0.2, -0.7)))
+    with world:
+        world.step(duration=0.5)
+        ctx = context_for(world, DetectorConfig(seed=3))
+        truth = world.ground_truth()
+        start = truth.object_position("apple").copy()
+        assert GotoSkill().run(ctx, "apple").success
+        picked = PickUpSkill().run(ctx, "apple")
+        assert picked.success, picked.reason
+        assert S.object_held(truth, "apple")
+        assert GotoSkill().run(ctx, "table").success
+        placed = PlaceOnSkill().run(ctx, "table")
+        assert placed.success, placed.reason
+        world.step(duration=1.0)
+        assert S.object_on_surface(truth, "apple", "table")
+        assert world.collision_steps == 0
+
+
+@pytest.mark.slow
+def test_apartment_fetch_mug_to_the_table():
+    world = make(seed=1, split="seen", render_gripper_camera=False)
+    with world:
+        ctx = context_for(world, DetectorConfig(noise=NoiseModel.off()))
+        truth = world.ground_truth()
+        for verb, skill, arg in (("goto", GotoSkill(), "mug"), ("pick_up", PickUpSkill(), "mug"),
+                                 ("goto", GotoSkill(), "table"), ("place_on", PlaceOnSkill(), "table")):
+            result = skill.run(ctx, arg)
+            assert result.success, (verb, result.reason)
+        world.step(duration=1.0)
+        assert S.object_on_surface(truth, "mug", "table")
+        assert not math.isnan(world.time)
