@@ -106,7 +106,7 @@ class GotoSkill:
         a close look (it was a false detection)."""
         for _ in range(3):
             pose_now = ctx.robot.proprioception().base_pose
-            if in_reach(pose_now, position):
+            if in_reach(pose_now, position, out_range=(0.3, 0.75), along_limit=0.35):
                 choice = (pose_now, (0.0, 0.0))
                 break
             planner = BasePlanner(ctx.world_model.grid(pose_now), config=self.config.navigation.planner)

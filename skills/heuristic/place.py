@@ -28,7 +28,8 @@ class PlaceConfig:
     """cell: resolution (m) of the free-space raster; footprint: radius (m) kept free around the
     spot; edge_margin: distance (m) kept from the level's edge; release_height: gap (m) between the
     object's bottom and the surface when the fingers open; reach: preferred distance (m) of the
-    spot from the base axle along the arm."""
+    spot from the base axle along the arm; max_level_height: highest level (m) used;
+    landing_tolerance: how far (m) above its target the lowering may stop on contact."""
 
     cell: float = 0.02
     footprint: float = 0.06
@@ -36,6 +37,7 @@ class PlaceConfig:
     release_height: float = 0.015
     reach: float = 0.55
     max_level_height: float = 1.1
+    landing_tolerance: float = 0.06
 
     def __post_init__(self) -> None:
         if min(self.cell, self.footprint, self.reach) <= 0 or self.edge_margin < 0:
@@ -108,7 +110,11 @@ class PlaceOnSkill:
         if not approach.success:
             raise SkillFailure(f"unreachable: {approach.reason}")
         if not ctx.arm.move_to(target, None, gripper=GRIPPER_CLOSED).success:
-            raise SkillFailure("blocked: could not lower the object onto the surface")
+            # Lowering stops early when the object lands on the surface sooner than its estimated
+            # height said (the camera sees only its top): that is contact, not failure.
+            lift = ctx.robot.proprioception().joints.lift
+            if not 0.0 <= lift - target.lift <= self.config.landing_tolerance:
+                raise SkillFailure("blocked: could not lower the object onto the surface")
         ctx.robot.step(RobotCommand(gripper=GRIPPER_OPEN), duration=1.2)
         held = ctx.state.held
         ctx.state.held = None

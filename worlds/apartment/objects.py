@@ -45,6 +45,12 @@ def object_style(rgba) -> GeomStyle:
                      friction=(1.0, 0.01, 0.001), condim=4)
 
 
+def round_style(rgba) -> GeomStyle:
+    """For fruit: rolling friction (condim 6), as a real apple's uneven skin stops it rolling."""
+    return GeomStyle(rgba=rgba, contype=contacts.OBJECT, conaffinity=contacts.OBJECT_HITS,
+                     friction=(1.0, 0.01, 0.003), condim=6)
+
+
 def _ring(body, name: str, radius: float, wall: float, z0: float, height: float, style: GeomStyle,
           mass: float, segments: int = 12, flare: float = 0.0) -> None:
     """A hollow cylinder (or a cone when flare > 0: the rim radius grows by flare) of box segments."""
@@ -132,15 +138,15 @@ def build_pot(body, name) -> Shape:
 
 
 def build_lemon(body, name) -> Shape:
-    """A 4 cm lemon; a small flat patch underneath lets it rest instead of rolling forever."""
-    st = object_style((0.97, 0.87, 0.2, 1.0))
+    """A 4 cm lemon; a small flat patch underneath and rolling friction let it rest."""
+    st = round_style((0.97, 0.87, 0.2, 1.0))
     add_sphere(body, f"{name}/fruit", 0.02, (0, 0, 0.02), st, mass=0.08)
     add_cylinder(body, f"{name}/rest", 0.008, 0.001, (0, 0, 0.001), st, mass=0.001)
     return Shape(0.02, 0.04, 0.08)
 
 
 def build_apple(body, name) -> Shape:
-    st = object_style((0.8, 0.1, 0.1, 1.0))
+    st = round_style((0.8, 0.1, 0.1, 1.0))
     add_sphere(body, f"{name}/fruit", 0.035, (0, 0, 0.035), st, mass=0.15)
     add_cylinder(body, f"{name}/rest", 0.012, 0.001, (0, 0, 0.001), st, mass=0.001)
     return Shape(0.035, 0.07, 0.15)
