@@ -129,3 +129,9 @@ def test_apartment_fetch_mug_to_the_table():
         world.step(duration=1.0)
         assert S.object_on_surface(truth, "mug", "table")
         assert not math.isnan(world.time)
+
+
+def test_heuristic_registry_covers_its_verbs():
+    from skills.heuristic import heuristic_registry
+
+    assert heuristic_registry().verbs == ("goto", "pick_up", "place_on", "take_from_human")
