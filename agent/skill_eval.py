@@ -31,7 +31,7 @@ from skills.context import context_for
 from skills.heuristic.goto import GotoSkill
 from skills.heuristic.pick import PickUpSkill, TakeFromHumanSkill
 from skills.heuristic.place import PlaceOnSkill
-from skills.motion.base_planner import BasePlanner, GridMap
+from skills.motion.base_planner import BasePlanner, GridMap, PlannerConfig
 from skills.motion.standoff import StandoffConfig, choose_standoff
 from worlds import success as S
 from worlds.apartment.generator import GRID_CELL, furniture_occupancy
@@ -96,7 +96,8 @@ def _ground_truth_grid(world: World) -> GridMap:
 
 def _start_near(world: World, obj: str, rng: np.random.Generator) -> bool:
     """Set up: put the robot (stowed) about 1.2 m from X, on free floor, facing a random way."""
-    planner = BasePlanner(_ground_truth_grid(world))
+    # A generous margin: the episode tests the skill, not squeezing out of a corner.
+    planner = BasePlanner(_ground_truth_grid(world), config=PlannerConfig(margin=0.2))
     p = world.ground_truth().object_position(obj)
     start = world.joint_state().base
     choice = choose_standoff(planner, (float(p[0]), float(p[1])), start, StandoffConfig(distance=1.2))

@@ -63,17 +63,34 @@ def articulation_closed(truth: GroundTruth, articulation: str, tolerance: float 
 
 
 def object_held(truth: GroundTruth, obj: str) -> bool:
-    """True when the robot holds ``obj``: both fingers touch it and nothing but the robot does.
+    """True when the robot holds ``obj``: both fingers touch it, and it is lifted off every support.
 
-    So the object is lifted off every support and pinched between the fingers.
+    Lifted means: ``obj`` and whatever rests on or in it (candies in a cup, a lemon in a
+    basket: the movable objects connected to it through contacts) touch nothing but the robot
+    and each other.
     """
     touching = truth.geoms_touching(truth.object(obj).body)
-    if not touching:
-        return False
     left, right = truth.index.finger_geoms
+    if not (touching & left and touching & right):
+        return False
     robot = truth.index.robot_geom
-    only_robot = all(robot[g] for g in touching)
-    return only_robot and bool(touching & left) and bool(touching & right)
+    geom_body = truth.model.geom_bodyid
+    object_bodies = {truth.index.body_id[o.body] for o in truth.index.objects.values()}
+    carried = {truth.index.body_id[truth.object(obj).body]}
+    frontier = list(carried)
+    contacts = truth.contacts()
+    while frontier:
+        body = frontier.pop()
+        for c in contacts:
+            b1, b2 = geom_body[c.geom1], geom_body[c.geom2]
+            for mine, other, other_geom in ((b1, b2, c.geom2), (b2, b1, c.geom1)):
+                if mine != body or other in carried or robot[other_geom]:
+                    continue
+                if other not in object_bodies:
+                    return False
+                carried.add(other)
+                frontier.append(other)
+    return True
 
 
 def candies_in(truth: GroundTruth, container: str, fraction: float = 0.5) -> bool:
