@@ -75,12 +75,6 @@ class Footprint:
         o = self.outline
         return np.stack([x + c * o[:, 0] - s * o[:, 1], y + s * o[:, 0] + c * o[:, 1]], axis=1)
 
-    @property
-    def sweep_radius(self) -> float:
-        """Radius of the disk the base sweeps when it turns in place about its axle."""
-        x0, x1, half = self.box
-        return max(math.hypot(x0, half), math.hypot(x1, half))
-
 
 @dataclass(frozen=True)
 class PlannerConfig:
@@ -250,7 +244,8 @@ def _turn(a0: float, a1: float, step: float) -> np.ndarray:
     return a0 + np.linspace(0.0, delta, max(2, int(abs(delta) / step) + 1))
 
 
-def _motion_validator_class():
+def _turn_drive_validator(space_info, planner: BasePlanner):
+    """An OMPL motion validator (defined on first use: OMPL is imported lazily)."""
     from ompl import base as ob
 
     class TurnDriveValidator(ob.MotionValidator):
@@ -264,11 +259,7 @@ def _motion_validator_class():
             return self.planner.segment_problem((s1.getX(), s1.getY(), s1.getYaw()),
                                                 (s2.getX(), s2.getY(), s2.getYaw())) is None
 
-    return TurnDriveValidator
-
-
-def _TurnDriveValidator(space_info, planner: BasePlanner):  # noqa: N802
-    return _motion_validator_class()(space_info, planner)
+    return TurnDriveValidator(space_info, planner)
 
 
 @cache
@@ -299,7 +290,7 @@ def _solve_ompl(planner: BasePlanner, start, goal) -> list[tuple[float, float, f
     setup = og.SimpleSetup(space)
     setup.setStateValidityChecker(lambda s: planner.valid(s.getX(), s.getY(), s.getYaw()))
     space_info = setup.getSpaceInformation()
-    validator = _TurnDriveValidator(space_info, planner)
+    validator = _turn_drive_validator(space_info, planner)
     space_info.setMotionValidator(validator)
     s, g = space.allocState(), space.allocState()
     # OMPL's SO(2) bounds are [-pi, pi): a heading of exactly pi reads as out of bounds.
