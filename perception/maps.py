@@ -49,8 +49,9 @@ class OccupancyConfig:
             hits weigh more, so a table top seen once is not erased by the floor seen beneath it.
         clamp: log-odds are kept in [-clamp, clamp] so that the map can change its mind.
         max_range: m; depth beyond it is not used (too noisy on a real sensor).
-        base_radius: m; points within this horizontal distance of the base origin are the robot's
-            own, and its cells are free.
+        base_box: (x from, x to, half width) in m, the base's outline in its own frame (origin at the
+            drive axle) plus a small margin: points above it are the robot's own, and its cells
+            are free. A box, not a disk: furniture a hand's width in front of the base is real.
         arm_radius: m; points within this of the arm's kinematic chain are the robot's own
             (0 turns the arm filter off).
     """
@@ -65,7 +66,7 @@ class OccupancyConfig:
     free_log_odds: float = 0.4
     clamp: float = 4.0
     max_range: float = 3.5
-    base_radius: float = 0.3
+    base_box: tuple[float, float, float] = (-0.33, 0.08, 0.2)
     arm_radius: float = 0.12
 
     def __post_init__(self) -> None:
@@ -81,8 +82,11 @@ class OccupancyConfig:
             raise ValueError(f"min_points must be at least 1, got {self.min_points}")
         if self.hit_log_odds <= 0 or self.free_log_odds <= 0 or self.clamp <= 0:
             raise ValueError("hit_log_odds, free_log_odds and clamp must be positive")
-        if self.max_range <= 0 or self.base_radius < 0 or self.arm_radius < 0:
-            raise ValueError("max_range must be positive; base_radius and arm_radius non-negative")
+        x0, x1, half = self.base_box
+        if not (x0 < 0.0 < x1 and half > 0):
+            raise ValueError(f"base_box must be (x from < 0 < x to, half width > 0), got {self.base_box}")
+        if self.max_range <= 0 or self.arm_radius < 0:
+            raise ValueError("max_range must be positive and arm_radius non-negative")
 
     @property
     def shape(self) -> tuple[int, int]:
@@ -141,8 +145,7 @@ class OccupancyMap:
     def self_mask(self, xyz: np.ndarray, joints: JointState) -> np.ndarray:
         """Points that lie on the robot: its base footprint column and its arm."""
         cfg = self.config
-        bx, by, _ = joints.base
-        mine = np.hypot(xyz[:, 0] - bx, xyz[:, 1] - by) <= cfg.base_radius
+        mine = self._under_base(xyz[:, :2], joints)
         if cfg.arm_radius > 0 and len(xyz):
             poses = self._kinematics.frame_poses(joints, ARM_FRAMES)
             chain = [poses[f][:3, 3] for f in ARM_FRAMES]
@@ -180,23 +183,31 @@ class OccupancyMap:
         flat = ix[inside] * shape[1] + iy[inside]
         return np.bincount(flat, minlength=shape[0] * shape[1]).reshape(shape)
 
+    def _under_base(self, xy: np.ndarray, joints: JointState) -> np.ndarray:
+        """Which (N, 2) odometry positions lie inside the base's box."""
+        bx, by, yaw = joints.base
+        c, s = np.cos(yaw), np.sin(yaw)
+        dx, dy = xy[:, 0] - bx, xy[:, 1] - by
+        u, v = c * dx + s * dy, -s * dx + c * dy
+        x0, x1, half = self.config.base_box
+        return (u >= x0) & (u <= x1) & (np.abs(v) <= half)
+
     def _footprint(self, joints: JointState) -> np.ndarray:
         """Cells whose centre lies under the robot's base."""
         cfg = self.config
-        bx, by, _ = joints.base
-        r = cfg.base_radius
-        ix, iy, _ = self.cells(np.array([[bx - r, by - r], [bx + r, by + r]]))
         nx, ny = cfg.shape
-        out = np.zeros(cfg.shape, dtype=bool)
+        x0, y0, _, _ = cfg.bounds
+        bx, by, _ = joints.base
+        reach = max(abs(cfg.base_box[0]), cfg.base_box[1]) + cfg.base_box[2]
+        ix, iy, _ = self.cells(np.array([[bx - reach, by - reach], [bx + reach, by + reach]]))
         i0, i1 = max(0, int(ix[0])), min(nx, int(ix[1]) + 1)
         j0, j1 = max(0, int(iy[0])), min(ny, int(iy[1]) + 1)
+        out = np.zeros(cfg.shape, dtype=bool)
         if i0 >= i1 or j0 >= j1:
             return out
         gi, gj = np.meshgrid(np.arange(i0, i1), np.arange(j0, j1), indexing="ij")
-        x0, y0, _, _ = cfg.bounds
-        cx = x0 + (gi + 0.5) * cfg.cell_size
-        cy = y0 + (gj + 0.5) * cfg.cell_size
-        out[i0:i1, j0:j1] = np.hypot(cx - bx, cy - by) <= r
+        centres = np.stack([x0 + (gi.ravel() + 0.5) * cfg.cell_size, y0 + (gj.ravel() + 0.5) * cfg.cell_size], 1)
+        out[i0:i1, j0:j1] = self._under_base(centres, joints).reshape(gi.shape)
         return out
 
 
