@@ -458,7 +458,8 @@ FURNITURE_KINDS: dict[str, FurnitureKind] = {k.kind: k for k in (
     FurnitureKind("chest_of_drawers", "chest of drawers", (0.45, 0.48), (0.75, 0.85), (0.78, 0.84), "wall", 1.0,
                   build_chest_of_drawers),
     FurnitureKind("bed", "bed", (1.95, 2.05), (1.3, 1.5), (0.5, 0.55), "wall", 0.6, build_bed),
-    FurnitureKind("person", "human", (0.35, 0.35), (0.5, 0.5), (1.65, 1.8), "free", 0.9, build_person),
+    # The footprint spans the outstretched arm too (the hand reaches 0.6 m in front of the body).
+    FurnitureKind("person", "human", (1.3, 1.3), (0.5, 0.5), (1.65, 1.8), "free", 0.6, build_person),
 )}
 
 # Which furniture each room holds, in placement order (big wall pieces first).
