@@ -66,7 +66,7 @@ class OccupancyConfig:
     free_log_odds: float = 0.4
     clamp: float = 4.0
     max_range: float = 3.5
-    base_box: tuple[float, float, float] = (-0.33, 0.08, 0.2)
+    base_box: tuple[float, float, float] = (-0.36, 0.12, 0.24)
     arm_radius: float = 0.12
 
     def __post_init__(self) -> None:

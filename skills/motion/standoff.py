@@ -33,7 +33,7 @@ class StandoffConfig:
 
     distance: float = 0.55
     directions: int = 24
-    extra_distances: tuple[float, ...] = (0.0, -0.05, 0.05, -0.1, 0.1)
+    extra_distances: tuple[float, ...] = (0.0, -0.05, 0.05, -0.1, 0.1, 0.13)
 
     def __post_init__(self) -> None:
         if self.distance <= 0 or self.directions < 4:
