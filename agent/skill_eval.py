@@ -107,9 +107,7 @@ def _start_near(world: World, obj: str, rng: np.random.Generator) -> bool:
     yaw = float(rng.uniform(-math.pi, math.pi))
     if not planner.valid(pose[0], pose[1], yaw):
         yaw = pose[2]
-    m, d = world.model, world.data
-    for joint, value in (("base_x", pose[0]), ("base_y", pose[1]), ("base_yaw", yaw)):
-        d.qpos[m.jnt_qposadr[m.joint(joint).id]] = value
+    world.place_robot(pose[0], pose[1], yaw)
     world.step(duration=0.5)
     return True
 

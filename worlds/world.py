@@ -135,6 +135,15 @@ class World:
         self.collision_steps = 0
         return self.observe()
 
+    def place_robot(self, x: float, y: float, yaw: float) -> None:
+        """Put the base at a pose (an evaluation or test set-up, not a robot action): the
+        stand-still hold restarts there."""
+        for joint, value in (("base_x", x), ("base_y", y), ("base_yaw", yaw)):
+            self.data.qpos[self._joint_qpos[joint]] = value
+            self.data.qvel[self.model.jnt_dofadr[self.model.joint(joint).id]] = 0.0
+        self._base_hold = None
+        mujoco.mj_forward(self.model, self.data)
+
     def step(self, command: RobotCommand | None = None, duration: float | None = None) -> StepResult:
         """Apply a command and simulate ``duration`` seconds (default ``control_dt``).
 
