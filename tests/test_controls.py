@@ -118,3 +118,14 @@ def test_drawers_and_doors_open_and_close_through_their_joints(apartment, name):
     push_joint(apartment, art.joint, -effort, seconds=2.0)
     apartment.step(duration=0.5)
     assert truth.open_fraction(name) < 0.05
+
+
+def test_base_holds_its_pose_and_a_placed_robot_stays_placed(lab):
+    lab.reset()
+    lab.step(RobotCommand(arm=0.4, lift=0.8), duration=3.0)
+    x, y, yaw = lab.joint_state().base
+    assert math.hypot(x, y) < 2e-3 and abs(yaw) < 2e-3, "arm motion does not push the standing base"
+    lab.place_robot(0.5, 0.3, 1.0)
+    lab.step(duration=1.0)
+    x, y, yaw = lab.joint_state().base
+    assert (x, y, yaw) == pytest.approx((0.5, 0.3, 1.0), abs=2e-3)
