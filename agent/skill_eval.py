@@ -35,7 +35,7 @@ from skills.motion.base_planner import BasePlanner, GridMap, PlannerConfig
 from skills.motion.standoff import StandoffConfig, choose_standoff
 from worlds import success as S
 from worlds.apartment.generator import GRID_CELL, furniture_occupancy
-from worlds.world import World, make
+from worlds.world import PhysicsFault, World, make
 
 SKILLS = ("goto", "pick_up", "place_on", "take_from_human")
 PICKABLE = ("bottle", "cup", "mug", "apple", "sponge", "lemon", "bowl", "cup of candies")
@@ -143,7 +143,11 @@ def run_episode(config: SkillEvalConfig, seed: int) -> EpisodeRecord:
             if config.skill != "goto" and not _start_near(world, target, rng):
                 continue
             ctx = context_for(world, detector)
-            return _run_skill(config, seed, target, world, ctx, rng)
+            try:
+                return _run_skill(config, seed, target, world, ctx, rng)
+            except PhysicsFault as fault:
+                return EpisodeRecord(config.skill, seed, target, False, True, f"physics fault: {fault}",
+                                     0.0, 0.0, world.collision_steps > 0, False)
     return EpisodeRecord(config.skill, seed, "", False, False, "no valid setup found", 0.0, 0.0, False, False)
 
 

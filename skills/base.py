@@ -20,6 +20,7 @@ from skills.motion.arm import ArmMotion
 from skills.motion.follower import Robot
 from skills.motion.ik import StretchIK
 from skills.world_model import WorldModel
+from worlds.world import PhysicsFault
 
 
 @dataclass(frozen=True)
@@ -75,7 +76,8 @@ class SkillFailure(Exception):
 
 
 def timed_run(verb: str, argument: str, ctx: SkillContext, body: Callable[[], dict | None]) -> SkillResult:
-    """Run a skill body, timing it; a `SkillFailure` becomes a failed result, not an exception."""
+    """Run a skill body, timing it; a `SkillFailure` (or a physics fault, which ends the episode)
+    becomes a failed result, not an exception."""
     sim0 = ctx.robot.proprioception().time
     wall0 = time.perf_counter()
     try:
@@ -83,6 +85,8 @@ def timed_run(verb: str, argument: str, ctx: SkillContext, body: Callable[[], di
         success, reason = True, ""
     except SkillFailure as failure:
         details, success, reason = failure.details, False, failure.reason
+    except PhysicsFault as fault:
+        details, success, reason = {}, False, f"physics fault: {fault}"
     return SkillResult(verb, argument, success, reason, ctx.robot.proprioception().time - sim0,
                        time.perf_counter() - wall0, details)
 

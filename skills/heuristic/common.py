@@ -121,5 +121,7 @@ def drive_to(ctx: SkillContext, goal: tuple[float, float, float], config: Naviga
         if result.reached:
             return path
         reason = result.reason
+        if "physics" in reason:
+            raise SkillFailure(f"physics fault: {reason}")
         look_around(ctx, queries)
     raise SkillFailure(f"blocked: {reason} (after {config.replans} re-plans)")

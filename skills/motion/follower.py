@@ -61,9 +61,10 @@ def _wrap(a: float) -> float:
 
 
 class _Stopped(Exception):
-    def __init__(self, reason: str) -> None:
+    def __init__(self, reason: str, fault: bool = False) -> None:
         super().__init__(reason)
         self.reason = reason
+        self.fault = fault
 
 
 class PathFollower:
@@ -82,7 +83,8 @@ class PathFollower:
                     self._drive_to(x1, y1)
             self._turn_to(path.waypoints[-1][2])
         except _Stopped as stop:
-            self.robot.step(RobotCommand(), duration=0.3)
+            if not stop.fault:
+                self.robot.step(RobotCommand(), duration=0.3)
             return FollowResult(False, stop.reason, self._pose(), self.robot.proprioception().time - t0)
         self.robot.step(RobotCommand(), duration=0.3)
         x, y, yaw = self._pose()
@@ -99,7 +101,7 @@ class PathFollower:
         result = self.robot.step(RobotCommand(base_linear=linear, base_angular=angular),
                                  duration=self.config.control_dt)
         if result.fault:
-            raise _Stopped(result.fault)
+            raise _Stopped(result.fault, fault=True)
         if result.collision_steps:
             raise _Stopped("blocked: the base touched an obstacle")
         progress[1] += self.config.control_dt
