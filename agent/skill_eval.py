@@ -10,7 +10,8 @@ Episodes, per skill (X is drawn from the seed among the apartment's task objects
                    final base pose and no collision with furniture.
   pick_up:         from a standoff near X, goto(X) then pick_up(X). Success: X held.
   place_on:        from a standoff near X, goto(X), pick_up(X), goto(Y), place_on(Y) for a
-                   surface Y; judged only when the pick succeeded. Success: X on Y.
+                   surface Y; judged only when goto(X) and the pick succeeded (preconditions).
+                   Success: X on Y (so it covers driving there with X as well as placing).
   take_from_human: in apartments where the person holds an object X, from a standoff near
                    the person, goto(X) then take_from_human(X). Success: X held.
 """
@@ -159,7 +160,9 @@ def _run_skill(config: SkillEvalConfig, seed: int, target: str, world: World, ct
         return _record(config, seed, target, world, goto, goto.success and within_reach(world, target)
                        and world.collision_steps == 0)
     if not goto.success:
-        return _record(config, seed, target, world, goto, False, reason=f"goto failed: {goto.reason}")
+        # For place_on, reaching and picking X are preconditions, not the skill under test.
+        return _record(config, seed, target, world, goto, False, valid=config.skill != "place_on",
+                       reason=f"goto failed: {goto.reason}")
     if config.skill in ("pick_up", "take_from_human"):
         skill = PickUpSkill() if config.skill == "pick_up" else TakeFromHumanSkill()
         result = skill.run(ctx, target)
