@@ -71,3 +71,10 @@ def place_on_floor_ahead(world: World, placements: dict[str, tuple[float, float]
     for name, (fx, fy) in placements.items():
         place_object(world, name, (x + c * fx - s * fy, y + s * fx + c * fy, 0.002), yaw)
     world.step(duration=settle)
+
+
+def face_open_floor(world: World) -> None:
+    """Stand the robot 0.8 m before the first doorway, facing through it: the 1.4 m ahead is
+    kept clear of furniture by the apartment generator, whatever the seed."""
+    door = world.apartment.layout.doorways[0]
+    world.place_robot(door.x - 0.8, door.y_center, 0.0)

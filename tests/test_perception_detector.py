@@ -6,7 +6,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from helpers import place_on_floor_ahead
+from helpers import face_open_floor, place_on_floor_ahead
 
 from perception.detector import (
     DetectorConfig,
@@ -33,6 +33,7 @@ def encoder():
 def staged():
     """Five objects on the floor in front of the robot, the head looking at them."""
     w = make(seed=2, render_gripper_camera=False)
+    face_open_floor(w)
     w.step(RobotCommand(head_pan=0.0, head_tilt=-0.7), 1.5)
     place_on_floor_ahead(w, STAGED)
     obs = w.observe()
@@ -76,7 +77,13 @@ def test_queries_match_category_names_by_meaning(staged, encoder):
     assert {(d.category, d.instance_id) for d in both} == {("cup", ids["cup"]), ("mug", ids["mug"]),
                                                            ("sponge", ids["sponge"])}
     assert det.detect(obs.head, "refrigerator") == [], "no fridge in view"
-    assert {d.instance_id for d in det.detect(obs.head, "bed")} == {seg_id(w, "bed")}
+    labels = w.ground_truth().instance_labels()
+    in_view = {labels[int(i)] for i in np.unique(obs.head.segmentation) if int(i) in labels}
+    furniture = sorted(c for n, c in in_view if c in ("wall", "floor"))
+    assert furniture, "the walls or the floor are in view"
+    kind = furniture[0]
+    expected = {seg_id(w, n) for n, c in in_view if c == kind}
+    assert {d.instance_id for d in det.detect(obs.head, kind)} == expected
     with pytest.raises(ValueError, match="non-empty"):
         det.detect(obs.head, "")
 
@@ -197,6 +204,7 @@ def test_detections_over_a_head_sweep_make_one_instance_per_object(encoder):
     staged = {"bottle": (1.1, 0.3), "cup": (1.1, 0.0), "sponge": (1.4, 0.15)}
     w = make(seed=2, render_gripper_camera=False)
     try:
+        face_open_floor(w)
         w.step(RobotCommand(head_pan=0.0, head_tilt=-0.7), 1.5)
         place_on_floor_ahead(w, staged)
         det = SegmentationDetector.for_world(w, DetectorConfig(noise=NoiseModel.off()), encoder)
