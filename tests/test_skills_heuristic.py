@@ -103,7 +103,6 @@ def test_pick_and_place_on_a_table_bench():
         world.step(duration=0.5)
         ctx = context_for(world, DetectorConfig(seed=3))
         truth = world.ground_truth()
-        start = truth.object_position("apple").copy()
         assert GotoSkill().run(ctx, "apple").success
         picked = PickUpSkill().run(ctx, "apple")
         assert picked.success, picked.reason
