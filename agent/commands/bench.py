@@ -7,6 +7,8 @@ import json
 from pathlib import Path
 
 from agent.commands.common import SPLITS, positive_int
+from agent.commands.planner import add_model_args
+from agent.errors import UsageError
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -22,12 +24,59 @@ def register(sub: argparse._SubParsersAction) -> None:
     world.add_argument("--json", type=Path, default=None, help="also write the results here")
     world.set_defaults(handler=bench_world)
 
+    planner = bench_sub.add_parser(
+        "planner", help="planner accuracy and latency: verb, noun, acc, task correctness, p50/p95",
+        description="Plan the cases of a dataset split (or a case file in the SKILLS.md format) and print the "
+                    "paper's table overall and per task family.")  # fmt: skip
+    planner.add_argument("--mode", choices=("icl", "lora"), default="lora")
+    planner.add_argument("--split", choices=("test", "unseen-phrasing", "unseen-objects"), default="test",
+                         help="split of the default dataset (default test)")
+    planner.add_argument("--cases", type=Path, default=None, metavar="FILE.jsonl",
+                         help="score this case file instead of a split")
+    planner.add_argument("--limit", type=positive_int, default=None,
+                         help="at most N cases, spread evenly over the families")
+    planner.add_argument("--examples", choices=("similar", "oracle-family"), default="similar",
+                         help="icl: retrieved examples, or the paper's setting of examples from the case's family")
+    planner.add_argument("--shots", type=positive_int, default=5, help="icl: examples per prompt (default 5)")
+    planner.add_argument("--seed", type=int, default=0, help="seeds the choice of cases (default 0)")
+    planner.add_argument("--data", type=Path, default=None,
+                         help="a folder from `agent dataset generate` (default: the cached default dataset)")
+    planner.add_argument("--precision", choices=("bf16", "fp32"), default="bf16",
+                         help="inference precision (default bf16)")
+    planner.add_argument("--no-draft", action="store_true",
+                         help="decode every decision instead of verifying a retrieved plan guess (same plans, slower)")
+    add_model_args(planner)
+    planner.add_argument("--json", type=Path, default=None, help="also write the results (and every case) here")
+    planner.set_defaults(handler=bench_planner)
+
 
 def bench_world(args: argparse.Namespace) -> int:
     from worlds.benchmark import WorldBenchConfig, run_world_benchmark
 
     result = run_world_benchmark(WorldBenchConfig(seeds=args.seeds, split=args.split,
                                                   sim_seconds=args.sim_seconds, frames=args.frames))
+    for line in result.report_lines():
+        print(line)
+    if args.json:
+        args.json.parent.mkdir(parents=True, exist_ok=True)
+        args.json.write_text(json.dumps(result.as_dict(), indent=2))
+    return 0
+
+
+def bench_planner(args: argparse.Namespace) -> int:
+    from planner.benchmark import CaseFileError, PlannerBenchConfig, run_planner_benchmark
+    from planner.llm import ModelSetupError
+
+    try:
+        config = PlannerBenchConfig(
+            mode=args.mode, split=args.split, cases=None if args.cases is None else str(args.cases),
+            limit=args.limit, seed=args.seed, examples=args.examples, shots=args.shots, model=args.model,
+            adapter=args.adapter, precision=args.precision, draft=not args.no_draft, threads=args.threads,
+            data=None if args.data is None else str(args.data),
+        )  # fmt: skip
+        result = run_planner_benchmark(config)
+    except (CaseFileError, ModelSetupError, ValueError) as err:
+        raise UsageError(str(err)) from None
     for line in result.report_lines():
         print(line)
     if args.json:

@@ -1,0 +1,303 @@
+"""The planner benchmark: the paper's table (verb, noun, accuracy, task correctness, latency).
+
+Cases come from a split of the default dataset or from any case file in the
+SKILLS.md format. ``limit`` keeps the run short without letting family 4 (half
+of every split) swamp the others: the cases are spread as evenly as possible
+over the families (``dataset.allocate``), drawn with a seeded RNG. The overall
+row pools the chosen cases, so it is family-balanced; the split-weighted task
+correctness (each family's correctness weighted by its share of the split) is
+reported next to it.
+
+Latency is wall-clock seconds of ``Planner.plan_with_details`` per case: input
+gate, retrieval (icl), prompt, constrained decoding and plan checks. One
+warm-up call before the timed cases is not counted. A refused instruction
+(``PlannerInputError``) scores as an empty plan and is counted as rejected.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import random
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import torch
+from tqdm import tqdm
+
+from planner.cache import CaseRecord, Log, dataset_dir, log_to_stderr, read_cases
+from planner.dataset import allocate
+from planner.families import FAMILY_BY_ID
+from planner.gate import PlannerInputError
+from planner.grammar import Plan, SkillCodeError, plan_from_lines
+from planner.llm_planner import EXAMPLE_SOURCES, MODES, Planner, PlannerConfig
+from planner.scoring import Latency, Metrics, PlanScore, aggregate, latency_summary, score_plan
+
+BENCH_SPLITS = ("test", "unseen-phrasing", "unseen-objects")
+WARM_UP = "move the mug from the table to the desk"
+
+
+class CaseFileError(ValueError):
+    """A case file that cannot be read; the message names the line and what a case looks like."""
+
+
+def load_case_file(path: Path | str) -> list[CaseRecord]:
+    """Read and check a JSONL case file: each line ``{"instruction": ..., "plan": [...]}`` (``family`` optional)."""
+    import json
+
+    path = Path(path)
+    if not path.is_file():
+        raise CaseFileError(f"{path}: no such case file")
+    shape = 'each line a JSON object {"instruction": "...", "plan": ["goto(\\"table\\")", ...]}'
+    cases = []
+    with path.open(encoding="utf-8") as handle:
+        for number, line in enumerate(handle, start=1):
+            if not line.strip():
+                continue
+            try:
+                row = json.loads(line)
+            except json.JSONDecodeError as err:
+                raise CaseFileError(f"{path}:{number}: not JSON ({err.msg}); expected {shape}") from None
+            if not isinstance(row, dict) or not isinstance(row.get("instruction"), str):
+                raise CaseFileError(f"{path}:{number}: missing the instruction text; expected {shape}")
+            if not row["instruction"].strip():
+                raise CaseFileError(f"{path}:{number}: the instruction is empty")
+            try:
+                plan_from_lines(row.get("plan"))
+            except SkillCodeError as err:
+                raise CaseFileError(f"{path}:{number}: bad plan: {err}; expected {shape}") from None
+            family = row.get("family")
+            if family is not None and family not in FAMILY_BY_ID:
+                raise CaseFileError(f"{path}:{number}: unknown family {family!r}; families are 1 to 16")
+            cases.append(CaseRecord(row["instruction"], tuple(row["plan"]), family, row.get("template")))
+    if not cases:
+        raise CaseFileError(f"{path}: no cases; expected {shape}")
+    return cases
+
+
+def choose_cases(cases: Sequence[CaseRecord], limit: int | None, seed: int = 0) -> list[CaseRecord]:
+    """At most ``limit`` cases, spread evenly over families, in a seeded order (all when ``limit`` is None)."""
+    if limit is None or limit >= len(cases):
+        return list(cases)
+    groups: dict[int | None, list[CaseRecord]] = {}
+    for case in cases:
+        groups.setdefault(case.family, []).append(case)
+    keys = sorted(groups, key=lambda k: (k is None, k or 0))
+    rng = random.Random(f"slap-planner-bench:{seed}")
+    quotas = allocate(limit, [len(groups[k]) for k in keys], rng)
+    chosen = []
+    for key, quota in zip(keys, quotas, strict=True):
+        chosen.extend(rng.sample(groups[key], quota))
+    return chosen
+
+
+@dataclass(frozen=True)
+class PlannerBenchConfig:
+    """One benchmark run.
+
+    Attributes:
+        mode: ``lora`` or ``icl``.
+        split: dataset split to score (ignored when ``cases`` is given).
+        cases: a case file (SKILLS.md JSONL format) instead of a split.
+        limit: at most this many cases, spread over families.
+        seed: seeds the choice of cases.
+        examples: in-context examples: ``similar`` (retrieved) or ``oracle-family`` (the paper's setting).
+        shots: in-context examples per prompt.
+        model: base checkpoint folder (default SmolLM2-135M-Instruct).
+        adapter: LoRA adapter folder (default: the shipped adapter).
+        precision: ``bf16`` or ``fp32`` inference.
+        draft: verify a retrieved plan guess instead of decoding every decision (same plans, faster).
+        threads: torch threads (the machine has 2 shared cores; 1 is faster when the other is busy).
+        data: a dataset folder from ``agent dataset generate`` (default: the cached default dataset).
+        cache: cache root.
+    """
+
+    mode: str = "lora"
+    split: str = "test"
+    cases: str | None = None
+    limit: int | None = None
+    seed: int = 0
+    examples: str = "similar"
+    shots: int = 5
+    model: str | None = None
+    adapter: str | None = None
+    precision: str = "bf16"
+    draft: bool = True
+    threads: int = 1
+    data: str | None = None
+    cache: str | None = None
+
+    def __post_init__(self) -> None:
+        if self.mode not in MODES:
+            raise ValueError(f"mode must be one of {', '.join(MODES)}, got {self.mode!r}")
+        if self.split not in BENCH_SPLITS:
+            raise ValueError(f"split must be one of {', '.join(BENCH_SPLITS)}, got {self.split!r}")
+        if self.examples not in EXAMPLE_SOURCES:
+            raise ValueError(f"examples must be one of {', '.join(EXAMPLE_SOURCES)}, got {self.examples!r}")
+        if self.limit is not None and self.limit < 1:
+            raise ValueError(f"limit must be a positive number of cases, got {self.limit}")
+        if self.threads < 1:
+            raise ValueError(f"threads must be positive, got {self.threads}")
+
+    def planner_config(self) -> PlannerConfig:
+        return PlannerConfig(mode=self.mode, model=self.model, adapter=self.adapter, shots=self.shots,
+                             examples=self.examples, precision=self.precision, draft=self.draft,
+                             cache=self.cache)  # fmt: skip
+
+
+@dataclass(frozen=True)
+class CaseResult:
+    instruction: str
+    family: int | None
+    gold: tuple[str, ...]
+    predicted: tuple[str, ...] | None
+    error: str | None
+    seconds: float
+    forwards: int
+    drafted: int
+    accepted: int
+    score: PlanScore
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"instruction": self.instruction, "family": self.family, "gold": list(self.gold),
+                "predicted": None if self.predicted is None else list(self.predicted), "error": self.error,
+                "seconds": round(self.seconds, 4), "forwards": self.forwards, "drafted": self.drafted,
+                "accepted": self.accepted,
+                "correct": self.score.correct}  # fmt: skip
+
+
+@dataclass(frozen=True)
+class GroupResult:
+    key: str
+    name: str
+    metrics: Metrics
+    latency: Latency
+    rejected: int
+
+
+@dataclass(frozen=True)
+class PlannerBenchResult:
+    config: PlannerBenchConfig
+    source: str
+    load_seconds: float
+    overall: GroupResult
+    families: tuple[GroupResult, ...]
+    weighted_task_correctness: float | None
+    cases: tuple[CaseResult, ...] = field(repr=False)
+    model: str = ""
+
+    def report_lines(self) -> list[str]:
+        c = self.config
+        setting = f"{c.mode}" + (f", {c.shots} {c.examples} examples" if c.mode == "icl" else "")
+        header = ("family", "name", "cases", "verb", "noun", "acc", "task", "rejected", "p50 s", "p95 s")
+        rows = [self._row(g) for g in self.families] + [self._row(self.overall)]
+        widths = [max(len(str(r[i])) for r in (header, *rows)) for i in range(len(header))]
+
+        def line(row: Sequence[str]) -> str:
+            cells = [str(row[0]).rjust(widths[0]), str(row[1]).ljust(widths[1])]
+            return "  ".join(cells + [str(v).rjust(w) for v, w in zip(row[2:], widths[2:], strict=True)])
+
+        rule = "-" * len(line(header))
+        out = [
+            f"planner benchmark: {setting}; model {self.model}; {self.source}; "
+            f"{torch.get_num_threads()} thread(s); load {self.load_seconds:.1f} s",
+            line(header), rule, *(line(r) for r in rows[:-1]), rule, line(rows[-1]),
+        ]
+        if self.weighted_task_correctness is not None:
+            out.append(f"task correctness weighted by the split's family sizes: {self.weighted_task_correctness:.1%}")
+        return out
+
+    @staticmethod
+    def _row(group: GroupResult) -> tuple[str, ...]:
+        m, lat = group.metrics, group.latency
+        return (group.key, group.name, str(m.cases), f"{m.verb_accuracy:.1%}", f"{m.noun_accuracy:.1%}",
+                f"{m.accuracy:.1%}", f"{m.task_correctness:.1%}", str(group.rejected), f"{lat.p50:.3f}",
+                f"{lat.p95:.3f}")  # fmt: skip
+
+    def as_dict(self) -> dict[str, Any]:
+        def group(g: GroupResult) -> dict[str, Any]:
+            return {"key": g.key, "name": g.name, **g.metrics.to_dict(), "latency": g.latency.to_dict(),
+                    "rejected": g.rejected}  # fmt: skip
+
+        return {
+            "config": {k: getattr(self.config, k) for k in self.config.__dataclass_fields__},
+            "model": self.model,
+            "source": self.source,
+            "threads": torch.get_num_threads(),
+            "load_seconds": round(self.load_seconds, 2),
+            "overall": group(self.overall),
+            "weighted_task_correctness": self.weighted_task_correctness,
+            "families": [group(g) for g in self.families],
+            "cases": [c.to_dict() for c in self.cases],
+        }
+
+
+def _group(key: str, name: str, results: Sequence[CaseResult]) -> GroupResult:
+    return GroupResult(key, name, aggregate(r.score for r in results),
+                       latency_summary([r.seconds for r in results]), sum(r.error is not None for r in results))
+
+
+def run_case(planner: Planner, case: CaseRecord, gold: Plan) -> CaseResult:
+    started = time.perf_counter()
+    predicted: Plan | None = None
+    error = None
+    forwards = drafted = accepted = 0
+    try:
+        result = planner.plan_with_details(case.instruction, family=case.family)
+        predicted, forwards, drafted, accepted = result.plan, result.forwards, result.drafted, result.accepted
+    except PlannerInputError as err:
+        error = f"{type(err).__name__}: {err}"
+    seconds = time.perf_counter() - started
+    return CaseResult(case.instruction, case.family, case.plan, None if predicted is None else tuple(predicted.lines()),
+                      error, seconds, forwards, drafted, accepted, score_plan(predicted, gold))  # fmt: skip
+
+
+def run_planner_benchmark(
+    config: PlannerBenchConfig,
+    *,
+    planner: Planner | None = None,
+    progress: bool = True,
+    log: Log = log_to_stderr,
+) -> PlannerBenchResult:
+    """Score the planner on the configured cases."""
+    torch.set_num_threads(config.threads)
+    if config.cases is not None:
+        pool = load_case_file(config.cases)
+        source = f"cases {config.cases}"
+    else:
+        folder = Path(config.data) if config.data else dataset_dir(0, config.cache, log)
+        path = folder / f"{config.split}.jsonl"
+        if not path.is_file():
+            raise CaseFileError(f"{path}: no such split file (expected a folder from `agent dataset generate`)")
+        pool = list(read_cases(path))
+        source = f"split {config.split}"
+    chosen = choose_cases(pool, config.limit, config.seed)
+    source += f" ({len(chosen)} of {len(pool)} cases" + (", family-balanced)" if len(chosen) < len(pool) else ")")
+    if config.mode == "icl" and config.examples == "oracle-family" and any(c.family is None for c in chosen):
+        raise CaseFileError("oracle-family examples need a family on every case; this case file has none")
+    started = time.perf_counter()
+    planner = planner or Planner(config.planner_config(), log=log)
+    with contextlib.suppress(PlannerInputError):
+        planner.plan(WARM_UP, family=3)
+    load_seconds = time.perf_counter() - started
+    results = [run_case(planner, case, plan_from_lines(case.plan))
+               for case in tqdm(chosen, desc="planner", unit="case", disable=not progress, leave=False)]  # fmt: skip
+    by_family: dict[int | None, list[CaseResult]] = {}
+    for result in results:
+        by_family.setdefault(result.family, []).append(result)
+    keys = sorted(by_family, key=lambda k: (k is None, k or 0))
+    families = tuple(
+        _group(str(k) if k is not None else "-", FAMILY_BY_ID[k].name if k is not None else "(no family)",
+               by_family[k]) for k in keys
+    )  # fmt: skip
+    weighted = None
+    if all(k is not None for k in keys) and len(chosen) < len(pool):
+        sizes: dict[int | None, int] = {}
+        for case in pool:
+            sizes[case.family] = sizes.get(case.family, 0) + 1
+        total = sum(sizes[k] for k in keys)
+        weighted = sum(sizes[k] / total * g.metrics.task_correctness for k, g in zip(keys, families, strict=True))
+    return PlannerBenchResult(config, source, load_seconds, _group("all", "all families", results), families,
+                              weighted, tuple(results), planner.model.name)  # fmt: skip
