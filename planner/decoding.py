@@ -298,8 +298,9 @@ def decode_plan(
     are fed in the same forward pass and accepted decision by decision while the
     model's greedy choice agrees; at the first disagreement the model's token is
     taken and ``crop(n)`` drops the ``n`` unverified draft tokens from the cache.
-    The result is exactly the plan plain greedy decoding writes, only with fewer
-    forward passes: a right draft costs one.
+    The result is the plan plain greedy decoding writes (up to floating-point
+    rounding of batched versus token-by-token passes), with fewer forward
+    passes: a right draft costs one.
     """
     if max_calls < 1:
         raise ValueError(f"max_calls must be at least 1, got {max_calls}")
