@@ -86,7 +86,7 @@ def timed_run(verb: str, argument: str, ctx: SkillContext, body: Callable[[], di
     except SkillFailure as failure:
         details, success, reason = failure.details, False, failure.reason
     except PhysicsFault as fault:
-        details, success, reason = {}, False, f"physics fault: {fault}"
+        details, success, reason = {"physics_fault": str(fault)}, False, f"physics fault: {fault}"
     return SkillResult(verb, argument, success, reason, ctx.robot.proprioception().time - sim0,
                        time.perf_counter() - wall0, details)
 

@@ -117,3 +117,36 @@ def _tag(draw: ImageDraw.ImageDraw, xy: tuple[float, float], text: str, colour, 
     box = draw.textbbox((x + 4, y - 6), text, font=font)
     draw.rectangle(box, fill=(255, 255, 255))
     draw.text((x + 4, y - 6), text, fill=colour, font=font)
+
+
+class ChaseCamera:
+    """A third-person view that follows the robot from behind and above, for episode videos.
+
+    The default azimuth offset puts the camera behind the robot's right side, where the
+    Stretch's arm reaches out.
+
+    It renders with its own offscreen context and reads the robot's base pose from the
+    simulation, like a camera operator would; it is a viewing aid, never a robot sensor.
+    """
+
+    def __init__(self, world: World, width: int = 640, height: int = 360, distance: float = 3.0,
+                 elevation: float = -45.0, azimuth_offset: float = 45.0) -> None:
+        self._world = world
+        self._renderer = OffscreenRenderer(world.model, width, height)
+        self._camera = mujoco.MjvCamera()
+        self._camera.type = mujoco.mjtCamera.mjCAMERA_FREE
+        self._camera.distance = distance
+        self._camera.elevation = elevation
+        self._azimuth_offset = azimuth_offset
+        self._option = mujoco.MjvOption()
+
+    def render(self) -> np.ndarray:
+        """(H, W, 3) uint8 RGB of the robot in its surroundings now."""
+        x, y, yaw = self._world.joint_state().base
+        self._camera.lookat[:] = [x, y, 0.7]
+        self._camera.azimuth = float(np.degrees(yaw)) + self._azimuth_offset
+        rgb, _, _ = self._renderer.render(self._world.data, self._camera, self._option, segmentation=False)
+        return rgb
+
+    def close(self) -> None:
+        self._renderer.close()

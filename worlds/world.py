@@ -124,6 +124,11 @@ class World:
     def time(self) -> float:
         return float(self.data.time)
 
+    @property
+    def fault(self) -> str | None:
+        """Why the physics failed, or None while the simulation is valid."""
+        return self._fault
+
     def reset(self) -> Observation:
         """Back to the seeded start: robot at its start pose, everything where the seed put it."""
         key = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_KEY, self.config.start_pose)

@@ -1,0 +1,241 @@
+"""The executor: skill code in, skill calls dispatched, every step's outcome reported.
+
+It parses with the planner's grammar (never `exec`/`eval`), checks the whole plan before the
+robot moves (every verb has a registered skill, every noun is in the vocabulary with the right
+role and, when an inventory is given, exists in this apartment), then runs the calls in order.
+
+Failure handling, in order: a failed step is retried after re-observing (a head sweep that
+refreshes the maps, looking for the step's argument); if it fails again and a replanner is
+given, the replanner is asked for a new plan from the current state with the failure reason,
+at most ``max_replans`` times; otherwise the run stops with the reason. A physics fault stops the
+run at once: the world cannot be trusted after it.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Iterable
+from dataclasses import dataclass, field
+from typing import Protocol
+
+from planner.grammar import Plan, SkillCall, SkillCodeError, parse_plan, plan_problems
+from skills.base import ExecutionState, SkillContext, SkillRegistry, SkillResult
+from skills.heuristic.common import look_around
+
+
+class PlanRejected(ValueError):
+    """The plan cannot be run here; the message lists every problem found, one per line."""
+
+    def __init__(self, problems: list[str]) -> None:
+        super().__init__("the plan was rejected before the robot moved:\n  " + "\n  ".join(problems))
+        self.problems = problems
+
+
+@dataclass(frozen=True)
+class ExecutorConfig:
+    """How hard the executor tries.
+
+    Fields:
+        retries: re-observe and retry a failed step this many times before replanning (the issue: 1).
+        max_replans: how many times the replanner may be asked for a new plan in one run.
+        max_steps: a bound on executed calls over all plans, so replanning cannot loop forever.
+    """
+
+    retries: int = 1
+    max_replans: int = 1
+    max_steps: int = 24
+
+    def __post_init__(self) -> None:
+        if self.retries < 0:
+            raise ValueError(f"retries must be >= 0, got {self.retries}")
+        if self.max_replans < 0:
+            raise ValueError(f"max_replans must be >= 0, got {self.max_replans}")
+        if self.max_steps < 1:
+            raise ValueError(f"max_steps must be >= 1, got {self.max_steps}")
+
+
+@dataclass(frozen=True)
+class StepOutcome:
+    """One attempt at one call: which plan (0 = the first, 1 = after the first replan), which
+    step of that plan, which attempt, and the skill's result."""
+
+    plan_round: int
+    index: int
+    attempt: int
+    call: SkillCall
+    result: SkillResult
+
+    @property
+    def physics_fault(self) -> bool:
+        return "physics_fault" in self.result.details
+
+
+@dataclass
+class ExecutionReport:
+    """Everything that happened: the plans tried, each attempt, and why the run stopped."""
+
+    plans: list[Plan] = field(default_factory=list)
+    outcomes: list[StepOutcome] = field(default_factory=list)
+    completed: bool = False
+    stop_reason: str = ""
+    interrupted: bool = False
+
+    @property
+    def failures_by_verb(self) -> dict[str, int]:
+        counts: dict[str, int] = {}
+        for o in self.outcomes:
+            if not o.result.success:
+                counts[str(o.call.verb)] = counts.get(str(o.call.verb), 0) + 1
+        return counts
+
+
+class Replanner(Protocol):
+    """Gives a new plan for ``instruction`` from the current state, told what failed and why."""
+
+    def replan(self, instruction: str, done: list[SkillCall], failed: SkillCall, reason: str,
+               state: ExecutionState) -> Plan: ...
+
+
+def reobserve(ctx: SkillContext, call: SkillCall) -> None:
+    """Look around for the step's argument, refreshing the occupancy and instance maps."""
+    look_around(ctx, [call.arg])
+
+
+def load_plan(text: str) -> Plan:
+    """Skill code -> Plan; blank lines and ``#`` comment lines are allowed in plan files."""
+    lines = [line for line in text.splitlines() if line.strip() and not line.lstrip().startswith("#")]
+    if not lines:
+        raise SkillCodeError("the plan is empty: it needs at least one call such as goto(\"bottle\")")
+    return parse_plan("\n".join(lines))
+
+
+class Executor:
+    """Runs plans on a `SkillContext` through a `SkillRegistry`."""
+
+    def __init__(self, registry: SkillRegistry, config: ExecutorConfig | None = None,
+                 replanner: Replanner | None = None,
+                 reobserve_fn: Callable[[SkillContext, SkillCall], None] = reobserve) -> None:
+        self.registry = registry
+        self.config = config or ExecutorConfig()
+        self.replanner = replanner
+        self._reobserve = reobserve_fn
+
+    def check(self, plan: Plan, inventory: Iterable[str] | None = None) -> Plan:
+        """The plan itself when it can run; otherwise `PlanRejected` naming every problem."""
+        problems = list(plan_problems(plan)) if len(plan) else ["the plan is empty"]
+        known = set(self.registry.verbs)
+        available = set(inventory) if inventory is not None else None
+        for i, call in enumerate(plan, start=1):
+            if str(call.verb) not in known:
+                problems.append(f"step {i} {call}: no skill is registered for {str(call.verb)!r} "
+                                f"(registered: {', '.join(sorted(known))})")
+            if available is not None and call.arg not in available:
+                problems.append(f"step {i} {call}: this apartment has no {call.arg!r} "
+                                f"(it has: {', '.join(sorted(available))})")
+        if problems:
+            raise PlanRejected(problems)
+        return plan
+
+    def run(self, plan: Plan, ctx: SkillContext, instruction: str = "",
+            on_outcome: Callable[[StepOutcome], None] | None = None,
+            inventory: Iterable[str] | None = None,
+            on_plan: Callable[[Plan, int], None] | None = None) -> ExecutionReport:
+        """Execute ``plan`` (checked first); ``on_plan`` hears each plan as it starts (0 = the
+        first, then one per replan) and ``on_outcome`` every attempt as it finishes.
+
+        A KeyboardInterrupt is not swallowed: the report so far is attached to it as
+        ``report`` so the caller can stop the robot and still write its recording.
+        """
+        inventory = list(inventory) if inventory is not None else None
+        report = ExecutionReport(plans=[self.check(plan, inventory)])
+        if on_plan is not None:
+            on_plan(plan, 0)
+        pending = list(plan)
+        done: list[SkillCall] = []
+        index = 0
+        try:
+            while pending:
+                if len(report.outcomes) >= self.config.max_steps:
+                    report.stop_reason = f"stopped after {self.config.max_steps} skill calls"
+                    return report
+                call = pending[0]
+                outcome = self._attempt(call, ctx, len(report.plans) - 1, index, report, on_outcome)
+                if outcome.physics_fault:
+                    report.stop_reason = f"step {call} ended the episode: {outcome.result.reason}"
+                    return report
+                if outcome.result.success:
+                    done.append(pending.pop(0))
+                    index += 1
+                    continue
+                reason = outcome.result.reason
+                if self.replanner is None or len(report.plans) > self.config.max_replans:
+                    report.stop_reason = f"{call} failed: {reason}"
+                    return report
+                new_plan = self.replanner.replan(instruction, done, call, reason, ctx.state)
+                report.plans.append(self.check(new_plan, inventory))
+                if on_plan is not None:
+                    on_plan(new_plan, len(report.plans) - 1)
+                pending, index = list(new_plan), 0
+            report.completed = True
+            return report
+        except KeyboardInterrupt as interrupt:
+            report.interrupted = True
+            report.stop_reason = "interrupted by the user"
+            interrupt.report = report
+            raise
+
+    def _attempt(self, call: SkillCall, ctx: SkillContext, plan_round: int, index: int, report: ExecutionReport,
+                 on_outcome: Callable[[StepOutcome], None] | None) -> StepOutcome:
+        skill = self.registry.get(str(call.verb))
+        outcome = None
+        for attempt in range(self.config.retries + 1):
+            if attempt:
+                self._reobserve(ctx, call)
+            outcome = StepOutcome(plan_round, index, attempt, call, skill.run(ctx, call.arg))
+            report.outcomes.append(outcome)
+            if on_outcome is not None:
+                on_outcome(outcome)
+            if outcome.result.success or outcome.physics_fault:
+                break
+        assert outcome is not None
+        return outcome
+
+
+def resume_plan(plan: Plan, state: ExecutionState) -> Plan:
+    """The part of a fresh plan still to do from ``state``: what is already held need not be
+    fetched again, and a receptacle already open need not be opened again."""
+    calls = list(plan)
+    if state.held is not None:
+        grasps = [i for i, c in enumerate(calls)
+                  if c.arg == state.held and str(c.verb) in ("pick_up", "take_from_human")]
+        if grasps:
+            calls = calls[grasps[-1] + 1:]
+    opened = set(state.opened)
+    kept = []
+    for c in calls:
+        if str(c.verb) == "open_object" and c.arg in opened:
+            continue
+        if str(c.verb) == "close_object":
+            opened.discard(c.arg)
+        kept.append(c)
+    return Plan(tuple(kept))
+
+
+class PlannerReplanner:
+    """Replanning through a planner with a ``plan(instruction) -> Plan`` method.
+
+    The planner is asked again for the instruction and its plan is cut to what is left from the
+    current state (`resume_plan`). The failure reason is passed along for planners that can use it
+    (``plan_after_failure``); the shipped LoRA planner was trained on instructions alone, so for it
+    the reason only shapes the cut, not the prompt.
+    """
+
+    def __init__(self, planner) -> None:
+        self.planner = planner
+
+    def replan(self, instruction: str, done: list[SkillCall], failed: SkillCall, reason: str,
+               state: ExecutionState) -> Plan:
+        if hasattr(self.planner, "plan_after_failure"):
+            plan = self.planner.plan_after_failure(instruction, done, failed, reason)
+        else:
+            plan = self.planner.plan(instruction)
+        return resume_plan(plan, state)
