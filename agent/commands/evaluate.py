@@ -1,4 +1,5 @@
-"""`agent eval skill ...`: success rates of single skills, judged by the world's success checks."""
+"""`agent eval skill ...` and `agent eval e2e ...`: success rates of single skills and of whole
+instructions, judged by the world's success checks."""
 
 from __future__ import annotations
 
@@ -26,6 +27,23 @@ def register(sub: argparse._SubParsersAction) -> None:
     skill.add_argument("--records", type=Path, default=None,
                        help="append each episode to this JSONL file as it finishes")
     skill.set_defaults(handler=eval_skill)
+
+    e2e = ev_sub.add_parser(
+        "e2e", help="end-to-end success on multi-step instructions with 95%% intervals",
+        description="Run every task of the task set in seeded apartments with ground-truth or inferred plans; "
+                    "the world's success checks judge the ground-truth plan's goal.")  # fmt: skip
+    e2e.add_argument("--plans", choices=("gt", "inferred"), default="gt")
+    e2e.add_argument("--split", choices=SPLITS, default="unseen")
+    e2e.add_argument("--episodes", type=positive_int, default=3, help="seeds per task (default 3)")
+    e2e.add_argument("--seed", type=non_negative_int, default=100, help="first seed (default 100)")
+    e2e.add_argument("--tasks", type=Path, default=None, help="task file (default: the shipped task set)")
+    e2e.add_argument("--task", action="append", default=[], metavar="ID", help="only these task ids (repeatable)")
+    e2e.add_argument("--skill-set", choices=("heuristic", "heuristic+slap"), default="heuristic+slap",
+                     help="heuristic only, or heuristic plus learned SLAP skills (default)")
+    e2e.add_argument("--no-detector-noise", action="store_true", help="a perfect detector (default: noise on)")
+    e2e.add_argument("--json", type=Path, default=None, help="write the summary and every episode here")
+    e2e.add_argument("--records", type=Path, default=None, help="append each episode to this JSONL file")
+    e2e.set_defaults(handler=eval_e2e)
 
 
 def eval_skill(args: argparse.Namespace) -> int:
@@ -56,6 +74,64 @@ def eval_skill(args: argparse.Namespace) -> int:
         args.json.write_text(json.dumps({"config": {"skill": args.name, "split": args.split,
                                                     "detector_noise": config.detector_noise,
                                                     "episodes": args.episodes, "seed": args.seed},
+                                         "summary": summary, "episodes": [record_dict(r) for r in records]},
+                                        indent=2))
+    return 0
+
+
+def eval_e2e(args: argparse.Namespace) -> int:
+    from agent.e2e import E2EConfig, load_tasks, record_dict, run_episode, summarize
+    from agent.errors import UsageError
+    from agent.skill_choice import SkillChoice
+
+    try:
+        tasks = load_tasks(args.tasks)
+    except (OSError, ValueError) as err:
+        raise UsageError(f"cannot use the task file: {err}") from None
+    known = {t.id for t in tasks}
+    unknown = sorted(set(args.task) - known)
+    if unknown:
+        raise UsageError(f"unknown task id(s) {', '.join(unknown)}; the task file has: {', '.join(sorted(known))}")
+    tasks = [t for t in tasks if not args.task or t.id in args.task]
+    if args.skill_set == "heuristic+slap":
+        raise UsageError("no trained SLAP skills are wired into the executor yet; use --skill-set heuristic")
+    config = E2EConfig(plans=args.plans, split=args.split, detector_noise=not args.no_detector_noise,
+                       skills=SkillChoice())
+    planner = None
+    if args.plans == "inferred":
+        from planner.llm_planner import Planner
+
+        planner = Planner()
+    if args.records:
+        args.records.parent.mkdir(parents=True, exist_ok=True)
+    print(f"eval e2e: {len(tasks)} tasks x {args.episodes} seeds from {args.seed}, plans {args.plans}, "
+          f"split {args.split}, skills {args.skill_set}, detector noise {'on' if config.detector_noise else 'off'}")
+    records = []
+    for task in tasks:
+        for seed in range(args.seed, args.seed + args.episodes):
+            record = run_episode(config, task, seed, planner)
+            records.append(record)
+            verdict = "ok  " if record.success else ("skip" if not record.valid else "FAIL")
+            print(f"  {task.id:24s} seed {seed:3d} {verdict} {record.wall_seconds:6.1f} s  {record.reason[:100]}",
+                  flush=True)
+            if args.records:
+                with args.records.open("a") as f:
+                    f.write(json.dumps(record_dict(record)) + "\n")
+    summary = summarize(records)
+    for task_id, rate in summary["by_task"].items():
+        low, high = rate["ci95"]
+        print(f"{task_id:24s} {rate['successes']}/{rate['valid']} valid (95% CI {low:.0%}-{high:.0%})")
+    overall = summary["overall"]
+    low, high = overall["ci95"]
+    print(f"overall: {overall['successes']}/{overall['valid']} = {overall['success_rate']:.0%} "
+          f"(95% CI {low:.0%}-{high:.0%}); median {summary['median_wall_seconds']:.0f} s wall per episode")
+    if summary["failures_by_verb"]:
+        print("failed attempts by verb: " + ", ".join(f"{k} x{v}" for k, v in summary["failures_by_verb"].items()))
+    if args.json:
+        args.json.parent.mkdir(parents=True, exist_ok=True)
+        args.json.write_text(json.dumps({"config": {"plans": args.plans, "split": args.split,
+                                                    "skill_set": args.skill_set, "episodes": args.episodes,
+                                                    "seed": args.seed, "detector_noise": config.detector_noise},
                                          "summary": summary, "episodes": [record_dict(r) for r in records]},
                                         indent=2))
     return 0

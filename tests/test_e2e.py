@@ -1,0 +1,57 @@
+"""The end-to-end task set and episode validity rules."""
+
+import json
+
+import pytest
+
+from agent.cli import main
+from agent.e2e import E2EConfig, _instantiate, load_tasks, run_episode
+from agent.skill_choice import SkillChoice
+from planner.grammar import parse_plan
+from planner.vocabulary import Verb
+from worlds.world import make
+
+LEARNED = {"place_in", "open_object", "close_object", "pour_into", "wipe", "hand_over"}
+
+
+def test_the_shipped_task_set_meets_the_issue():
+    tasks = load_tasks()
+    assert len(tasks) >= 10 and len({t.id for t in tasks}) == len(tasks)
+    assert all(4 <= len(t.plan) <= 8 for t in tasks)
+    assert sum(bool(set(t.verbs) & LEARNED) for t in tasks) >= 5
+    assert sum(not set(t.verbs) & LEARNED for t in tasks) >= 3
+    assert {str(v) for v in Verb} == {v for t in tasks for v in t.verbs}
+
+
+def test_placeholders_resolve_to_what_the_person_holds_or_make_the_episode_invalid():
+    task = next(t for t in load_tasks() if t.id == "from-person-to-table")
+    seen = {}
+    for seed in range(8):
+        world = make(seed=seed)
+        world.step(duration=0.5)
+        setup = _instantiate(task, world)
+        seen[seed] = setup
+    held = [s for s in seen.values() if not isinstance(s, str)]
+    empty = [s for s in seen.values() if isinstance(s, str)]
+    assert held and all("{in_hand}" not in p and "take the " in i for i, p in held)
+    assert all(s == "the person holds nothing here" for s in empty)
+    for instruction, plan in held:
+        assert parse_plan(plan)[1].arg in instruction
+
+
+def test_a_plan_needing_learned_skills_fails_heuristic_only_without_moving():
+    task = next(t for t in load_tasks() if t.id == "put-away-bottle")
+    record = run_episode(E2EConfig(plans="gt", split="seen", skills=SkillChoice()), task, 0)
+    assert record.valid and not record.success and record.steps == []
+    assert "no skill is registered for 'open_object'" in record.reason
+
+
+def test_bad_task_files_and_ids_exit_2(tmp_path, capsys):
+    bad = tmp_path / "tasks.jsonl"
+    bad.write_text(json.dumps({"id": "x", "instruction": "y", "plan": ["fly(\"moon\")"]}) + "\n")
+    assert main(["eval", "e2e", "--tasks", str(bad)]) == 2
+    assert "line 1" in capsys.readouterr().err
+    assert main(["eval", "e2e", "--task", "nope", "--skill-set", "heuristic"]) == 2
+    assert "unknown task id" in capsys.readouterr().err
+    with pytest.raises(ValueError, match="plans must be"):
+        E2EConfig(plans="oracle")
