@@ -48,6 +48,12 @@ class TextEncoder:
             return np.zeros((0, self.dimension), dtype=np.float32)
         return np.stack([self._cache[k] for k in keys])
 
+    def token_embeddings(self, text: str) -> np.ndarray:
+        """(T, D) float32 contextual token embeddings of one string (special tokens included), for
+        models that attend over the words of an instruction rather than its pooled vector."""
+        out = self._load().encode([text.strip().lower()], output_value="token_embeddings", convert_to_numpy=False)
+        return np.asarray(out[0].detach().cpu().numpy(), dtype=np.float32)
+
     def similarity(self, queries: Sequence[str], names: Sequence[str]) -> np.ndarray:
         """(Q, N) cosine similarities of each query to each name."""
         if not queries or not names:

@@ -1,0 +1,187 @@
+"""Run-time SLAP: pi_I then pi_R on one observation's cloud, with timings.
+
+`SlapPolicy.predict` takes the base-frame cloud (with the detector's mask channel), the
+instruction, the proprioception and either a keyframe count or a skill name (whose count was
+recorded at training), and returns a `SlapPrediction`: the interaction point, every voxel of P
+with its score (the top 5 % make the paper's attention picture), and the keyframes in the base
+frame (p_I + dp, unit quaternions, gripper). Skills execute the keyframes; this module only
+predicts. `MonolithicBaselinePolicy` gives the ablation's keyframes with the same call.
+
+Preprocessing uses a generator seeded per call (``seed``), so the same input gives the same
+prediction.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from perception.pointcloud import BASE_FRAME, PointCloud
+from skills.slap.checkpoint import load_checkpoint
+from skills.slap.inputs import crop_input, scene_input
+from skills.slap.language import InstructionEmbedder, MiniLMEmbedder
+
+ATTENTION_SHARE = 0.05
+
+
+@dataclass(frozen=True, eq=False)
+class SlapPrediction:
+    """Fields:
+        interaction_point: (3,) p_I, base frame (m); None for the monolithic baseline.
+        voxels: (M, 3) the set P; scores: (M,) pi_I's logits per voxel (empty for the baseline).
+        positions: (K, 3) keyframe positions, base frame; quaternions: (K, 4) unit (w, x, y, z);
+        gripper: (K,) probability the gripper is closed; gripper_closed: (K,) bool at 0.5.
+        timings_ms: "embed", "interaction", "relative_action" (or "monolithic"), "total".
+    """
+
+    interaction_point: np.ndarray | None
+    voxels: np.ndarray
+    scores: np.ndarray
+    positions: np.ndarray
+    quaternions: np.ndarray
+    gripper: np.ndarray
+    timings_ms: dict[str, float] = field(default_factory=dict)
+
+    @property
+    def gripper_closed(self) -> np.ndarray:
+        return self.gripper >= 0.5
+
+    def attention(self, share: float = ATTENTION_SHARE) -> np.ndarray:
+        """Indices of the top ``share`` of voxels by score (at least one), best first."""
+        if not len(self.scores):
+            return np.zeros(0, dtype=np.int64)
+        k = max(1, int(np.ceil(share * len(self.scores))))
+        return np.argsort(-self.scores, kind="stable")[:k]
+
+
+def _check_cloud(cloud: PointCloud) -> None:
+    if cloud.frame != BASE_FRAME:
+        raise ValueError(f"SLAP predicts on a {BASE_FRAME!r}-frame cloud, got {cloud.frame!r}")
+    if not len(cloud):
+        raise ValueError("SLAP needs a non-empty point cloud")
+
+
+class _Base:
+    """What both policies share: the text embedder (checked against the checkpoints'), thread
+    count and the skill -> keyframe count table."""
+
+    def __init__(self, embedder: InstructionEmbedder | None, threads: int | None, expected: str,
+                 skills: dict[str, int]) -> None:
+        self.skills = skills
+        if threads is not None:
+            torch.set_num_threads(threads)
+        self.embedder = embedder if embedder is not None else MiniLMEmbedder()
+        if self.embedder.name != expected:
+            raise ValueError(f"the checkpoints were trained with the {expected!r} text embedder, "
+                             f"got {self.embedder.name!r}")
+
+    def _keyframes(self, skill: str | None, num_keyframes: int | None) -> int:
+        if num_keyframes is not None:
+            return int(num_keyframes)
+        if skill is None:
+            raise ValueError("give num_keyframes or a skill name")
+        if skill not in self.skills:
+            raise ValueError(f"unknown skill {skill!r}; trained skills: {', '.join(sorted(self.skills)) or 'none'}")
+        return int(self.skills[skill])
+
+    def _embed(self, instruction: str) -> tuple[torch.Tensor, float]:
+        t = time.perf_counter()
+        language = torch.as_tensor(self.embedder.embed(instruction))
+        return language, (time.perf_counter() - t) * 1e3
+
+
+class SlapPolicy:
+    """pi_I + pi_R from a `train_slap` output folder (``folder/interaction``, ``folder/relative_action``).
+
+    ``embedder`` defaults to MiniLM (a few seconds to load on first use; pass the detector's
+    `TextEncoder` wrapped in `MiniLMEmbedder` to share it). ``threads`` sets torch's thread count.
+    """
+
+    def __init__(self, folder: str | Path, embedder: InstructionEmbedder | None = None,
+                 threads: int | None = None) -> None:
+        folder = Path(folder)
+        self.interaction = load_checkpoint(folder / "interaction", expect="interaction")
+        self.relative = load_checkpoint(folder / "relative_action", expect="relative_action")
+        self.skills: dict[str, int] = dict(self.relative.meta.get("skills", {}))
+        names = {c.meta.get("embedder", MiniLMEmbedder.name) for c in (self.interaction, self.relative)}
+        if len(names) != 1:
+            raise ValueError(f"pi_I and pi_R in {folder} were trained with different text embedders: {sorted(names)}")
+        self._base = _Base(embedder, threads, names.pop(), self.skills)
+
+    @property
+    def embedder(self) -> InstructionEmbedder:
+        return self._base.embedder
+
+    @torch.no_grad()
+    def predict_interaction(self, cloud: PointCloud, language: torch.Tensor | np.ndarray, proprio: np.ndarray,
+                            seed: int = 0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """pi_I alone: (p_I (3,), P (M, 3), scores (M,)); ``language`` = ``self.embedder.embed(text)``."""
+        language = torch.as_tensor(language)
+        scene = scene_input(cloud, self.interaction.inputs, np.random.default_rng(seed))
+        scores = self.interaction.model(scene.xyz, scene.features, scene.centres, language,
+                                        torch.as_tensor(proprio, dtype=torch.float32))
+        best = int(torch.argmax(scores))
+        return scene.centres[best].numpy().copy(), scene.centres.numpy(), scores.numpy()
+
+    @torch.no_grad()
+    def predict_keyframes(self, cloud: PointCloud, interaction_point: np.ndarray,
+                          language: torch.Tensor | np.ndarray, proprio: np.ndarray, num_keyframes: int,
+                          seed: int = 0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """pi_R alone at a given interaction point: (positions (K, 3) base frame, quaternions, gripper prob)."""
+        language = torch.as_tensor(language)
+        crop = crop_input(cloud, interaction_point, self.relative.inputs, np.random.default_rng(seed))
+        dp, q, g = self.relative.model(crop, language.reshape(-1, language.shape[-1])[0],
+                                       torch.as_tensor(proprio, dtype=torch.float32), num_keyframes)
+        return (np.asarray(interaction_point, np.float32) + dp.numpy(), q.numpy(), torch.sigmoid(g).numpy())
+
+    def predict(self, cloud: PointCloud, instruction: str, proprio: np.ndarray, num_keyframes: int | None = None,
+                skill: str | None = None, seed: int = 0) -> SlapPrediction:
+        """The interaction point and the skill's keyframes for one observation.
+
+        ``cloud``: base frame with the mask channel the models were trained with; ``proprio``: (8,)
+        in `PROPRIO_FIELDS` order; ``num_keyframes`` or ``skill`` (its trained keyframe count).
+        """
+        _check_cloud(cloud)
+        k = self._base._keyframes(skill, num_keyframes)
+        start = time.perf_counter()
+        language, embed_ms = self._base._embed(instruction)
+        t = time.perf_counter()
+        point, voxels, scores = self.predict_interaction(cloud, language, proprio, seed)
+        interaction_ms = (time.perf_counter() - t) * 1e3
+        t = time.perf_counter()
+        positions, quaternions, gripper = self.predict_keyframes(cloud, point, language, proprio, k, seed)
+        relative_ms = (time.perf_counter() - t) * 1e3
+        return SlapPrediction(point, voxels, scores, positions, quaternions, gripper,
+                              {"embed": embed_ms, "interaction": interaction_ms, "relative_action": relative_ms,
+                               "total": (time.perf_counter() - start) * 1e3})
+
+
+class MonolithicBaselinePolicy:
+    """The ablation baseline from ``folder/monolithic``: keyframes straight from the scene."""
+
+    def __init__(self, folder: str | Path, embedder: InstructionEmbedder | None = None,
+                 threads: int | None = None) -> None:
+        self.checkpoint = load_checkpoint(Path(folder) / "monolithic", expect="monolithic")
+        self.skills: dict[str, int] = dict(self.checkpoint.meta.get("skills", {}))
+        self._base = _Base(embedder, threads, self.checkpoint.meta.get("embedder", MiniLMEmbedder.name),
+                           self.skills)
+
+    @torch.no_grad()
+    def predict(self, cloud: PointCloud, instruction: str, proprio: np.ndarray, num_keyframes: int | None = None,
+                skill: str | None = None, seed: int = 0) -> SlapPrediction:
+        _check_cloud(cloud)
+        k = self._base._keyframes(skill, num_keyframes)
+        start = time.perf_counter()
+        language, embed_ms = self._base._embed(instruction)
+        t = time.perf_counter()
+        scene = scene_input(cloud, self.checkpoint.inputs, np.random.default_rng(seed))
+        pos, q, g = self.checkpoint.model(scene.xyz, scene.features, scene.centres, language,
+                                          torch.as_tensor(proprio, dtype=torch.float32), k)
+        ms = (time.perf_counter() - t) * 1e3
+        return SlapPrediction(None, scene.centres.numpy(), np.zeros(0, np.float32), pos.numpy(), q.numpy(),
+                              torch.sigmoid(g).numpy(), {"embed": embed_ms, "monolithic": ms,
+                                                         "total": (time.perf_counter() - start) * 1e3})

@@ -1,0 +1,331 @@
+"""Training SLAP: pi_I and pi_R separately (as the paper), and the monolithic baseline.
+
+`train_slap(demos, out, config)` embeds every distinct instruction once, splits the demos per
+skill into train and validation, and trains each requested model with its own loop: Adam, one
+scene per forward pass with gradients accumulated over ``batch_size`` scenes, fresh
+augmentations every epoch, validation on un-augmented examples after every epoch. The
+checkpoint with the best validation loss is written as soon as it is found (so an interrupted
+run keeps it); with no validation demos the last epoch's is kept. The paper's optional rule "if
+validation did not improve, reset to the last best model" is `FitConfig.reset_to_best`.
+
+Output: ``out/interaction``, ``out/relative_action``, ``out/monolithic`` checkpoint folders and
+``out/train_summary.json``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import torch
+from torch import nn
+from tqdm.auto import tqdm
+
+from skills.slap.checkpoint import save_checkpoint
+from skills.slap.datasets import (
+    CropAugmentConfig,
+    InteractionExample,
+    KeyframeExample,
+    SceneAugmentConfig,
+    capped_scene,
+    check_embeddings,
+    interaction_example,
+    keyframe_counts,
+    local_scene,
+    monolithic_example,
+    relative_example,
+    split_demos,
+)
+from skills.slap.demos import Demo
+from skills.slap.inputs import CropInputConfig, SceneInputConfig
+from skills.slap.interaction import InteractionConfig, InteractionPredictor
+from skills.slap.language import InstructionEmbedder, MiniLMEmbedder, embed_all
+from skills.slap.losses import ActionLossConfig, InteractionLossConfig, action_loss, interaction_loss
+from skills.slap.monolithic import MonolithicConfig, MonolithicPolicy
+from skills.slap.relative_action import RelativeActionConfig, RelativeActionPredictor
+
+MODELS = ("interaction", "relative_action", "monolithic")
+
+
+@dataclass(frozen=True)
+class FitConfig:
+    """One model's optimization.
+
+    Fields:
+        epochs: passes over the training demos.
+        samples_per_demo: augmented samples drawn per demo per epoch (the data volume per epoch).
+        batch_size: scenes whose gradients are accumulated per optimizer step.
+        lr, weight_decay: AdamW.
+        grad_clip: max gradient norm per step (0 = off).
+        reset_to_best: after an epoch that did not improve validation, reload the best weights.
+    """
+
+    epochs: int = 40
+    samples_per_demo: int = 1
+    batch_size: int = 8
+    lr: float = 5e-4
+    weight_decay: float = 1e-4
+    grad_clip: float = 1.0
+    reset_to_best: bool = False
+
+    def __post_init__(self) -> None:
+        for name in ("epochs", "samples_per_demo", "batch_size"):
+            if getattr(self, name) < 1:
+                raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")
+        if not self.lr > 0 or self.weight_decay < 0 or self.grad_clip < 0:
+            raise ValueError("need lr > 0, weight_decay >= 0 and grad_clip >= 0")
+
+
+def _sub(cls, value):
+    return cls(**value) if isinstance(value, dict) else value
+
+
+@dataclass(frozen=True)
+class SlapTrainConfig:
+    """Everything a SLAP training run depends on (with the demos and the seed it is reproducible).
+
+    Fields:
+        models: which of "interaction", "relative_action", "monolithic" to train.
+        seed: seeds the split, the augmentations and the initial weights.
+        threads: torch.set_num_threads (1: the 2 cores are shared).
+        val_fraction: per skill, the share of demos held out for validation.
+        progress: show tqdm bars.
+        scene_cache_points: before training, each demo's cloud is uniformly capped to this many
+            points for pi_I and the monolithic baseline (memory, augmentation time; they read at
+            most scene_inputs.max_points of it), and cut to the crop radius plus the largest
+            centre shift around p_I, at full density, for pi_R.
+        scene_inputs, crop_inputs: how clouds become model inputs (`inputs`).
+        scene_augment, crop_augment: the training augmentations (`datasets`).
+        interaction, relative_action, monolithic: the model configs.
+        interaction_loss, action_loss: loss settings (action_loss holds the per-skill-group weights).
+        interaction_fit, relative_fit, monolithic_fit: the optimization of each model. The monolithic
+            baseline defaults to pi_I's data volume (same epochs and samples per demo).
+    """
+
+    models: tuple[str, ...] = ("interaction", "relative_action")
+    seed: int = 0
+    threads: int = 1
+    val_fraction: float = 0.2
+    progress: bool = True
+    scene_cache_points: int = 65536
+    scene_inputs: SceneInputConfig = SceneInputConfig()
+    crop_inputs: CropInputConfig = CropInputConfig()
+    scene_augment: SceneAugmentConfig = SceneAugmentConfig()
+    crop_augment: CropAugmentConfig = CropAugmentConfig()
+    interaction: InteractionConfig = InteractionConfig()
+    relative_action: RelativeActionConfig = RelativeActionConfig()
+    monolithic: MonolithicConfig = MonolithicConfig()
+    interaction_loss: InteractionLossConfig = InteractionLossConfig()
+    action_loss: ActionLossConfig = field(default_factory=ActionLossConfig)
+    interaction_fit: FitConfig = FitConfig(epochs=40)
+    relative_fit: FitConfig = FitConfig(epochs=100, samples_per_demo=1, batch_size=4)
+    monolithic_fit: FitConfig = FitConfig(epochs=40)
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "models", tuple(self.models))
+        unknown = [m for m in self.models if m not in MODELS]
+        if unknown or not self.models:
+            raise ValueError(f"unknown or no models {unknown}; accepted: {', '.join(MODELS)}")
+        if self.threads < 1:
+            raise ValueError(f"threads must be >= 1, got {self.threads}")
+        if self.scene_cache_points < 1:
+            raise ValueError(f"scene_cache_points must be >= 1, got {self.scene_cache_points}")
+        if not 0 <= self.val_fraction < 1:
+            raise ValueError(f"val_fraction must be in [0, 1), got {self.val_fraction}")
+        for name, cls in (("scene_inputs", SceneInputConfig), ("crop_inputs", CropInputConfig),
+                          ("scene_augment", SceneAugmentConfig), ("crop_augment", CropAugmentConfig),
+                          ("interaction", InteractionConfig), ("relative_action", RelativeActionConfig),
+                          ("monolithic", MonolithicConfig), ("interaction_loss", InteractionLossConfig),
+                          ("action_loss", ActionLossConfig), ("interaction_fit", FitConfig),
+                          ("relative_fit", FitConfig), ("monolithic_fit", FitConfig)):
+            object.__setattr__(self, name, _sub(cls, getattr(self, name)))
+        if abs(self.crop_inputs.crop_radius - self.relative_action.crop_radius) > 1e-9:
+            raise ValueError(f"crop_inputs.crop_radius ({self.crop_inputs.crop_radius}) must equal "
+                             f"relative_action.crop_radius ({self.relative_action.crop_radius})")
+
+
+@dataclass
+class FitResult:
+    """One model's training record: best epoch and validation figures, per-epoch history, seconds."""
+
+    model: str
+    best_epoch: int
+    best_loss: float
+    best_metrics: dict
+    history: list[dict]
+    seconds: float
+    checkpoint: str
+
+
+# ---- per-model loss and metrics ------------------------------------------------------------------
+
+def _interaction_step(model: InteractionPredictor, ex: InteractionExample, config: SlapTrainConfig
+                      ) -> tuple[torch.Tensor, dict[str, float]]:
+    s = ex.scene
+    scores = model(s.xyz, s.features, s.centres, ex.language, ex.proprio)
+    loss, parts = interaction_loss(scores, s.centres, ex.target_index, ex.target_point, config.interaction_loss)
+    parts["error_m"] = torch.linalg.norm(s.centres[int(torch.argmax(scores))] - ex.target_point).item()
+    return loss, parts
+
+
+def _keyframe_metrics(pos, q, g, ex: KeyframeExample) -> dict[str, float]:
+    pos, q, g = pos.detach(), q.detach(), g.detach()
+    dot = (q * ex.quaternions).sum(-1).abs().clamp(max=1.0)
+    return {"position_error_m": float(torch.linalg.norm(pos - ex.positions, dim=-1).mean()),
+            "angle_error_deg": float(torch.rad2deg(2 * torch.arccos(dot)).mean()),
+            "gripper_accuracy": float(((g > 0).float() == ex.gripper).float().mean())}
+
+
+def _relative_step(model: RelativeActionPredictor, ex: KeyframeExample, config: SlapTrainConfig):
+    pos, q, g = model(ex.crop, ex.language, ex.proprio, ex.num_keyframes)
+    loss, parts = action_loss(pos, q, g, ex.positions, ex.quaternions, ex.gripper,
+                              config.action_loss.weights_for(ex.skill))
+    return loss, {**parts, **_keyframe_metrics(pos, q, g, ex)}
+
+
+def _monolithic_step(model: MonolithicPolicy, ex: KeyframeExample, config: SlapTrainConfig):
+    s = ex.scene
+    pos, q, g = model(s.xyz, s.features, s.centres, ex.language, ex.proprio, ex.num_keyframes)
+    loss, parts = action_loss(pos, q, g, ex.positions, ex.quaternions, ex.gripper,
+                              config.action_loss.weights_for(ex.skill))
+    return loss, {**parts, **_keyframe_metrics(pos, q, g, ex)}
+
+
+# ---- the loop --------------------------------------------------------------------------------------
+
+def _mean(records: Sequence[dict[str, float]]) -> dict[str, float]:
+    return {k: float(np.mean([r[k] for r in records])) for k in records[0]} if records else {}
+
+
+def fit(name: str, model: nn.Module, train: list[Demo], val: list[Demo],
+        make_example: Callable[[Demo, np.random.Generator, bool], object],
+        step: Callable[[nn.Module, object], tuple[torch.Tensor, dict[str, float]]],
+        fit_config: FitConfig, seed: int, save: Callable[[nn.Module, dict], Path], progress: bool = True
+        ) -> FitResult:
+    """Train ``model`` on fresh examples of ``train`` each epoch; keep (save) the best by validation loss.
+
+    ``make_example(demo, rng, train)`` builds one example (augmented when ``train``); ``step(model,
+    example)`` returns the loss and logged figures.
+    """
+    start = time.perf_counter()
+    rng = np.random.default_rng(seed)
+    val_examples = [make_example(d, np.random.default_rng([seed, i]), False) for i, d in enumerate(val)]
+    opt = torch.optim.AdamW(model.parameters(), lr=fit_config.lr, weight_decay=fit_config.weight_decay)
+    per_epoch = len(train) * fit_config.samples_per_demo
+    best_loss, best_epoch, best_metrics, best_state = math.inf, -1, {}, None
+    history: list[dict] = []
+    checkpoint = ""
+    bar = tqdm(total=fit_config.epochs * per_epoch, desc=f"train {name}", disable=not progress, unit="sample")
+    for epoch in range(fit_config.epochs):
+        model.train()
+        order = [train[i] for i in rng.permutation(len(train))] * fit_config.samples_per_demo
+        records = []
+        opt.zero_grad(set_to_none=True)
+        for i, demo in enumerate(order):
+            loss, parts = step(model, make_example(demo, rng, True))
+            (loss / fit_config.batch_size).backward()
+            records.append({"loss": loss.item(), **parts})
+            if (i + 1) % fit_config.batch_size == 0 or i + 1 == len(order):
+                if fit_config.grad_clip:
+                    nn.utils.clip_grad_norm_(model.parameters(), fit_config.grad_clip)
+                opt.step()
+                opt.zero_grad(set_to_none=True)
+            bar.update(1)
+        train_stats = _mean(records)
+        model.eval()
+        with torch.no_grad():
+            val_records = [{"loss": loss.item(), **parts} for loss, parts in (step(model, ex) for ex in val_examples)]
+        val_stats = _mean(val_records)
+        score = val_stats["loss"] if val_stats else train_stats["loss"]
+        history.append({"epoch": epoch, "train": train_stats, "val": val_stats})
+        improved = score < best_loss or not val_stats
+        if improved:
+            best_loss, best_epoch, best_metrics = score, epoch, val_stats or train_stats
+            checkpoint = str(save(model, {"epoch": epoch, "val": val_stats, "train": train_stats}))
+            if fit_config.reset_to_best:
+                best_state = {k: v.detach().clone() for k, v in model.state_dict().items()}
+        elif fit_config.reset_to_best and best_state is not None:
+            model.load_state_dict(best_state)
+        bar.set_postfix(loss=f"{train_stats['loss']:.4f}", val=f"{val_stats.get('loss', float('nan')):.4f}",
+                        best=best_epoch)
+    bar.close()
+    return FitResult(name, best_epoch, best_loss, best_metrics, history, time.perf_counter() - start, checkpoint)
+
+
+def train_slap(demos: list[Demo], out: str | Path, config: SlapTrainConfig | None = None,
+               embedder: InstructionEmbedder | None = None) -> dict[str, FitResult]:
+    """Train the models ``config.models`` on ``demos``; checkpoints go to ``out/<model>``.
+
+    ``embedder`` defaults to MiniLM; its name is recorded so `SlapPolicy` embeds the same way.
+    """
+    config = config or SlapTrainConfig()
+    if not demos:
+        raise ValueError("no demos to train on")
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    torch.set_num_threads(config.threads)
+    embedder = embedder or MiniLMEmbedder()
+    embeddings = embed_all(embedder, (d.instruction for d in demos))
+    check_embeddings(embeddings, demos)
+    train, val = split_demos(demos, config.val_fraction, config.seed)
+    cap_rng = np.random.default_rng([config.seed, 7])
+    scene_sets = tuple([capped_scene(d, config.scene_cache_points, cap_rng) for d in part] for part in (train, val))
+    local_radius = config.crop_inputs.crop_radius + config.crop_augment.max_shift * np.sqrt(3.0) + 1e-3
+    local_sets = tuple([local_scene(d, local_radius) for d in part] for part in (train, val))
+    meta = {"skills": keyframe_counts(demos), "embedder": embedder.name, "seed": config.seed,
+            "train_demos": len(train), "val_demos": len(val)}
+    scene_aug = config.scene_augment.transform()
+    results: dict[str, FitResult] = {}
+
+    def saver(kind: str, inputs):
+        def save(model: nn.Module, info: dict) -> Path:
+            return save_checkpoint(out / kind, model, inputs, {**meta, **info})
+        return save
+
+    for kind in config.models:
+        seed = config.seed * 1000 + MODELS.index(kind)  # a model's run does not depend on which others run
+        torch.manual_seed(seed)
+        model, make, step, fit_config, inputs = _setup(kind, config, embeddings, scene_aug)
+        train_k, val_k = local_sets if kind == "relative_action" else scene_sets
+        results[kind] = fit(kind, model, train_k, val_k, make, step, fit_config, seed, saver(kind, inputs),
+                            config.progress)
+        _write_summary(out, config, results)
+    return results
+
+
+def _setup(kind: str, config: SlapTrainConfig, embeddings: dict[str, np.ndarray], scene_aug):
+    """(model, make_example, step, fit config, input config) of one model kind."""
+    if kind == "interaction":
+        def make(d, rng, is_train):
+            return interaction_example(d, embeddings[d.instruction], config.scene_inputs,
+                                       scene_aug if is_train else None, rng)
+        return (InteractionPredictor(config.interaction), make, lambda m, ex: _interaction_step(m, ex, config),
+                config.interaction_fit, config.scene_inputs)
+    if kind == "relative_action":
+        no_shift = dataclasses.replace(config.crop_augment, enabled=False)
+
+        def make(d, rng, is_train):
+            return relative_example(d, embeddings[d.instruction], config.crop_inputs,
+                                    config.crop_augment if is_train else no_shift, rng)
+        return (RelativeActionPredictor(config.relative_action), make, lambda m, ex: _relative_step(m, ex, config),
+                config.relative_fit, config.crop_inputs)
+
+    def make(d, rng, is_train):
+        return monolithic_example(d, embeddings[d.instruction], config.scene_inputs,
+                                  scene_aug if is_train else None, rng)
+    return (MonolithicPolicy(config.monolithic), make, lambda m, ex: _monolithic_step(m, ex, config),
+            config.monolithic_fit, config.scene_inputs)
+
+
+def _write_summary(out: Path, config: SlapTrainConfig, results: dict[str, FitResult]) -> None:
+    summary = {"config": dataclasses.asdict(config),
+               "results": {k: dataclasses.asdict(r) for k, r in results.items()}}
+    tmp = out / ".train_summary.json.tmp"
+    tmp.write_text(json.dumps(summary, indent=2, default=str))
+    tmp.replace(out / "train_summary.json")
