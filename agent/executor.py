@@ -128,6 +128,8 @@ class Executor:
             if str(call.verb) not in known:
                 problems.append(f"step {i} {call}: no skill is registered for {str(call.verb)!r} "
                                 f"(registered: {', '.join(sorted(known))})")
+            elif not getattr(self.registry.get(str(call.verb)), "trained_for", lambda arg: True)(call.arg):
+                problems.append(f"step {i} {call}: the learned {call.verb} skill was not trained for {call.arg!r}")
             if available is not None and call.arg not in available:
                 problems.append(f"step {i} {call}: this apartment has no {call.arg!r} "
                                 f"(it has: {', '.join(sorted(available))})")

@@ -8,12 +8,14 @@ asking for one that is not is an error naming the command that trains it.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from pathlib import Path
 
 from planner.vocabulary import Verb
 from skills.base import SkillRegistry
 from skills.heuristic import heuristic_registry
 
 IMPLEMENTATIONS = ("heuristic", "slap")
+DEFAULT_SLAP_CHECKPOINTS = Path("runs/slap")
 
 
 def _default_choice() -> dict[str, str]:
@@ -25,7 +27,8 @@ def _default_choice() -> dict[str, str]:
 class SkillChoice:
     """Fields:
         by_verb: verb -> "heuristic" or "slap"; verbs left out take the default.
-        slap_checkpoints: folder of trained SLAP models (`agent train slap --out`); None: none.
+        slap_checkpoints: folder of trained SLAP models (`agent train slap --out`); None takes
+            `DEFAULT_SLAP_CHECKPOINTS` when it holds a trained model, else no learned skills.
     """
 
     by_verb: dict[str, str] = field(default_factory=dict)
@@ -43,20 +46,40 @@ class SkillChoice:
         return _default_choice() | dict(self.by_verb)
 
 
+def slap_folder(choice: SkillChoice) -> Path | None:
+    """Where the trained SLAP models are, or None when there are none to use."""
+    folder = Path(choice.slap_checkpoints) if choice.slap_checkpoints is not None else DEFAULT_SLAP_CHECKPOINTS
+    trained = (folder / "interaction").is_dir() and (folder / "relative_action").is_dir()
+    if choice.slap_checkpoints is not None and not trained:
+        raise ValueError(f"no trained SLAP models in {folder} (expected interaction/ and relative_action/ from "
+                         f"`agent train slap --out {folder}`)")
+    return folder if trained else None
+
+
 def build_registry(choice: SkillChoice) -> SkillRegistry:
     """A registry with the chosen implementation of each verb that has one.
 
-    A verb whose learned skill has no trained model is left out, so the executor rejects a plan
-    that needs it before the robot moves, naming the missing verb.
+    A learned verb is registered only when the SLAP model has at least one trained skill for it, so
+    the executor rejects a plan that needs a missing one before the robot moves, naming the verb.
     """
     heuristic = heuristic_registry()
     registry = SkillRegistry()
-    for verb, impl in choice.resolved().items():
+    resolved = choice.resolved()
+    folder = slap_folder(choice) if "slap" in resolved.values() else None
+    policy = None
+    if folder is not None:
+        from skills.slap.policy import SlapPolicy
+
+        policy = SlapPolicy(folder)
+    for verb, impl in resolved.items():
         if impl == "heuristic":
             if verb not in heuristic.verbs:
                 raise ValueError(f"there is no heuristic skill for {verb}; "
                                  f"heuristic verbs: {', '.join(heuristic.verbs)}")
             registry.register(heuristic.get(verb))
-        elif choice.slap_checkpoints is not None:
-            raise ValueError(f"SLAP skills are not wired into the executor yet (asked for {verb})")
+        elif policy is not None:
+            from skills.slap.skill import VERB_PREFIX, SlapSkill
+
+            if verb in VERB_PREFIX and any(name.startswith(VERB_PREFIX[verb] + "_") for name in policy.skills):
+                registry.register(SlapSkill(verb, policy))
     return registry

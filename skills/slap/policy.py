@@ -107,6 +107,7 @@ class SlapPolicy:
         self.interaction = load_checkpoint(folder / "interaction", expect="interaction")
         self.relative = load_checkpoint(folder / "relative_action", expect="relative_action")
         self.skills: dict[str, int] = dict(self.relative.meta.get("skills", {}))
+        self.instructions: dict[str, list[str]] = dict(self.relative.meta.get("instructions", {}))
         names = {c.meta.get("embedder", MiniLMEmbedder.name) for c in (self.interaction, self.relative)}
         if len(names) != 1:
             raise ValueError(f"pi_I and pi_R in {folder} were trained with different text embedders: {sorted(names)}")

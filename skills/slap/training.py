@@ -278,7 +278,11 @@ def train_slap(demos: list[Demo], out: str | Path, config: SlapTrainConfig | Non
     scene_sets = tuple([capped_scene(d, config.scene_cache_points, cap_rng) for d in part] for part in (train, val))
     local_radius = config.crop_inputs.crop_radius + config.crop_augment.max_shift * np.sqrt(3.0) + 1e-3
     local_sets = tuple([local_scene(d, local_radius) for d in part] for part in (train, val))
+    phrasings: dict[str, set[str]] = {}
+    for d in demos:
+        phrasings.setdefault(d.skill, set()).add(d.instruction)
     meta = {"skills": keyframe_counts(demos), "embedder": embedder.name, "seed": config.seed,
+            "instructions": {skill: sorted(texts) for skill, texts in phrasings.items()},
             "train_demos": len(train), "val_demos": len(val)}
     scene_aug = config.scene_augment.transform()
     results: dict[str, FitResult] = {}

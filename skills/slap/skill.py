@@ -1,0 +1,145 @@
+"""Learned SLAP skills: observe, predict the interaction point and keyframes, execute them.
+
+One `SlapSkill` serves one verb (open_object, close_object, place_in, ...); the argument picks the
+trained skill by name, ``<prefix>_<argument>`` with spaces as underscores: open_object("fridge")
+runs the model's "open_fridge" skill, place_in("top drawer") its "place_in_top_drawer". The
+instruction the model is conditioned on is the skill's first phrasing as the demonstrations had it
+(e.g. "open the fridge").
+
+A call: a head scan (the same `HeadScanConfig` as demo collection) merged into a base-frame cloud
+whose "semantic" channel is the detector's mask of the argument; `SlapPolicy.predict`; the
+keyframes run through `skills.slap.execution` (the first motion collision-checked against the
+scan, the rest as dense Cartesian paths). The skill believes it succeeded when every keyframe was
+reached; the world's success checks judge it in evaluations. It reads no ground truth.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from perception.maps import OccupancyMap
+from perception.pointcloud import PointCloud, to_base, voxelize
+from perception.scan import HeadScanConfig, head_scan, scan_cloud
+from skills.base import SkillContext, SkillFailure, SkillResult, timed_run
+from skills.slap.demos import MASK_CHANNEL, proprio_vector
+from skills.slap.execution import ExecutionConfig, execute_keyframes
+from skills.slap.policy import SlapPolicy, SlapPrediction
+
+VERB_PREFIX = {"open_object": "open", "close_object": "close", "place_in": "place_in", "pour_into": "pour_into",
+               "wipe": "wipe", "hand_over": "hand_over", "pick_up": "take", "take_from_human": "take_from_human"}
+INSTRUCTION = {"open_object": "open the {}", "close_object": "close the {}", "place_in": "put it in the {}",
+               "pour_into": "pour it into the {}", "wipe": "wipe the {}", "hand_over": "hand the {} over",
+               "pick_up": "take the {}", "take_from_human": "take the {} from the person"}
+
+
+def skill_name(verb: str, argument: str) -> str:
+    """The trained skill a call runs, e.g. ("open_object", "fridge") -> "open_fridge"."""
+    if verb not in VERB_PREFIX:
+        raise ValueError(f"no SLAP skill family for verb {verb!r}; accepted: {', '.join(VERB_PREFIX)}")
+    return f"{VERB_PREFIX[verb]}_{argument.replace(' ', '_')}"
+
+
+@dataclass(frozen=True)
+class SlapObservation:
+    """What SLAP sees at a skill's start: the base-frame cloud with the mask channel, the same cloud
+    in the odometry frame (for collision checks), the base pose and the proprioception vector."""
+
+    cloud: PointCloud
+    odom_cloud: PointCloud
+    base_pose: tuple[float, float, float]
+    proprio: np.ndarray
+
+
+def observe_for_slap(ctx: SkillContext, target: str, scan: HeadScanConfig | None = None) -> SlapObservation:
+    """Head scan, merged, with the detector's mask of ``target`` as the "semantic" channel."""
+    scan = scan or HeadScanConfig()
+    result = head_scan(ctx.robot, scan)
+    detector = ctx.world_model.detector
+
+    def channels(obs):
+        return {MASK_CHANNEL: detector.semantic_channel(obs.head, target).astype(np.float32)}
+
+    odom = scan_cloud(result, scan, channels=channels, frame="odom")
+    joints = ctx.robot.proprioception().joints
+    return SlapObservation(to_base(odom, result.base_pose), odom, result.base_pose, proprio_vector(joints))
+
+
+def arm_obstacles(odom_cloud: PointCloud, ctx: SkillContext, first_keyframe: np.ndarray,
+                  base_pose: tuple[float, float, float], voxel: float = 0.02, contact_radius: float = 0.12
+                  ) -> np.ndarray:
+    """Scan points the first arm motion must avoid: voxelized, without the robot's own points and
+    without the neighbourhood of the first keyframe (the last approach onto it is a contact)."""
+    pts = voxelize(odom_cloud, voxel, backend="numpy").xyz.astype(float)
+    x, y, yaw = base_pose
+    c, s = math.cos(yaw), math.sin(yaw)
+    k = np.asarray(first_keyframe, dtype=float)
+    first = np.array([x + c * k[0] - s * k[1], y + s * k[0] + c * k[1], k[2]])
+    keep = np.linalg.norm(pts - first, axis=1) > contact_radius
+    keep &= ~OccupancyMap().self_mask(pts, ctx.robot.proprioception().joints)
+    return pts[keep]
+
+
+@dataclass
+class SlapSkill:
+    """A verb carried out by a trained SLAP policy (see the module docstring).
+
+    ``min_mask_points``: the skill refuses to act when the detector marked fewer scan points than
+    this as the argument: pi_I would be guessing.
+    """
+
+    verb: str
+    policy: SlapPolicy
+    scan: HeadScanConfig = field(default_factory=HeadScanConfig)
+    execution: ExecutionConfig = field(default_factory=ExecutionConfig)
+    min_mask_points: int = 20
+    last_prediction: SlapPrediction | None = None
+
+    def __post_init__(self) -> None:
+        if self.verb not in VERB_PREFIX:
+            raise ValueError(f"no SLAP skill family for verb {self.verb!r}; accepted: {', '.join(VERB_PREFIX)}")
+
+    def instruction(self, argument: str) -> str:
+        """A phrasing the skill was trained with (its first, sorted), else the verb's template."""
+        known = getattr(self.policy, "instructions", {}).get(skill_name(self.verb, argument))
+        return known[0] if known else INSTRUCTION[self.verb].format(argument)
+
+    def trained_for(self, argument: str) -> bool:
+        return skill_name(self.verb, argument) in self.policy.skills
+
+    def run(self, ctx: SkillContext, argument: str) -> SkillResult:
+        return timed_run(self.verb, argument, ctx, lambda: self._body(ctx, argument))
+
+    def _body(self, ctx: SkillContext, argument: str) -> dict:
+        name = skill_name(self.verb, argument)
+        if name not in self.policy.skills:
+            raise SkillFailure(f"no trained SLAP skill {name!r}; "
+                               f"the model knows: {', '.join(sorted(self.policy.skills))}")
+        seen = observe_for_slap(ctx, argument, self.scan)
+        marked = int((seen.cloud.channels[MASK_CHANNEL] >= 0.5).sum())
+        if marked < self.min_mask_points:
+            raise SkillFailure(f"not found: the detector marked {marked} points as {argument!r}")
+        prediction = self.policy.predict(seen.cloud, self.instruction(argument), seen.proprio, skill=name)
+        self.last_prediction = prediction
+        obstacles = arm_obstacles(seen.odom_cloud, ctx, prediction.positions[0], seen.base_pose)
+        result = execute_keyframes(ctx.robot, ctx.ik, ctx.arm, prediction.positions, prediction.quaternions,
+                                   prediction.gripper_closed.astype(float), seen.base_pose, obstacles, self.execution)
+        details = {"skill": name, "interaction_point": prediction.interaction_point.tolist(),
+                   "keyframes_reached": result.reached, "latency_ms": prediction.timings_ms}
+        if not result.success:
+            raise SkillFailure(result.reason, **details)
+        self._update_state(ctx, argument)
+        return details
+
+    def _update_state(self, ctx: SkillContext, argument: str) -> None:
+        state = ctx.state
+        if self.verb == "open_object":
+            state.opened.add(argument)
+        elif self.verb == "close_object":
+            state.opened.discard(argument)
+        elif self.verb in ("place_in", "hand_over"):
+            state.held = None
+        elif self.verb in ("pick_up", "take_from_human"):
+            state.held = argument
