@@ -3,8 +3,8 @@
 The proxy stands between the skills and the world. Skills drive it exactly like the world
 (`skills.motion.follower.Robot`); each `step` and `observe` is forwarded and then reported to
 the sinks, so recording needs no change in any skill. The executor reports plans and step
-outcomes, and SLAP skills can report their attention and keyframes through `log_attention` and
-`log_keyframes` when a recorder is attached.
+outcomes; a SLAP skill's result carries its attention and keyframes in the odometry frame, which
+the rerun sink draws.
 
 Timelines: everything is stamped with the simulation time ``sim_time`` (seconds).
 """
@@ -93,7 +93,8 @@ STATUS_MARK = {True: "done", False: "FAILED"}
 
 class RerunSink:
     """Writes a `.rrd` recording: head images, head point clouds, the base path over the occupancy
-    map, the plan with each step's status, and SLAP attention and keyframes when given.
+    map, the plan with each step's status, and a SLAP skill's attention (its top 5% voxels) and predicted
+    keyframes, taken from the step's result details.
 
     The file is streamed as the episode runs and flushed on `close`, so an interrupted episode still
     leaves a valid recording of what happened up to the interruption.
@@ -149,6 +150,12 @@ class RerunSink:
         text = f"{outcome.call}: {'ok' if outcome.result.success else outcome.result.reason}"
         self._rec.log("log", rr.TextLog(text, level=level))
         self._log_plan()
+        details = outcome.result.details
+        if details.get("attention_odom"):
+            self._log_points("world/slap/attention", np.asarray(details["attention_odom"]), (255, 0, 0))
+        if details.get("keyframes_odom"):
+            self._rec.log("world/slap/keyframes", rr.LineStrips3D([np.asarray(details["keyframes_odom"])],
+                                                                  colors=[(0, 200, 255)]))
         if world_model is not None:
             occ = world_model.occupancy
             ix, iy = np.nonzero(occ.occupied)
@@ -162,17 +169,8 @@ class RerunSink:
                 enumerate(zip(self._plan_lines, self._status, strict=True))]
         self._rec.log("plan", rr.TextDocument("\n".join(rows)))
 
-    def log_attention(self, points: np.ndarray, scores: np.ndarray, time: float, top_fraction: float = 0.05) -> None:
-        """SLAP's interaction scores over the cloud (odometry frame): the top ``top_fraction`` shown."""
-        k = max(1, int(np.ceil(top_fraction * len(scores))))
-        top = np.argsort(scores)[-k:]
-        self._at(time)
-        self._rec.log("world/slap/attention", rr.Points3D(points[top], colors=[(255, 0, 0)], radii=0.015))
-
-    def log_keyframes(self, positions: np.ndarray, time: float) -> None:
-        """Predicted gripper keyframe positions (odometry frame), joined in order."""
-        self._at(time)
-        self._rec.log("world/slap/keyframes", rr.LineStrips3D([positions], colors=[(0, 200, 255)]))
+    def _log_points(self, path: str, points: np.ndarray, colour: tuple[int, int, int]) -> None:
+        self._rec.log(path, rr.Points3D(points, colors=[colour], radii=0.015))
 
     def close(self) -> None:
         self._rec.flush()

@@ -82,6 +82,17 @@ def arm_obstacles(odom_cloud: PointCloud, ctx: SkillContext, first_keyframe: np.
     return pts[keep]
 
 
+def _base_to_odom(base_pose: tuple[float, float, float]):
+    x, y, yaw = base_pose
+    c, s = math.cos(yaw), math.sin(yaw)
+    rot = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+    def convert(points: np.ndarray) -> np.ndarray:
+        return np.asarray(points, dtype=float).reshape(-1, 3) @ rot.T + np.array([x, y, 0.0])
+
+    return convert
+
+
 @dataclass
 class SlapSkill:
     """A verb carried out by a trained SLAP policy (see the module docstring).
@@ -126,8 +137,12 @@ class SlapSkill:
         obstacles = arm_obstacles(seen.odom_cloud, ctx, prediction.positions[0], seen.base_pose)
         result = execute_keyframes(ctx.robot, ctx.ik, ctx.arm, prediction.positions, prediction.quaternions,
                                    prediction.gripper_closed.astype(float), seen.base_pose, obstacles, self.execution)
-        details = {"skill": name, "interaction_point": prediction.interaction_point.tolist(),
-                   "keyframes_reached": result.reached, "latency_ms": prediction.timings_ms}
+        to_odom = _base_to_odom(seen.base_pose)
+        point = prediction.interaction_point
+        details = {"skill": name, "interaction_point": None if point is None else point.tolist(),
+                   "keyframes_reached": result.reached, "latency_ms": prediction.timings_ms,
+                   "attention_odom": to_odom(prediction.voxels[prediction.attention()]).tolist(),
+                   "keyframes_odom": to_odom(prediction.positions).tolist()}
         if not result.success:
             raise SkillFailure(result.reason, **details)
         self._update_state(ctx, argument)
