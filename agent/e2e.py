@@ -84,7 +84,7 @@ class E2EConfig:
     plans: str = "gt"
     split: str = "unseen"
     detector_noise: bool = True
-    skills: SkillChoice = field(default_factory=SkillChoice)
+    skills: SkillChoice = field(default_factory=lambda: SkillChoice(learned=False))
     executor: ExecutorConfig = field(default_factory=ExecutorConfig)
 
     def __post_init__(self) -> None:

@@ -29,10 +29,12 @@ class SkillChoice:
         by_verb: verb -> "heuristic" or "slap"; verbs left out take the default.
         slap_checkpoints: folder of trained SLAP models (`agent train slap --out`); None takes
             `DEFAULT_SLAP_CHECKPOINTS` when it holds a trained model, else no learned skills.
+        learned: False for a heuristic-only agent (no SLAP model is loaded at all).
     """
 
     by_verb: dict[str, str] = field(default_factory=dict)
     slap_checkpoints: str | None = None
+    learned: bool = True
 
     def __post_init__(self) -> None:
         verbs = {str(v) for v in Verb}
@@ -65,7 +67,7 @@ def build_registry(choice: SkillChoice) -> SkillRegistry:
     heuristic = heuristic_registry()
     registry = SkillRegistry()
     resolved = choice.resolved()
-    folder = slap_folder(choice) if "slap" in resolved.values() else None
+    folder = slap_folder(choice) if choice.learned and "slap" in resolved.values() else None
     policy = None
     if folder is not None:
         from skills.slap.policy import SlapPolicy

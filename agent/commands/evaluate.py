@@ -40,10 +40,28 @@ def register(sub: argparse._SubParsersAction) -> None:
     e2e.add_argument("--task", action="append", default=[], metavar="ID", help="only these task ids (repeatable)")
     e2e.add_argument("--skill-set", choices=("heuristic", "heuristic+slap"), default="heuristic+slap",
                      help="heuristic only, or heuristic plus learned SLAP skills (default)")
+    e2e.add_argument("--models", type=Path, default=None,
+                     help="trained SLAP models for heuristic+slap (default runs/slap)")
     e2e.add_argument("--no-detector-noise", action="store_true", help="a perfect detector (default: noise on)")
     e2e.add_argument("--json", type=Path, default=None, help="write the summary and every episode here")
     e2e.add_argument("--records", type=Path, default=None, help="append each episode to this JSONL file")
     e2e.set_defaults(handler=eval_e2e)
+
+    slap = ev_sub.add_parser(
+        "slap", help="success of the learned SLAP skills (and the monolithic baseline) with 95%% intervals",
+        description="Run each learned skill from its expert's start states in seeded apartments; the world's "
+                    "success checks judge them. Prints success per skill, the interaction predictor's distance "
+                    "error and its latency.")  # fmt: skip
+    slap.add_argument("--skills", default="all", help="all, or a comma-separated list of trained skills")
+    slap.add_argument("--models", type=Path, default=Path("runs/slap"), help="`agent train slap --out` folder")
+    slap.add_argument("--split", choices=SPLITS, default="unseen")
+    slap.add_argument("--episodes", type=positive_int, default=10, help="seeds per skill (default 10)")
+    slap.add_argument("--seed", type=non_negative_int, default=100, help="first seed (default 100)")
+    slap.add_argument("--baseline", action="store_true", help="also evaluate the monolithic baseline")
+    slap.add_argument("--no-detector-noise", action="store_true", help="a perfect detector (default: noise on)")
+    slap.add_argument("--threads", type=positive_int, default=1, help="torch threads (default 1)")
+    slap.add_argument("--json", type=Path, default=None, help="write the table and every episode here")
+    slap.set_defaults(handler=eval_slap)
 
 
 def eval_skill(args: argparse.Namespace) -> int:
@@ -93,10 +111,20 @@ def eval_e2e(args: argparse.Namespace) -> int:
     if unknown:
         raise UsageError(f"unknown task id(s) {', '.join(unknown)}; the task file has: {', '.join(sorted(known))}")
     tasks = [t for t in tasks if not args.task or t.id in args.task]
-    if args.skill_set == "heuristic+slap":
-        raise UsageError("no trained SLAP skills are wired into the executor yet; use --skill-set heuristic")
+    if args.skill_set == "heuristic":
+        choice = SkillChoice(learned=False)
+    else:
+        from agent.skill_choice import slap_folder
+
+        choice = SkillChoice(slap_checkpoints=None if args.models is None else str(args.models))
+        try:
+            if slap_folder(choice) is None:
+                raise ValueError("no trained SLAP models in runs/slap; train them with `agent train slap` "
+                                 "or pass --models, or use --skill-set heuristic")
+        except ValueError as err:
+            raise UsageError(str(err)) from None
     config = E2EConfig(plans=args.plans, split=args.split, detector_noise=not args.no_detector_noise,
-                       skills=SkillChoice())
+                       skills=choice)
     planner = None
     if args.plans == "inferred":
         from planner.llm_planner import Planner
@@ -133,5 +161,55 @@ def eval_e2e(args: argparse.Namespace) -> int:
                                                     "skill_set": args.skill_set, "episodes": args.episodes,
                                                     "seed": args.seed, "detector_noise": config.detector_noise},
                                          "summary": summary, "episodes": [record_dict(r) for r in records]},
+                                        indent=2))
+    return 0
+
+
+def eval_slap(args: argparse.Namespace) -> int:
+    from agent.errors import UsageError
+    from agent.slap_eval import SlapEvalConfig, episode_dict, run_episode, summarize
+    from skills.slap.policy import MonolithicBaselinePolicy, SlapPolicy
+    from worlds.experts import EXPERTS
+
+    try:
+        policies = {"slap": SlapPolicy(args.models, threads=args.threads)}
+        if args.baseline:
+            policies["monolithic"] = MonolithicBaselinePolicy(args.models, threads=args.threads)
+    except (OSError, ValueError) as err:
+        raise UsageError(f"cannot load trained SLAP models from {args.models}: {err}") from None
+    trained = sorted(set(policies["slap"].skills) & set(EXPERTS))
+    wanted = trained if args.skills == "all" else [s.strip() for s in args.skills.split(",") if s.strip()]
+    unknown = sorted(set(wanted) - set(trained))
+    if unknown or not wanted:
+        raise UsageError(f"no trained skill(s) {', '.join(unknown) or '(none given)'}; "
+                         f"{args.models} has: {', '.join(trained) or 'none'}")
+    config = SlapEvalConfig(split=args.split, detector_noise=not args.no_detector_noise)
+    episodes = []
+    for skill in wanted:
+        for seed in range(args.seed, args.seed + args.episodes):
+            for model, policy in policies.items():
+                e = run_episode(config, skill, seed, policy, model)
+                episodes.append(e)
+                verdict = "ok  " if e.success else ("skip" if not e.valid else "FAIL")
+                err = f"{e.ipm_error_cm:5.1f} cm" if e.ipm_error_cm is not None else "    -   "
+                print(f"  {skill:18s} {model:10s} seed {seed:3d} {verdict} p_I err {err} {e.wall_seconds:6.1f} s  "
+                      f"{e.reason[:90]}", flush=True)
+    summary = summarize(episodes)
+    print(f"\n{'skill':18s} {'model':10s} {'success':>9s} {'95% CI':>12s} {'IPM err':>9s} {'latency':>9s}")
+    for skill, models in summary["by_skill"].items():
+        for model, row in models.items():
+            low, high = row["ci95"]
+            err = f"{row['ipm_error_cm']:.1f} cm" if row["ipm_error_cm"] is not None else "-"
+            lat = f"{row['median_latency_ms']:.0f} ms" if row["median_latency_ms"] is not None else "-"
+            print(f"{skill:18s} {model:10s} {row['successes']:>3d}/{row['valid']:<3d}   "
+                  f"{low:>5.0%}-{high:<5.0%} {err:>9s} {lat:>9s}")
+    for model, row in summary["overall"].items():
+        print(f"average over {row['skills']} skills, {model}: {row['mean_success_rate']:.0%}")
+    if args.json:
+        args.json.parent.mkdir(parents=True, exist_ok=True)
+        args.json.write_text(json.dumps({"config": {"split": args.split, "episodes": args.episodes,
+                                                    "seed": args.seed, "models": str(args.models),
+                                                    "detector_noise": config.detector_noise},
+                                         "summary": summary, "episodes": [episode_dict(e) for e in episodes]},
                                         indent=2))
     return 0

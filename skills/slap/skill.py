@@ -2,7 +2,8 @@
 
 One `SlapSkill` serves one verb (open_object, close_object, place_in, ...); the argument picks the
 trained skill by name, ``<prefix>_<argument>`` with spaces as underscores: open_object("fridge")
-runs the model's "open_fridge" skill, place_in("top drawer") its "place_in_top_drawer". The
+runs the model's "open_fridge" skill, place_in("top drawer") its "place_in_top_drawer" or, when
+there is no such skill, the generic "place_in_drawer". The
 instruction the model is conditioned on is the skill's first phrasing as the demonstrations had it
 (e.g. "open the fridge").
 
@@ -40,6 +41,16 @@ def skill_name(verb: str, argument: str) -> str:
     if verb not in VERB_PREFIX:
         raise ValueError(f"no SLAP skill family for verb {verb!r}; accepted: {', '.join(VERB_PREFIX)}")
     return f"{VERB_PREFIX[verb]}_{argument.replace(' ', '_')}"
+
+
+def skill_candidates(verb: str, argument: str) -> list[str]:
+    """Trained skills that could serve a call, most specific first: close_object("top drawer")
+    may run "close_top_drawer" or, failing that, the generic "close_drawer"."""
+    names = [skill_name(verb, argument)]
+    words = argument.split()
+    if len(words) > 1:
+        names.append(skill_name(verb, words[-1]))
+    return names
 
 
 @dataclass(frozen=True)
@@ -112,21 +123,26 @@ class SlapSkill:
         if self.verb not in VERB_PREFIX:
             raise ValueError(f"no SLAP skill family for verb {self.verb!r}; accepted: {', '.join(VERB_PREFIX)}")
 
+    def resolve(self, argument: str) -> str | None:
+        """The trained skill this call runs, or None when the model has none for it."""
+        return next((n for n in skill_candidates(self.verb, argument) if n in self.policy.skills), None)
+
     def instruction(self, argument: str) -> str:
         """A phrasing the skill was trained with (its first, sorted), else the verb's template."""
-        known = getattr(self.policy, "instructions", {}).get(skill_name(self.verb, argument))
+        name = self.resolve(argument) or skill_name(self.verb, argument)
+        known = getattr(self.policy, "instructions", {}).get(name)
         return known[0] if known else INSTRUCTION[self.verb].format(argument)
 
     def trained_for(self, argument: str) -> bool:
-        return skill_name(self.verb, argument) in self.policy.skills
+        return self.resolve(argument) is not None
 
     def run(self, ctx: SkillContext, argument: str) -> SkillResult:
         return timed_run(self.verb, argument, ctx, lambda: self._body(ctx, argument))
 
     def _body(self, ctx: SkillContext, argument: str) -> dict:
-        name = skill_name(self.verb, argument)
-        if name not in self.policy.skills:
-            raise SkillFailure(f"no trained SLAP skill {name!r}; "
+        name = self.resolve(argument)
+        if name is None:
+            raise SkillFailure(f"no trained SLAP skill for {self.verb}({argument!r}); "
                                f"the model knows: {', '.join(sorted(self.policy.skills))}")
         seen = observe_for_slap(ctx, argument, self.scan)
         marked = int((seen.cloud.channels[MASK_CHANNEL] >= 0.5).sum())
