@@ -15,7 +15,8 @@ from skills.base import SkillRegistry
 from skills.heuristic import heuristic_registry
 
 IMPLEMENTATIONS = ("heuristic", "slap")
-DEFAULT_SLAP_CHECKPOINTS = Path("runs/slap")
+# The models shipped with the project; `agent train slap --out skills/slap/checkpoints` rebuilds them.
+DEFAULT_SLAP_CHECKPOINTS = Path(__file__).resolve().parent.parent / "skills" / "slap" / "checkpoints"
 
 
 def _default_choice() -> dict[str, str]:

@@ -41,7 +41,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     e2e.add_argument("--skill-set", choices=("heuristic", "heuristic+slap"), default="heuristic+slap",
                      help="heuristic only, or heuristic plus learned SLAP skills (default)")
     e2e.add_argument("--models", type=Path, default=None,
-                     help="trained SLAP models for heuristic+slap (default runs/slap)")
+                     help="trained SLAP models for heuristic+slap (default: the shipped skills/slap/checkpoints)")
     e2e.add_argument("--no-detector-noise", action="store_true", help="a perfect detector (default: noise on)")
     e2e.add_argument("--json", type=Path, default=None, help="write the summary and every episode here")
     e2e.add_argument("--records", type=Path, default=None, help="append each episode to this JSONL file")
@@ -53,7 +53,8 @@ def register(sub: argparse._SubParsersAction) -> None:
                     "success checks judge them. Prints success per skill, the interaction predictor's distance "
                     "error and its latency.")  # fmt: skip
     slap.add_argument("--skills", default="all", help="all, or a comma-separated list of trained skills")
-    slap.add_argument("--models", type=Path, default=Path("runs/slap"), help="`agent train slap --out` folder")
+    slap.add_argument("--models", type=Path, default=None,
+                      help="`agent train slap --out` folder (default: the shipped skills/slap/checkpoints)")
     slap.add_argument("--split", choices=SPLITS, default="unseen")
     slap.add_argument("--episodes", type=positive_int, default=10, help="seeds per skill (default 10)")
     slap.add_argument("--seed", type=non_negative_int, default=100, help="first seed (default 100)")
@@ -119,8 +120,8 @@ def eval_e2e(args: argparse.Namespace) -> int:
         choice = SkillChoice(slap_checkpoints=None if args.models is None else str(args.models))
         try:
             if slap_folder(choice) is None:
-                raise ValueError("no trained SLAP models in runs/slap; train them with `agent train slap` "
-                                 "or pass --models, or use --skill-set heuristic")
+                raise ValueError("no trained SLAP models are shipped yet; train them with `agent train slap` and "
+                                 "pass --models, or use --skill-set heuristic")
         except ValueError as err:
             raise UsageError(str(err)) from None
     config = E2EConfig(plans=args.plans, split=args.split, detector_noise=not args.no_detector_noise,
@@ -171,6 +172,9 @@ def eval_slap(args: argparse.Namespace) -> int:
     from skills.slap.policy import MonolithicBaselinePolicy, SlapPolicy
     from worlds.experts import EXPERTS
 
+    from agent.skill_choice import DEFAULT_SLAP_CHECKPOINTS
+
+    args.models = args.models or DEFAULT_SLAP_CHECKPOINTS
     try:
         policies = {"slap": SlapPolicy(args.models, threads=args.threads)}
         if args.baseline:
