@@ -168,11 +168,10 @@ def eval_e2e(args: argparse.Namespace) -> int:
 
 def eval_slap(args: argparse.Namespace) -> int:
     from agent.errors import UsageError
+    from agent.skill_choice import DEFAULT_SLAP_CHECKPOINTS
     from agent.slap_eval import SlapEvalConfig, episode_dict, run_episode, summarize
     from skills.slap.policy import MonolithicBaselinePolicy, SlapPolicy
     from worlds.experts import EXPERTS
-
-    from agent.skill_choice import DEFAULT_SLAP_CHECKPOINTS
 
     args.models = args.models or DEFAULT_SLAP_CHECKPOINTS
     try:
