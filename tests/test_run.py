@@ -116,3 +116,14 @@ def test_short_episode_with_a_given_plan_is_judged_by_the_world(tmp_path):
         frames = video.streams.video[0].frames
     assert frames >= 0.8 * record.sim_seconds * 5
     assert "/world/map/occupied" in rrd_entities(tmp_path / "e.rrd")
+
+
+def test_a_physics_blow_up_fails_the_episode_with_its_reason(tmp_path):
+    world = World(WorldConfig(seed=0))
+    world.data.qvel[:] = 1e9
+    record = run_task(TaskConfig(plan_text='goto("bottle")\npick_up("bottle")', record=tmp_path / "f.rrd"),
+                      world=world)
+    assert not record.success and not record.completed
+    assert "physics fault" in record.stop_reason
+    assert record.verdict[0]["condition"] == "physics stayed valid" and not record.verdict[0]["satisfied"]
+    assert "/plan" in rrd_entities(tmp_path / "f.rrd")
