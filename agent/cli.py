@@ -11,10 +11,10 @@ import argparse
 import sys
 from collections.abc import Sequence
 
-from agent.commands import bench, dataset, evaluate, planner, run, train, world
+from agent.commands import bench, dataset, demos, evaluate, planner, run, train, world
 from agent.errors import UsageError
 
-COMMAND_GROUPS = (run, world, bench, dataset, planner, evaluate, train)
+COMMAND_GROUPS = (run, world, bench, dataset, planner, evaluate, train, demos)
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -1,0 +1,130 @@
+"""SLAP skill evaluation: the learned skills (and the monolithic baseline) from the experts' start
+states, judged by the experts' success checks.
+
+An episode is a function of (config, skill, seed): build the apartment for the seed and split,
+let the skill's expert construct the start state (the robot at a standoff before the receptacle,
+a door ajar or a drawer open, the object in the gripper for place skills), then run the learned
+skill on what the robot observes and judge it with the world's success check after physics
+settles. Ground truth is used for the set-up, the verdict and one measurement: the interaction
+predictor's error, the distance from its p_I to the expert's interaction point in the same frame.
+An episode whose set-up cannot be constructed is invalid and left out of the rates.
+"""
+
+from __future__ import annotations
+
+import statistics
+import time
+import zlib
+from dataclasses import asdict, dataclass, field, replace
+
+import numpy as np
+
+from agent.demo_collection import grasp_for_setup
+from agent.skill_eval import wilson_interval
+from perception.detector import DetectorConfig, NoiseModel
+from skills.context import context_for
+from skills.slap.skill import SlapSkill
+from worlds import make
+from worlds.experts import expert_for
+from worlds.world import PhysicsFault
+
+MODELS = ("slap", "monolithic")
+
+
+@dataclass(frozen=True)
+class SlapEvalConfig:
+    """Fields: split ("unseen" for the reported figures); detector_noise (on for them);
+    settle_seconds of physics before the success check."""
+
+    split: str = "unseen"
+    detector_noise: bool = True
+    settle_seconds: float = 1.5
+
+    def __post_init__(self) -> None:
+        if self.split not in ("seen", "unseen"):
+            raise ValueError(f"split must be 'seen' or 'unseen', got {self.split!r}")
+
+
+@dataclass
+class SlapEpisode:
+    skill: str
+    model: str
+    seed: int
+    valid: bool
+    success: bool
+    reason: str
+    ipm_error_cm: float | None = None
+    latency_ms: dict = field(default_factory=dict)
+    sim_seconds: float = 0.0
+    wall_seconds: float = 0.0
+
+
+def run_episode(config: SlapEvalConfig, skill: str, seed: int, policy, model: str = "slap") -> SlapEpisode:
+    """One evaluation episode of ``skill`` with ``policy`` (a SlapPolicy or MonolithicBaselinePolicy)."""
+    wall0 = time.perf_counter()
+    expert = expert_for(skill)
+    rng = np.random.default_rng([seed, zlib.crc32(skill.encode()), 1])
+    world = make(seed=seed, split=config.split, render_gripper_camera=False)
+
+    def episode(valid: bool, success: bool, reason: str, **kw) -> SlapEpisode:
+        world.close()
+        return SlapEpisode(skill, model, seed, valid, success, reason, sim_seconds=world.time,
+                           wall_seconds=time.perf_counter() - wall0, **kw)
+
+    runner = SlapSkill(expert.verb, policy)
+    if runner.resolve(expert.target) != skill:
+        return episode(False, False, f"the model has no skill {skill!r}")
+    try:
+        try:
+            setup = expert.setup(world, rng)
+        except RuntimeError as err:
+            return episode(False, False, f"setup: {err}")
+        world.step(duration=0.5)
+        if expert.holds is not None:
+            ctx_setup = context_for(world)
+            problem = grasp_for_setup(world, ctx_setup.ik, ctx_setup.arm, expert.holds)
+            if problem:
+                return episode(False, False, f"setup: {problem}")
+        truth_point = np.asarray(expert.plan(world, rng, setup).interaction_point, dtype=float)
+        noise = NoiseModel() if config.detector_noise else NoiseModel.off()
+        ctx = context_for(world, replace(DetectorConfig(noise=noise), seed=seed))
+        if expert.holds is not None:
+            ctx.state.held = expert.holds
+        result = runner.run(ctx, expert.target)
+        if world.fault is None:
+            world.step(duration=config.settle_seconds)
+        success = world.fault is None and expert.success(world)
+        prediction = runner.last_prediction
+        error = None
+        if prediction is not None and prediction.interaction_point is not None:
+            error = float(np.linalg.norm(prediction.interaction_point - truth_point) * 100.0)
+        reason = "" if success else (result.reason or "the success check failed after execution")
+        return episode(True, success, reason, ipm_error_cm=error,
+                       latency_ms=dict(prediction.timings_ms) if prediction is not None else {})
+    except PhysicsFault as fault:
+        return episode(True, False, f"physics fault: {fault}")
+
+
+def summarize(episodes: list[SlapEpisode]) -> dict:
+    """Per (skill, model): success with a 95% Wilson interval, mean IPM error, median latency."""
+    table: dict[str, dict[str, dict]] = {}
+    for (skill, model) in sorted({(e.skill, e.model) for e in episodes}):
+        rows = [e for e in episodes if e.skill == skill and e.model == model and e.valid]
+        wins = sum(e.success for e in rows)
+        low, high = wilson_interval(wins, len(rows))
+        errors = [e.ipm_error_cm for e in rows if e.ipm_error_cm is not None]
+        latency = [e.latency_ms.get("interaction", e.latency_ms.get("monolithic")) for e in rows if e.latency_ms]
+        table.setdefault(skill, {})[model] = {
+            "valid": len(rows), "successes": wins, "success_rate": wins / len(rows) if rows else 0.0,
+            "ci95": [low, high], "ipm_error_cm": statistics.fmean(errors) if errors else None,
+            "median_latency_ms": statistics.median(latency) if latency else None}
+    overall = {}
+    for model in MODELS:
+        rates = [t[model]["success_rate"] for t in table.values() if model in t and t[model]["valid"]]
+        if rates:
+            overall[model] = {"mean_success_rate": statistics.fmean(rates), "skills": len(rates)}
+    return {"by_skill": table, "overall": overall}
+
+
+def episode_dict(e: SlapEpisode) -> dict:
+    return asdict(e)

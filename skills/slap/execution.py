@@ -1,0 +1,421 @@
+"""Executing a keyframe sequence on the robot: the low-level controller that connects SLAP keyframes.
+
+A keyframe is a gripper pose (4x4 of `link_grasp_center`) in the base frame at the skill's start,
+plus whether the gripper is closed there. The same executor runs the scripted experts' plans
+during demonstration collection and the learned SLAP policy's predictions, so it uses only the
+robot interface (`step`, `proprioception`), IK and `ArmMotion` - never the simulator's state.
+
+How a sequence runs:
+
+* Keyframe 0 is reached by a collision-checked joint-space motion (`ArmMotion`) against the
+  obstacle points given (the head-scan cloud); if no fixed-base IK solution exists, the base first
+  drives along its heading (or, failing that, also turns) as the IK asks: a short, slow base
+  adjustment.
+* Every later keyframe is reached by a dense Cartesian path (``spacing`` metres, ``angle_step``
+  radians per sample), each sample solved by IK from the current joints - fixed base if possible,
+  else with the base driving a little along its heading (a Stretch follows a door's arc with its
+  base and arm together; the base never turns inside a segment) - and commanded at the joints'
+  speed limits, the base's forward velocity with it. These moves are contact-rich (grasp a
+  handle, pull, push) and are not collision-checked against the cloud; a base that touches
+  something stops the execution.
+* Arcs: when the gripper stays closed over consecutive keyframes whose chords turn gently (less
+  than ``arc_max_turn``), the path follows the circle through three consecutive keyframes rather
+  than their chords. A handle held while a door swings moves on a circle about the hinge; the
+  chord of a 40 degree arc of radius 0.65 m misses it by 4 cm in the middle, which would pull
+  against the hinge. On a drawer's straight pull the three points are collinear and the path is
+  the line.
+* A grasped bar acts as a pivot about its axis, so inside a Cartesian segment the orientation
+  about the vertical may be relaxed by up to ``max_yaw_relax`` when the exact orientation has no
+  fixed-base solution (the fixed base determines the wrist yaw from the gripper position).
+* The gripper value of a keyframe is applied after its pose is reached; while moving toward
+  keyframe k the gripper keeps keyframe k-1's value, and toward keyframe 0 it takes keyframe 0's
+  (an object held at the start stays held).
+
+Failures come back as an `ExecutionResult` with a reason prefixed by its kind: ``unreachable``
+(IK failed), ``collision`` (no clear arm motion to the first keyframe), ``blocked`` (the arm did
+not track the path), ``physics fault``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+
+from skills.motion.arm import ARM_JOINTS, ArmMotion
+from skills.motion.base_planner import BasePath
+from skills.motion.follower import FollowerConfig, PathFollower, Robot
+from skills.motion.ik import IKConfig, IKResult, StretchIK
+from worlds.control import GRIPPER_CLOSED, GRIPPER_OPEN, ControlLimits, RobotCommand
+from worlds.kinematics import JointState
+from worlds.world import PhysicsFault
+
+FIXED_BASE = IKConfig(base_forward_limit=0.0, base_yaw_limit=0.0)
+SAMPLE_IK = IKConfig(base_forward_limit=0.0, base_yaw_limit=0.0, restarts=0, max_iterations=60)
+# A path sample may drive the base a little along its heading (never turn it).
+MOVING_SAMPLE_IK = IKConfig(base_forward_limit=0.2, base_yaw_limit=0.0, restarts=0, max_iterations=80)
+FINE_BASE = FollowerConfig(max_linear=0.1, max_angular=0.4, position_tolerance=0.008,
+                           heading_tolerance=math.radians(0.6))
+
+
+@dataclass(frozen=True)
+class ExecutionConfig:
+    """How keyframes are connected.
+
+    Fields:
+        spacing: m between Cartesian path samples; angle_step: rad between them (orientation).
+        arc_max_turn: rad; a closed-gripper chain whose chords turn less than this at a keyframe
+            is interpolated on the circle through three consecutive keyframes.
+        max_yaw_relax: rad; how far the orientation about the vertical may be relaxed for a
+            fixed-base solution inside a Cartesian segment.
+        base_ik: IK limits for the first keyframe when it needs the base to move (forward m, yaw rad).
+        max_base_travel: m; how far the base may drive along its heading to follow a Cartesian
+            segment (it never turns there).
+        base_speed: m/s; the base's speed along such a segment, at most.
+        heading_gain: 1/s; the base turns back to the start heading at this rate times the
+            error while it follows a segment.
+        gripper_seconds: s to wait for the gripper to open or close.
+        track_tolerance: m; largest gripper position error at a keyframe before the motion
+            counts as blocked.
+        sample_tolerance: m; an intermediate path sample the IK misses by less than this (and 5 deg)
+            is commanded as solved (the path, not the keyframe, is approximate there).
+        settle_seconds: s the arm is given at each keyframe to finish its motion.
+    """
+
+    spacing: float = 0.015
+    angle_step: float = math.radians(4.0)
+    arc_max_turn: float = math.radians(60.0)
+    max_yaw_relax: float = math.radians(35.0)
+    base_ik: IKConfig = field(default_factory=lambda: IKConfig(base_forward_limit=0.3, base_yaw_limit=0.4))
+    max_base_travel: float = 1.3
+    base_speed: float = 0.12
+    heading_gain: float = 3.0
+    gripper_seconds: float = 1.2
+    track_tolerance: float = 0.04
+    sample_tolerance: float = 0.02
+    settle_seconds: float = 1.0
+
+    def __post_init__(self) -> None:
+        if self.spacing <= 0 or self.angle_step <= 0:
+            raise ValueError("spacing and angle_step must be positive")
+        if not 0 < self.arc_max_turn < math.pi:
+            raise ValueError("arc_max_turn must be in (0, pi)")
+        if self.max_yaw_relax < 0 or self.track_tolerance <= 0:
+            raise ValueError("max_yaw_relax must be >= 0 and track_tolerance > 0")
+
+
+@dataclass(frozen=True)
+class ExecutionResult:
+    """success; reason (empty on success, else prefixed 'unreachable', 'collision', 'blocked' or
+    'physics fault'); keyframes reached; the largest gripper position error (m) at a keyframe."""
+
+    success: bool
+    reason: str
+    reached: int
+    max_error: float = 0.0
+
+
+class _Failed(Exception):
+    def __init__(self, reason: str) -> None:
+        super().__init__(reason)
+        self.reason = reason
+
+
+def pose_matrix(position: np.ndarray, quaternion: np.ndarray) -> np.ndarray:
+    """4x4 from a position and a unit (w, x, y, z) quaternion."""
+    w, x, y, z = np.asarray(quaternion, dtype=float) / np.linalg.norm(quaternion)
+    T = np.eye(4)
+    T[:3, :3] = [[1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+                 [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+                 [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]]
+    T[:3, 3] = position
+    return T
+
+
+def matrix_quaternion(R: np.ndarray) -> np.ndarray:
+    """Unit (w, x, y, z) quaternion with w >= 0 of a rotation matrix."""
+    R = np.asarray(R, dtype=float)[:3, :3]
+    t = np.trace(R)
+    if t > 0:
+        s = math.sqrt(t + 1.0) * 2
+        q = [0.25 * s, (R[2, 1] - R[1, 2]) / s, (R[0, 2] - R[2, 0]) / s, (R[1, 0] - R[0, 1]) / s]
+    elif R[0, 0] > R[1, 1] and R[0, 0] > R[2, 2]:
+        s = math.sqrt(1.0 + R[0, 0] - R[1, 1] - R[2, 2]) * 2
+        q = [(R[2, 1] - R[1, 2]) / s, 0.25 * s, (R[0, 1] + R[1, 0]) / s, (R[0, 2] + R[2, 0]) / s]
+    elif R[1, 1] > R[2, 2]:
+        s = math.sqrt(1.0 + R[1, 1] - R[0, 0] - R[2, 2]) * 2
+        q = [(R[0, 2] - R[2, 0]) / s, (R[0, 1] + R[1, 0]) / s, 0.25 * s, (R[1, 2] + R[2, 1]) / s]
+    else:
+        s = math.sqrt(1.0 + R[2, 2] - R[0, 0] - R[1, 1]) * 2
+        q = [(R[1, 0] - R[0, 1]) / s, (R[0, 2] + R[2, 0]) / s, (R[1, 2] + R[2, 1]) / s, 0.25 * s]
+    q = np.array(q) / np.linalg.norm(q)
+    return -q if q[0] < 0 else q
+
+
+def base_transform(base_pose: tuple[float, float, float]) -> np.ndarray:
+    """4x4 of the base frame (x, y, yaw) in the odometry frame."""
+    x, y, yaw = base_pose
+    T = np.eye(4)
+    c, s = math.cos(yaw), math.sin(yaw)
+    T[:2, :2] = [[c, -s], [s, c]]
+    T[:2, 3] = [x, y]
+    return T
+
+
+def _slerp(q0: np.ndarray, q1: np.ndarray, t: float) -> np.ndarray:
+    d = float(np.dot(q0, q1))
+    if d < 0:
+        q1, d = -q1, -d
+    if d > 0.9995:
+        q = q0 + t * (q1 - q0)
+        return q / np.linalg.norm(q)
+    a = math.acos(d)
+    return (math.sin((1 - t) * a) * q0 + math.sin(t * a) * q1) / math.sin(a)
+
+
+def _rot_z(angle: float) -> np.ndarray:
+    c, s = math.cos(angle), math.sin(angle)
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+def circle_through(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> tuple[np.ndarray, float, np.ndarray] | None:
+    """Centre, radius and unit normal of the circle through three points, None if collinear."""
+    ab, ac = b - a, c - a
+    n = np.cross(ab, ac)
+    nn = float(np.dot(n, n))
+    if nn < 1e-10:
+        return None
+    centre = a + (np.dot(ac, ac) * np.cross(n, ab) + np.dot(ab, ab) * np.cross(ac, n)) / (2 * nn)
+    return centre, float(np.linalg.norm(a - centre)), n / math.sqrt(nn)
+
+
+def arc_points(p0: np.ndarray, p1: np.ndarray, circle: tuple[np.ndarray, float, np.ndarray],
+               n: int) -> list[np.ndarray]:
+    """``n`` points from p0 (excluded) to p1 (included) along the shorter arc of ``circle``."""
+    centre, _, normal = circle
+    u0, u1 = p0 - centre, p1 - centre
+    angle = math.atan2(float(np.dot(np.cross(u0, u1), normal)), float(np.dot(u0, u1)))
+    out = []
+    for t in np.linspace(0.0, 1.0, n + 1)[1:]:
+        a = angle * t
+        # Rodrigues rotation of u0 about the normal.
+        u = u0 * math.cos(a) + np.cross(normal, u0) * math.sin(a) + normal * np.dot(normal, u0) * (1 - math.cos(a))
+        out.append(centre + u)
+    return out
+
+
+def _turn(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> float:
+    u, v = b - a, c - b
+    nu, nv = np.linalg.norm(u), np.linalg.norm(v)
+    if nu < 0.01 or nv < 0.01:
+        return math.pi
+    return math.acos(float(np.clip(np.dot(u, v) / (nu * nv), -1.0, 1.0)))
+
+
+class KeyframeExecutor:
+    """Runs keyframe sequences on one robot (see the module docstring)."""
+
+    def __init__(self, robot: Robot, ik: StretchIK, arm: ArmMotion, config: ExecutionConfig | None = None,
+                 limits: ControlLimits | None = None) -> None:
+        self.robot = robot
+        self.config = config or ExecutionConfig()
+        self.kin = ik.kin
+        self.fixed = StretchIK(FIXED_BASE, self.kin)
+        self.sample_ik = StretchIK(SAMPLE_IK, self.kin)
+        self.base_ik = StretchIK(self.config.base_ik, self.kin)
+        self.moving_ik = StretchIK(MOVING_SAMPLE_IK, self.kin)
+        self.reach_ik = StretchIK(IKConfig(base_forward_limit=self.config.max_base_travel, base_yaw_limit=0.0),
+                                  self.kin)
+        self.arm = arm
+        self.limits = limits or ControlLimits()
+        self._closed = False
+        self._heading = 0.0
+
+    # ---- public --------------------------------------------------------------------------------
+    def execute(self, positions: np.ndarray, quaternions: np.ndarray, gripper: np.ndarray,
+                start_base: tuple[float, float, float], obstacles: np.ndarray | None = None) -> ExecutionResult:
+        """Run keyframes given in the base frame at ``start_base`` (odometry x, y, yaw).
+
+        positions (K, 3), quaternions (K, 4) (w, x, y, z), gripper (K,) 1 = closed;
+        obstacles: odometry-frame points the first motion must keep clear of.
+        """
+        positions = np.asarray(positions, dtype=float).reshape(-1, 3)
+        quaternions = np.asarray(quaternions, dtype=float).reshape(-1, 4)
+        gripper = np.asarray(gripper, dtype=float).reshape(-1)
+        if not (len(positions) == len(quaternions) == len(gripper)) or len(positions) == 0:
+            return ExecutionResult(False, "unreachable: keyframe arrays are empty or of different lengths", 0)
+        world_T = base_transform(start_base)
+        targets = [world_T @ pose_matrix(p, q) for p, q in zip(positions, quaternions, strict=True)]
+        closed = gripper >= 0.5
+        self._heading = float(start_base[2])
+        reached, worst = 0, 0.0
+        try:
+            for k, target in enumerate(targets):
+                if k == 0:
+                    self._closed = bool(closed[0])
+                    self._first(target, obstacles)
+                else:
+                    self._cartesian(k, targets, closed)
+                err = self._error(target)
+                worst = max(worst, err)
+                if err > self.config.track_tolerance:
+                    raise _Failed(f"blocked: keyframe {k} missed by {err * 1000:.0f} mm")
+                self._set_gripper(bool(closed[k]))
+                reached = k + 1
+        except _Failed as failure:
+            return ExecutionResult(False, failure.reason, reached, worst)
+        except PhysicsFault as fault:
+            return ExecutionResult(False, f"physics fault: {fault}", reached, worst)
+        return ExecutionResult(True, "", reached, worst)
+
+    # ---- pieces --------------------------------------------------------------------------------
+    def _joints(self) -> JointState:
+        return self.robot.proprioception().joints
+
+    def _error(self, target: np.ndarray) -> float:
+        return float(np.linalg.norm(self.kin.frame_pose(self._joints(), "link_grasp_center")[:3, 3] - target[:3, 3]))
+
+    def _check(self, result) -> None:
+        fault = getattr(result, "fault", None)
+        if fault:
+            raise _Failed(f"physics fault: {fault}")
+
+    def _gripper_value(self) -> float:
+        return GRIPPER_CLOSED if self._closed else GRIPPER_OPEN
+
+    def _set_gripper(self, closed: bool) -> None:
+        """Open or close at a keyframe (a no-op when it already is as asked)."""
+        changed = closed != self._closed
+        self._closed = closed
+        if changed:
+            self._check(self.robot.step(RobotCommand(gripper=self._gripper_value()),
+                                        duration=self.config.gripper_seconds))
+
+    def _solve(self, target: np.ndarray, start: JointState, solver: StretchIK) -> IKResult:
+        """Exact orientation first; then the orientation about the vertical relaxed (fixed point:
+        take the yaw the best compromise reached and ask again)."""
+        result = solver.solve(target, start)
+        if result.success or self.config.max_yaw_relax <= 0:
+            return result
+        relaxed = target.copy()
+        total = 0.0
+        for _ in range(4):
+            reached = self.kin.frame_pose(result.state, "link_grasp_center")
+            ax_t, ax_r = relaxed[:3, 0], reached[:3, 0]
+            delta = math.atan2(ax_t[0] * ax_r[1] - ax_t[1] * ax_r[0], ax_t[0] * ax_r[0] + ax_t[1] * ax_r[1])
+            total += delta
+            if abs(total) > self.config.max_yaw_relax:
+                break
+            relaxed[:3, :3] = _rot_z(delta) @ relaxed[:3, :3]
+            result = solver.solve(relaxed, result.state)
+            if result.success:
+                return result
+        return result
+
+    def _first(self, target: np.ndarray, obstacles: np.ndarray | None) -> None:
+        start = self._joints()
+        result = self._solve(target, start, self.fixed)
+        if not result.success:
+            moved = self.reach_ik.solve(target, start)
+            if not moved.success:
+                moved = self.base_ik.solve(target, start)
+            if not moved.success:
+                raise _Failed(f"unreachable: keyframe 0 ({moved.reason})")
+            self._move_base(moved.state.base)
+            result = self._solve(target, self._joints(), self.fixed)
+            if not result.success:
+                raise _Failed(f"unreachable: keyframe 0 after the base moved ({result.reason})")
+        motion = self.arm.move_to(result.state, obstacles, gripper=self._gripper_value())
+        if not motion.success:
+            raise _Failed(("collision: " if "collision" in motion.reason else "blocked: ") + motion.reason)
+
+    def _move_base(self, pose: tuple[float, float, float]) -> None:
+        here = self.robot.proprioception().base_pose
+        # Along the heading (forwards or backwards), then turn: the motion the IK modelled.
+        result = PathFollower(self.robot, FINE_BASE).follow(BasePath((here, (pose[0], pose[1], here[2]), pose)))
+        if not result.reached:
+            raise _Failed(f"blocked: base adjustment failed ({result.reason})")
+
+    def _path(self, k: int, targets: list[np.ndarray], closed: np.ndarray) -> list[np.ndarray]:
+        """Sample poses after keyframe k-1 up to keyframe k, on an arc where one applies."""
+        a, b = targets[k - 1], targets[k]
+        pa, pb = a[:3, 3], b[:3, 3]
+        circle = None
+        if closed[k - 1]:
+            for i, j, m in ((k - 2, k - 1, k), (k - 1, k, k + 1)):
+                if i < 0 or m >= len(targets) or not closed[i] or not closed[j]:
+                    continue
+                p = [targets[x][:3, 3] for x in (i, j, m)]
+                if _turn(*p) < self.config.arc_max_turn:
+                    circle = circle_through(*p)
+                    if circle is not None and circle[1] < 5.0:
+                        break
+                    circle = None
+        qa, qb = matrix_quaternion(a), matrix_quaternion(b)
+        angle = 2 * math.acos(min(1.0, abs(float(np.dot(qa, qb)))))
+        dist = float(np.linalg.norm(pb - pa))
+        if circle is not None:
+            dist = max(dist, circle[1] * 2 * math.asin(min(1.0, dist / (2 * circle[1]))))
+        n = max(1, int(math.ceil(max(dist / self.config.spacing, angle / self.config.angle_step))))
+        points = arc_points(pa, pb, circle, n) if circle is not None else [
+            pa + t * (pb - pa) for t in np.linspace(0.0, 1.0, n + 1)[1:]]
+        poses = []
+        for i, p in enumerate(points, start=1):
+            T = pose_matrix(p, _slerp(qa, qb, i / n))
+            poses.append(T)
+        return poses
+
+    def _cartesian(self, k: int, targets: list[np.ndarray], closed: np.ndarray) -> None:
+        end = self.reach_ik.solve(targets[k], self._joints())
+        if not end.success:
+            raise _Failed(f"unreachable: keyframe {k} ({end.reason})")
+        speeds = np.array([self.limits.joint_speed[j] for j in ARM_JOINTS])
+        state = self._joints()
+        for pose in self._path(k, targets, closed):
+            result = self.sample_ik.solve(pose, state)
+            if not result.success:
+                result = self.moving_ik.solve(pose, state)
+            if not result.success:
+                result = self._solve(pose, state, self.sample_ik)
+            if not result.success and (result.position_error > self.config.sample_tolerance
+                                       or result.angle_error > math.radians(5.0)):
+                raise _Failed(f"unreachable: the path to keyframe {k} leaves the arm's reach ({result.reason})")
+            now_state = self._joints()
+            goal = np.array([getattr(result.state, j) for j in ARM_JOINTS])
+            now = np.array([getattr(now_state, j) for j in ARM_JOINTS])
+            bx, by, yaw = now_state.base
+            forward = ((result.state.base[0] - bx) * math.cos(yaw) + (result.state.base[1] - by) * math.sin(yaw))
+            duration = max(0.05, float(np.max(np.abs(goal - now) / speeds)) + 0.01,
+                           abs(forward) / self.config.base_speed)
+            # Hold the heading the keyframes were planned at: forces on the arm (a door pulling
+            # back) would otherwise turn the base, and the IK keeps the heading fixed.
+            turn = (self._heading - yaw + math.pi) % (2 * math.pi) - math.pi
+            command = RobotCommand(base_linear=forward / duration,
+                                   base_angular=float(np.clip(self.config.heading_gain * turn, -0.5, 0.5)),
+                                   **{j: float(v) for j, v in zip(ARM_JOINTS, goal, strict=True)},
+                                   gripper=self._gripper_value())
+            step = self.robot.step(command, duration=duration)
+            self._check(step)
+            if abs(forward) > 1e-4 and step.collision_steps:
+                self.robot.step(RobotCommand(), duration=0.2)
+                raise _Failed(f"blocked: the base touched an obstacle on the way to keyframe {k}")
+            state = replace(result.state, base=self._joints().base)
+        # Stop the base and let the arm finish: wait until it stops moving (or the settle time passes).
+        self._check(self.robot.step(RobotCommand(), duration=0.1))
+        elapsed = 0.0
+        before = np.array([getattr(self._joints(), j) for j in ARM_JOINTS])
+        while elapsed < self.config.settle_seconds:
+            self._check(self.robot.step(duration=0.1))
+            elapsed += 0.1
+            now = np.array([getattr(self._joints(), j) for j in ARM_JOINTS])
+            if np.max(np.abs(now - before)) < 1e-3:
+                break
+            before = now
+
+
+def execute_keyframes(robot: Robot, ik: StretchIK, arm: ArmMotion, positions: np.ndarray,
+                      quaternions: np.ndarray, gripper: np.ndarray, start_base: tuple[float, float, float],
+                      obstacles: np.ndarray | None = None, config: ExecutionConfig | None = None) -> ExecutionResult:
+    """Run keyframes (base frame at ``start_base``) on ``robot``; see `KeyframeExecutor`."""
+    return KeyframeExecutor(robot, ik, arm, config).execute(positions, quaternions, gripper, start_base, obstacles)
