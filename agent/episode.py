@@ -166,7 +166,10 @@ def run_task(config: TaskConfig, planner=None, on_plan: Callable[[Plan, int], No
     plan, planning_seconds = plan_for(config, planner)
     world = world or make(seed=config.seed, split=config.split)
     nouns = ApartmentNouns(world.ground_truth())
-    registry = registry or build_registry(config.skills)
+    try:
+        registry = registry or build_registry(config.skills)
+    except ValueError as err:
+        raise BadTaskInput(str(err)) from None
     replanner = PlannerReplanner(planner) if planner is not None and config.plan_text is None else None
     executor = Executor(registry, config.executor, replanner=replanner)
     try:

@@ -58,6 +58,8 @@ def test_bad_instruction_and_options_exit_2(tmp_path, capsys):
     assert "cannot read the plan file" in capsys.readouterr().err
     assert main(["run", "--plan", str(write_plan(tmp_path, 'goto("table")')), "--skill", "goto=magic"]) == 2
     assert "unknown implementation" in capsys.readouterr().err
+    assert main(["run", "--plan", str(write_plan(tmp_path, 'goto("table")')), "--models", str(tmp_path)]) == 2
+    assert "no trained SLAP models" in capsys.readouterr().err
 
 
 def test_a_sentence_that_is_no_household_task_is_refused():

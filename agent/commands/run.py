@@ -43,6 +43,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     run.add_argument("--replans", type=non_negative_int, default=1, help="replans per run (default 1)")
     run.add_argument("--skill", type=_skill_override, action="append", default=[], metavar="VERB=IMPL",
                      help="choose heuristic or slap for a verb (repeatable)")
+    run.add_argument("--models", type=Path, default=None, metavar="DIR",
+                     help="trained SLAP models (default: skills/slap/checkpoints when it has them)")
+    run.add_argument("--heuristic-only", action="store_true", help="use no learned skill at all")
     run.add_argument("--threads", type=positive_int, default=1, help="torch threads for the planner (default 1)")
     run.set_defaults(handler=_run)
 
@@ -75,7 +78,9 @@ def _config(args: argparse.Namespace):
         return TaskConfig(instruction=args.instruction, seed=args.seed, split=args.split, plan_text=plan_text,
                           detector_noise=not args.no_detector_noise,
                           executor=ExecutorConfig(retries=args.retries, max_replans=args.replans),
-                          skills=SkillChoice(dict(args.skill)), record=args.record, video=args.video)
+                          skills=SkillChoice(dict(args.skill), None if args.models is None else str(args.models),
+                                             learned=not args.heuristic_only),
+                          record=args.record, video=args.video)
     except (BadTaskInput, ValueError) as err:
         raise UsageError(str(err)) from None
 
