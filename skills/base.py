@@ -38,15 +38,16 @@ class SkillResult:
 
 @dataclass
 class ExecutionState:
-    """What the agent believes it has done: the object in the gripper (and how far its bottom
-    hangs below the grasp centre), the last goto target (name and estimated position) and which
-    receptacles it opened."""
+    """What the agent believes it has done: the object in the gripper (how far its bottom hangs
+    below the grasp centre, and whether it was taken from the side, gripper level), the last goto
+    target (name and estimated position) and which receptacles it opened."""
 
     held: str | None = None
     held_drop: float = 0.0
     target: str | None = None
     target_position: np.ndarray | None = None
     opened: set[str] = field(default_factory=set)
+    held_side: bool = False
 
 
 @dataclass

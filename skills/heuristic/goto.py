@@ -2,9 +2,12 @@
 
 Search is frontier exploration: look all around, and if X is not among the
 detections, drive to the nearest reachable frontier of the explored map and
-look again. Once X is mapped, the standoff pose (`skills.motion.standoff`)
-puts X within the arm's reach on the arm side; a final look from there refines
-X's position for the skill that follows.
+look again. Once X is mapped, the standoff pose puts X within the arm's reach
+on the arm side: `skills.motion.standoff.rank_standoffs` scores free poses
+around X by reach (farther out for high points, which are taken from the side),
+clearance and directness, and when the drive to the best one cannot be planned
+the next distinct ones are tried. A final look from there refines X's position
+for the skill that follows.
 """
 
 from __future__ import annotations
@@ -18,18 +21,23 @@ import numpy as np
 from skills.base import SkillContext, SkillFailure, SkillResult, timed_run
 from skills.heuristic.common import NavigationConfig, drive_to, find_in_view, look_around, stow_arm
 from skills.motion.base_planner import BasePlanner
-from skills.motion.standoff import StandoffConfig, choose_standoff, in_reach
+from skills.motion.standoff import StandoffConfig, StandoffSearchConfig, in_reach, rank_standoffs
 
 
 @dataclass(frozen=True)
 class GotoConfig:
     """max_frontiers: frontiers visited before giving up; confirm_radius: how near (m) a close look
-    must see X to its mapped position to confirm it; standoff: distance and directions;
-    min_frontier_distance: frontiers closer than this (m) are not worth a drive."""
+    must see X to its mapped position to confirm it; standoff: the fixed-distance standoff
+    settings of `choose_standoff` (kept for callers; goto itself uses ``search``);
+    min_frontier_distance: frontiers closer than this (m) are not worth a drive; search: the
+    reach-aware standoff search; standoff_tries: how many of its best candidates are tried in
+    turn when the drive to one cannot be planned."""
 
     max_frontiers: int = 12
     confirm_radius: float = 0.35
     standoff: StandoffConfig = StandoffConfig()
+    search: StandoffSearchConfig = StandoffSearchConfig()
+    standoff_tries: int = 3
     navigation: NavigationConfig = NavigationConfig()
     min_frontier_distance: float = 0.8
 
@@ -104,16 +112,30 @@ class GotoSkill:
         """Drive to a standoff at ``position``; if the floor around it is not mapped yet, first
         drive as close as the map allows and look again. None when the target is not there on
         a close look (it was a false detection)."""
+        pose = direction = None
         for _ in range(3):
             pose_now = ctx.robot.proprioception().base_pose
-            if in_reach(pose_now, position, out_range=(0.3, 0.75), along_limit=0.35):
-                choice = (pose_now, (0.0, 0.0))
+            if in_reach(pose_now, position, out_range=(0.3, 0.75), along_limit=0.3):
+                pose, direction = pose_now, (0.0, 0.0)
                 break
             planner = BasePlanner(ctx.world_model.grid(pose_now), config=self.config.navigation.planner)
-            choice = choose_standoff(planner, (float(position[0]), float(position[1])), pose_now,
-                                     self.config.standoff)
-            if choice is not None:
+            candidates = rank_standoffs(planner, (float(position[0]), float(position[1])), pose_now,
+                                        self.config.search, height=float(position[2]))
+            reason = ""
+            for candidate in _spread(candidates, self.config.standoff_tries):
+                try:
+                    drive_to(ctx, candidate.pose, self.config.navigation, [target])
+                except SkillFailure as failure:
+                    if not failure.reason.startswith("unreachable"):
+                        raise
+                    reason = failure.reason
+                    continue
+                pose, direction = candidate.pose, candidate.direction
                 break
+            if pose is not None:
+                break
+            if reason:
+                raise SkillFailure(reason)
             closer = _closest_reachable(planner, position, pose_now)
             if closer is None:
                 raise SkillFailure(f"unreachable: no free floor to stand at near {target!r}")
@@ -123,9 +145,6 @@ class GotoSkill:
             position = refined.position if refined is not None else position
         else:
             raise SkillFailure(f"unreachable: no free floor to stand at near {target!r}")
-        pose, direction = choice
-        if pose != pose_now:
-            drive_to(ctx, pose, self.config.navigation, [target])
         _, confirmed = find_in_view(ctx, target, position, radius=self.config.confirm_radius)
         if not confirmed:
             return None
@@ -133,6 +152,18 @@ class GotoSkill:
         ctx.state.target = target
         ctx.state.target_position = np.array(final, dtype=float)
         return {"standoff": pose, "direction": direction, "target_position": [float(v) for v in final]}
+
+
+def _spread(candidates: list, n: int) -> list:
+    """The best candidate, then the next best ones at least 0.3 m from those taken (a failed
+    drive to one pose would fail to its neighbours too)."""
+    out = []
+    for c in candidates:
+        if all(math.hypot(c.pose[0] - o.pose[0], c.pose[1] - o.pose[1]) >= 0.3 for o in out):
+            out.append(c)
+            if len(out) == n:
+                break
+    return out
 
 
 def _closest_reachable(planner: BasePlanner, point: np.ndarray, here) -> tuple[float, float, float] | None:

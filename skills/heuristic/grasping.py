@@ -4,18 +4,38 @@ The object's points (its mask, deprojected) give its centre, top and extent.
 The gripper comes straight down over the centre, fingers closing across the
 object's narrow side (the minor axis of its footprint). Objects wider than the
 open gripper are taken by the rim nearest the robot, fingers across the wall.
+
+The camera sees only an object's near side, so the mean of its points lies
+toward the camera, and inside a bowl the far wall dominates. Round objects'
+centres are therefore taken from their silhouette: the lateral extent (across
+the line of sight) gives the diameter and the lateral centre, the nearest point
+plus half the diameter the depth.
+
+Tall objects (a bottle) and objects too high for a downward gripper are taken
+from the side instead (`plan_side`): the gripper level, pointing along the arm,
+fingers closing horizontally around the object's lower part.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
+from scipy.spatial import cKDTree
 
 from skills.motion.ik import IKConfig, StretchIK
 from worlds.kinematics import JointState
 
+# Detector masks fall about this many pixels short of a round object's lateral edges (1-2 px of
+# erosion, plus the grazing edge pixels), measured on the apple and the bottle.
+MASK_SHORTFALL_PX = 3.0
+# What a rim grasp's fingers close across (m): the wall, with room for the estimate's error.
+RIM_WIDTH = 0.04
+# How far (m) below the lowest point seen a round object's bottom may be taken to lie.
+HIDDEN_BOTTOM_MAX = 0.05
+# A level gripper's housing reaches 4.7 cm below its grasp centre (measured on the model).
+SIDE_MIN_HEIGHT = 0.055
 # link_grasp_center sits 13 mm beyond the fingertip pads' centres along the gripper's axis.
 GRASP_CENTER_BEYOND_PADS = 0.013
 
@@ -23,28 +43,80 @@ GRASP_CENTER_BEYOND_PADS = 0.013
 @dataclass(frozen=True)
 class GraspConfig:
     """max_width: widest object (m) the open fingers take whole; pinch_depth: how far below the
-    top (m) the pads close; min_height: least height (m) of the pads above the support."""
+    top (m) the pads close; min_height: least height (m) of the pads above the support;
+    approach_height: how far (m) above the grasp the gripper waits before the final move.
+    Side grasps: side_height: height (m) above the object's bottom where the fingers close (at
+    most 3 cm below its top, at least ``SIDE_MIN_HEIGHT`` so the gripper clears the support);
+    side_first_height: objects at least this tall (m) are taken from the side first;
+    side_max_width: widest object (m) taken from the side."""
 
     max_width: float = 0.13
     pinch_depth: float = 0.03
     min_height: float = 0.022
     approach_height: float = 0.12
+    side_height: float = 0.08
+    side_first_height: float = 0.16
+    side_max_width: float = 0.1
 
     def __post_init__(self) -> None:
         if self.max_width <= 0 or self.pinch_depth <= 0 or self.approach_height <= 0:
             raise ValueError("grasp sizes must be positive")
+        if self.side_height <= 0 or self.side_first_height <= 0 or self.side_max_width <= 0:
+            raise ValueError("side-grasp sizes must be positive")
 
 
 @dataclass(frozen=True)
 class GraspPlan:
     """Where the grasp centre goes (odometry frame), the horizontal closing direction of the
-    fingers, the object's top and bottom heights, and whether it is a rim grasp."""
+    fingers, the object's top and bottom heights, whether it is a rim grasp, and whether the
+    gripper comes from the side (pointing along ``-closing`` turned by 90 degrees, level), and the
+    object's width (m) across the fingers where they close (0 if unknown; a rim grasp: the wall)."""
 
     position: np.ndarray
     closing: np.ndarray
     top: float
     bottom: float
     rim: bool
+    side: bool = False
+    width: float = 0.0
+
+
+def is_round(xy: np.ndarray) -> bool:
+    """Whether a footprint's principal axes are within a factor 1.5 of each other."""
+    if len(xy) < 3:
+        return True
+    evals = np.linalg.eigvalsh(np.cov((xy - xy.mean(axis=0)).T))
+    return bool(evals[1] < 1.5 ** 2 * max(evals[0], 1e-12))
+
+
+def silhouette_centre(xy: np.ndarray, viewpoint: np.ndarray, pad: float = 0.0) -> tuple[np.ndarray, float]:
+    """Centre (x, y) and diameter of a round object seen from ``viewpoint`` (x, y): the lateral
+    extent across the line of sight is unbiased by which side is visible; the depth is the nearest
+    point's plus half that diameter (at least the points' median). ``pad`` (m) widens the
+    silhouette on both sides: masks fall short of the object's border where the line of sight
+    grazes it (the lateral edges; the nearest point, seen face on, is not affected)."""
+    middle = np.median(xy, axis=0)
+    u = middle - np.asarray(viewpoint, dtype=float)[:2]
+    n = np.linalg.norm(u)
+    if n < 1e-6:
+        return middle, float(np.ptp(xy[:, 0]))
+    u /= n
+    w = np.array([-u[1], u[0]])
+    lat = xy @ w
+    dep = xy @ u
+    lo, hi = np.percentile(lat, [1, 99])
+    diameter = float(hi - lo) + 2 * pad
+    front = float(np.percentile(dep, 1))
+    depth = max(front + diameter / 2, float(np.median(dep)))
+    return depth * u + 0.5 * (lo + hi) * w, diameter
+
+
+def point_spacing(points: np.ndarray) -> float:
+    """Median distance (m) between neighbouring points: about one pixel's footprint."""
+    if len(points) < 2:
+        return 0.0
+    dist, _ = cKDTree(points).query(points, k=2)
+    return float(np.median(dist[:, 1]))
 
 
 def plan_top_down(points: np.ndarray, robot_xy: np.ndarray, config: GraspConfig | None = None,
@@ -53,7 +125,8 @@ def plan_top_down(points: np.ndarray, robot_xy: np.ndarray, config: GraspConfig 
 
     Elongated objects are pinched across their narrow side; round ones (footprint axes within
     a factor 1.5) along ``round_closing`` when given (the base's heading, so the open fingers
-    can also slide in sideways, across the arm).
+    can also slide in sideways, across the arm), around their silhouette centre as seen from
+    ``robot_xy`` (the camera stands above the base).
     """
     config = config or GraspConfig()
     if len(points) < 10:
@@ -66,20 +139,57 @@ def plan_top_down(points: np.ndarray, robot_xy: np.ndarray, config: GraspConfig 
     cov = np.cov((xy - centre).T) if len(xy) > 2 else np.eye(2)
     evals, evecs = np.linalg.eigh(cov)
     minor = evecs[:, 0]
-    if round_closing is not None and evals[1] < 1.5 ** 2 * max(evals[0], 1e-12):
+    diameter = 0.0
+    # Roundness from all the points: the upper ones alone (a bowl's rim and far inner wall) can
+    # form a crescent.
+    if round_closing is not None and (evals[1] < 1.5 ** 2 * max(evals[0], 1e-12) or is_round(points[:, :2])):
         minor = np.asarray(round_closing, dtype=float) / np.linalg.norm(round_closing)
+        centre, diameter = silhouette_centre(points[:, :2], robot_xy, MASK_SHORTFALL_PX * point_spacing(points))
+        if diameter <= config.max_width:
+            # A ball's lower half is hidden from the head camera: its bottom is a diameter below its top.
+            bottom = min(bottom, max(top - diameter, bottom - HIDDEN_BOTTOM_MAX))
     extent = np.percentile((xy - centre) @ minor, [3, 97])
-    width = float(extent[1] - extent[0])
+    width = max(float(extent[1] - extent[0]), diameter)
     pinch = max(bottom + config.min_height, top - config.pinch_depth)
     if width <= config.max_width:
-        return GraspPlan(np.array([*centre, pinch - GRASP_CENTER_BEYOND_PADS]), minor, top, bottom, False)
+        return GraspPlan(np.array([*centre, pinch - GRASP_CENTER_BEYOND_PADS]), minor, top, bottom, False,
+                         width=width)
     toward = np.asarray(robot_xy) - centre
     toward /= max(np.linalg.norm(toward), 1e-9)
     radial = (xy - centre) @ toward
     rim_distance = float(np.percentile(radial, 97)) - 0.012
+    if diameter:
+        rim_distance = max(rim_distance, diameter / 2 - 0.012)
     rim = centre + rim_distance * toward
     rim_pinch = top - 0.02
-    return GraspPlan(np.array([*rim, rim_pinch - GRASP_CENTER_BEYOND_PADS]), toward, top, bottom, True)
+    return GraspPlan(np.array([*rim, rim_pinch - GRASP_CENTER_BEYOND_PADS]), toward, top, bottom, True,
+                     width=RIM_WIDTH)
+
+
+def plan_side(points: np.ndarray, robot_xy: np.ndarray, config: GraspConfig | None = None) -> GraspPlan:
+    """A side grasp for an object seen as ``points`` (N x 3): the grasp centre on the object's
+    vertical axis (its silhouette centre seen from ``robot_xy``), ``side_height`` above its bottom
+    (see `GraspConfig`); the fingers close horizontally across the line from the robot.
+    Raises ValueError when the object is too wide or too short for it."""
+    config = config or GraspConfig()
+    if len(points) < 10:
+        raise ValueError(f"too few object points ({len(points)}) to plan a grasp")
+    top = float(np.percentile(points[:, 2], 97))
+    bottom = float(np.percentile(points[:, 2], 1))
+    if top - bottom < SIDE_MIN_HEIGHT + 0.025:
+        raise ValueError(f"object {(top - bottom) * 100:.0f} cm tall: too short for a side grasp")
+    height = max(min(config.side_height, top - bottom - 0.03), SIDE_MIN_HEIGHT)
+    z = bottom + height
+    # The silhouette of the part the fingers close on (its lower half, below a bottle's neck).
+    band = points[(points[:, 2] > bottom + 0.2 * height) & (points[:, 2] < bottom + 2.0 * height)]
+    band = band if len(band) >= 10 else points
+    centre, diameter = silhouette_centre(band[:, :2], robot_xy, MASK_SHORTFALL_PX * point_spacing(points))
+    if diameter > config.side_max_width:
+        raise ValueError(f"object {diameter * 100:.0f} cm wide: too wide for a side grasp")
+    toward = centre - np.asarray(robot_xy, dtype=float)[:2]
+    toward /= max(np.linalg.norm(toward), 1e-9)
+    closing = np.array([-toward[1], toward[0]])
+    return GraspPlan(np.array([*centre, z]), closing, top, bottom, False, side=True, width=diameter)
 
 
 def _rotation_z(angle: float) -> np.ndarray:
@@ -121,3 +231,88 @@ def solve_downward(ik: StretchIK, position: np.ndarray, closing: np.ndarray, sta
         return dx + 0.3 * dyaw + 0.05 * abs(r.state.wrist_yaw)
 
     return min(good, key=base_motion)
+
+
+def side_targets(ik: StretchIK, position: np.ndarray, pointing: np.ndarray) -> list[np.ndarray]:
+    """The two level gripper poses (4x4) at ``position`` pointing along the horizontal direction
+    ``pointing``, fingers closing horizontally (either way round)."""
+    reference = JointState((0.0, 0.0, 0.0), 0.6, 0.2, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+    frames = ik.kin.frame_poses(reference, ("link_grasp_center", "link_wrist_yaw"))
+    level = frames["link_grasp_center"][:3, :3]
+    axis0 = frames["link_grasp_center"][:2, 3] - frames["link_wrist_yaw"][:2, 3]
+    angle = math.atan2(pointing[1], pointing[0]) - math.atan2(axis0[1], axis0[0])
+    out_axis = np.array([axis0[0], axis0[1], 0.0]) / max(np.linalg.norm(axis0), 1e-9)
+    local = level.T @ out_axis
+    roll = _rotation_about(local, math.pi)
+    targets = []
+    for flip in (np.eye(3), roll):
+        pose = np.eye(4)
+        pose[:3, :3] = _rotation_z(angle) @ level @ flip
+        pose[:3, 3] = position
+        targets.append(pose)
+    return targets
+
+
+def _rotation_about(axis: np.ndarray, angle: float) -> np.ndarray:
+    a = np.asarray(axis, dtype=float) / np.linalg.norm(axis)
+    k = np.array([[0.0, -a[2], a[1]], [a[2], 0.0, -a[0]], [-a[1], a[0], 0.0]])
+    return np.eye(3) + math.sin(angle) * k + (1 - math.cos(angle)) * k @ k
+
+
+def side_pointings(ik: StretchIK, start: JointState, position: np.ndarray,
+                   spread: tuple[float, ...] = (0.0, 0.1, -0.1, 0.2, -0.2, 0.35, -0.35)) -> list[np.ndarray]:
+    """Horizontal gripper directions worth trying for a side grasp at ``position`` from ``start``'s
+    base: first the one the wrist yaw needs to put the grasp centre there without moving the base
+    (the arm extends along the base's arm side; the grasp centre swings about the wrist's yaw axis),
+    then the arm's direction turned by each of ``spread`` (rad)."""
+    at_zero = replace(start, arm=0.0, wrist_yaw=0.0, wrist_pitch=0.0, wrist_roll=0.0)
+    frames = ik.kin.frame_poses(at_zero, ("link_wrist_yaw", "link_grasp_center"))
+    wrist = frames["link_wrist_yaw"][:2, 3]
+    grasp = frames["link_grasp_center"][:2, 3]
+    arm_dir = (grasp - wrist) / max(np.linalg.norm(grasp - wrist), 1e-9)
+    length = float(np.linalg.norm(grasp - wrist))
+    out = []
+    q = np.asarray(position, dtype=float)[:2] - wrist
+    along, across = float(q @ arm_dir), float(q @ np.array([-arm_dir[1], arm_dir[0]]))
+    if abs(across) < length:
+        extension = along - math.sqrt(length ** 2 - across ** 2)
+        direction = q - extension * arm_dir
+        out.append(direction / np.linalg.norm(direction))
+    for a in spread:
+        c, s = math.cos(a), math.sin(a)
+        out.append(np.array([c * arm_dir[0] - s * arm_dir[1], s * arm_dir[0] + c * arm_dir[1]]))
+    return out
+
+
+def solve_side(ik: StretchIK, position: np.ndarray, pointings, start: JointState,
+               config: IKConfig | None = None):
+    """The IK solution for a level side grasp at ``position``, trying the horizontal directions
+    ``pointings`` in order of preference (`side_pointings`); the first that succeeds, or the best
+    failure. ``config`` overrides the solver's limits (e.g. how far the base may move)."""
+    solver = ik if config is None else StretchIK(config, ik.kin)
+    best = None
+    for d in pointings:
+        results = [solver.solve(t, start) for t in side_targets(ik, position, d)]
+        good = [r for r in results if r.success]
+        if good:
+            return min(good, key=lambda r: abs(r.state.wrist_roll) + abs(r.state.wrist_yaw))
+        candidate = min(results, key=lambda r: r.position_error)
+        if best is None or candidate.position_error < best.position_error:
+            best = candidate
+    return best
+
+
+def opening_for(ik: StretchIK, width: float, margin: float = 0.05, fully_open: float = 0.45) -> float:
+    """The gripper command that opens the fingertips ``margin`` (m) wider than ``width`` (m), no wider
+    than ``fully_open``: fingers opened just enough miss clutter around the object (a cupped hand,
+    a basket's walls). ``width`` 0 (unknown) opens fully."""
+    if width <= 0:
+        return fully_open
+    values = np.linspace(0.0, fully_open, 16)
+    gaps = []
+    for g in values:
+        state = JointState((0.0, 0.0, 0.0), 0.6, 0.2, 0.0, 0.0, 0.0, float(g), 0.0, 0.0)
+        f = ik.kin.frame_poses(state, ("link_gripper_fingertip_left", "link_gripper_fingertip_right"))
+        gaps.append(float(np.linalg.norm(f["link_gripper_fingertip_left"][:3, 3]
+                                         - f["link_gripper_fingertip_right"][:3, 3])))
+    return float(np.interp(width + margin, gaps, values, right=fully_open))

@@ -1,10 +1,15 @@
-"""pick_up(X) and take_from_human(X): a top-down grasp of X, then lift and check the fingers hold it.
+"""pick_up(X) and take_from_human(X): grasp X from above (or from the side), lift, check the fingers hold it.
 
 X is located by looking at where goto left it and detecting it; its mask and
-depth give the grasp (`skills.heuristic.grasping`). The arm approaches from
-above along a collision-checked motion, descends, closes and lifts; the grasp
-is believed to have worked when the fingers stop short of closing (something is
-between them). The world's success check judges it in evaluations.
+depth give the grasp (`skills.heuristic.grasping`). Grasps are chosen by what
+the arm can reach: a top-down grasp first (a side grasp first for tall objects,
+like a bottle), the other when IK cannot reach the first; when neither reaches
+from where the base stands, nearby base poses at each grasp's comfortable
+distance are tried (the arm reaches 0.12-0.64 m out pointing down, 0.45-0.9 m
+level). The arm approaches along a collision-checked motion, makes the final
+move (down, or along the arm), closes and lifts; the grasp is believed to have
+worked when the fingers stop short of closing (something is between them). The
+world's success check judges it in evaluations.
 """
 
 from __future__ import annotations
@@ -17,16 +22,29 @@ import numpy as np
 from perception.pointcloud import deproject, voxelize
 from skills.base import SkillContext, SkillFailure, SkillResult, timed_run
 from skills.heuristic.common import find_in_view, stow_arm
-from skills.heuristic.grasping import GraspConfig, GraspPlan, plan_top_down, solve_downward
-from skills.motion.base_planner import BasePath, BasePlanner
+from skills.heuristic.grasping import (
+    GraspConfig,
+    GraspPlan,
+    opening_for,
+    plan_side,
+    plan_top_down,
+    side_pointings,
+    solve_downward,
+    solve_side,
+)
+from skills.motion.base_planner import BasePath, BasePlanner, PlannerConfig
 from skills.motion.follower import FollowerConfig, PathFollower
-from skills.motion.ik import IKConfig
+from skills.motion.ik import IKConfig, IKResult
+from skills.motion.standoff import standoff_pose
 from worlds.control import GRIPPER_CLOSED, GRIPPER_OPEN, RobotCommand
 from worlds.kinematics import JointState
 
 # Base adjustments before a grasp are small and must be precise.
 FINE_FOLLOWER = FollowerConfig(max_linear=0.1, max_angular=0.4, position_tolerance=0.008,
                                heading_tolerance=math.radians(0.6))
+# Short base adjustments next to furniture (the base already stands close to it, maybe nearer than
+# the driving margin after following a path to within a few centimetres): 2 cm of margin.
+ADJUST_PLANNER = PlannerConfig(margin=0.02)
 # First try to reach without moving the base; then allow small corrections.
 FIXED_BASE_IK = IKConfig(base_forward_limit=0.0, base_yaw_limit=0.0)
 PICK_IK = IKConfig(base_forward_limit=0.15, base_yaw_limit=0.35)
@@ -46,10 +64,195 @@ def reach_down(ctx: SkillContext, position: np.ndarray, closing: np.ndarray) -> 
     return moved.state
 
 
+def reach_side(ctx: SkillContext, position: np.ndarray) -> JointState:
+    """A joint state with the gripper level at ``position`` (any horizontal direction the wrist
+    allows), the base moved there if it must be; raises SkillFailure when neither works."""
+    joints = ctx.robot.proprioception().joints
+    pointings = side_pointings(ctx.ik, joints, position)
+    fixed = solve_side(ctx.ik, position, pointings, joints, FIXED_BASE_IK)
+    if fixed.success:
+        return fixed.state
+    moved = solve_side(ctx.ik, position, pointings, joints, PICK_IK)
+    if not moved.success:
+        raise SkillFailure(f"unreachable: no arm pose reaches there ({moved.reason})")
+    move_base_to(ctx, moved.state.base)
+    return moved.state
+
+
+def reach_first(ctx: SkillContext, positions: list[np.ndarray], side: bool,
+                closing: np.ndarray | None = None) -> tuple[int, JointState]:
+    """The first of ``positions`` (in order of preference) the gripper reaches, level (``side``) or
+    pointing down with the fingers along ``closing``: first without moving the base, then with a
+    small base correction the base can drive (it is moved there). Returns the position's index and
+    the joint state; raises SkillFailure when none is reachable."""
+    joints = ctx.robot.proprioception().joints
+
+    def solve(position: np.ndarray, start: JointState, config: IKConfig) -> IKResult:
+        if side:
+            return solve_side(ctx.ik, position, side_pointings(ctx.ik, start, position), start, config)
+        return solve_downward(ctx.ik, position, closing, start, config)
+
+    reason = ""
+    for k, position in enumerate(positions):
+        result = solve(position, joints, FIXED_BASE_IK)
+        if result.success:
+            return k, result.state
+        reason = reason or result.reason
+    here = joints.base
+    planner = BasePlanner(ctx.world_model.grid(here), config=ADJUST_PLANNER)
+    for k, position in enumerate(positions):
+        result = solve(position, joints, PICK_IK)
+        if not result.success:
+            continue
+        pose = result.state.base
+        heading = planner.body_heading(here[0], here[1], here[2], pose[0], pose[1])
+        if planner.executable((here, (pose[0], pose[1], heading), pose)) is not None:
+            reason = "the base cannot shift into position"
+            continue
+        move_base_to(ctx, pose)
+        again = solve(position, ctx.robot.proprioception().joints, FIXED_BASE_IK)
+        return k, again.state if again.success else result.state
+    # Out of reach from here: first drive straight along the heading until a position is abeam
+    # (no turn needed), then stand closer (a wide surface's free spots beyond the arm), planning
+    # the way there when a straight shift will not do (no room to turn in place).
+    c, s_ = math.cos(here[2]), math.sin(here[2])
+    for k, position in enumerate(positions):
+        along = (position[0] - here[0]) * c + (position[1] - here[1]) * s_
+        if abs(along) > MAX_SLIDE:
+            continue
+        pose = (here[0] + along * c, here[1] + along * s_, here[2])
+        if planner.executable((here, pose)) is not None:
+            continue
+        result = solve(position, replace(joints, base=pose), FIXED_BASE_IK)
+        if result.success:
+            move_base_to(ctx, pose)
+            again = solve(position, ctx.robot.proprioception().joints, PICK_IK)
+            if again.success:
+                move_base_to(ctx, again.state.base)
+                return k, again.state
+    planned = 0
+    for k, position in enumerate(positions[:REPOSITION_TARGETS]):
+        probe = GraspPlan(position, np.zeros(2) if closing is None else closing, 0.0, 0.0, False, side)
+        for pose in reposition_poses(probe, here):
+            if not planner.valid(*pose):
+                continue
+            heading = planner.body_heading(here[0], here[1], here[2], pose[0], pose[1])
+            straight = planner.executable((here, (pose[0], pose[1], heading), pose)) is None
+            if not straight and planned >= REPOSITION_PLANS:
+                continue
+            result = solve(position, replace(joints, base=pose), FIXED_BASE_IK)
+            if result.success:
+                if straight:
+                    move_base_to(ctx, pose)
+                else:
+                    planned += 1
+                    path = BasePlanner(planner.grid, config=replace(ADJUST_PLANNER, solve_time=1.0)).plan(here, pose)
+                    if not path.ok or not PathFollower(ctx.robot, FINE_FOLLOWER).follow(path).reached:
+                        here = ctx.robot.proprioception().base_pose
+                        continue
+                now = ctx.robot.proprioception().joints
+                for config in (FIXED_BASE_IK, PICK_IK):
+                    again = solve(position, now, config)
+                    if again.success:
+                        move_base_to(ctx, again.state.base)
+                        return k, again.state
+                return k, replace(result.state, base=now.base)
+    raise SkillFailure(f"unreachable: no arm pose reaches there ({reason})")
+
+
+# How many of reach_first's positions are tried from other base poses, and how many of those
+# drives may need a planned path.
+REPOSITION_TARGETS = 3
+REPOSITION_PLANS = 2
+# Longest straight drive (m) along the heading reach_first makes to bring a position abeam.
+MAX_SLIDE = 0.6
+
+
+# A side grasp needs this much arm extension (m) to approach along the arm.
+SIDE_MIN_ARM = 0.05
+# Base distances (m) from the object tried when no grasp reaches from where the base stands.
+TOP_DOWN_DISTANCES = (0.5, 0.42, 0.58, 0.64)
+SIDE_DISTANCES = (0.62, 0.55, 0.7, 0.78)
+REPOSITION_ANGLES = (0.0, 0.3, -0.3, 0.6, -0.6)
+
+
+def solve_grasp(ctx: SkillContext, grasp: GraspPlan, start: JointState, config: IKConfig) -> IKResult:
+    """IK for a planned grasp from ``start`` (top-down or side), within ``config``'s base limits."""
+    if grasp.side:
+        result = solve_side(ctx.ik, grasp.position, side_pointings(ctx.ik, start, grasp.position), start, config)
+        if result.success and result.state.arm < SIDE_MIN_ARM:
+            return IKResult(False, result.state, result.position_error, result.angle_error, result.iterations,
+                            "too close for a side grasp: no room to approach along the arm")
+        return result
+    return solve_downward(ctx.ik, grasp.position, grasp.closing, start, config)
+
+
+def plan_grasps(points: np.ndarray, joints: JointState, config: GraspConfig) -> list[GraspPlan]:
+    """Grasps for an object's points in order of preference: top-down first, side first for
+    objects at least ``side_first_height`` tall."""
+    heading = np.array([math.cos(joints.base[2]), math.sin(joints.base[2])])
+    robot_xy = np.array(joints.base[:2])
+    plans = [plan_top_down(points, robot_xy, config, round_closing=heading)]
+    try:
+        side = plan_side(points, robot_xy, config)
+    except ValueError:
+        return plans
+    if plans[0].top - plans[0].bottom >= config.side_first_height:
+        return [side, *plans]
+    return [*plans, side]
+
+
+def choose_grasp(ctx: SkillContext, plans: list[GraspPlan]) -> tuple[GraspPlan, JointState]:
+    """The first grasp, in order of preference, that the arm reaches: with the base where it
+    stands, then with a small base correction, then from a nearby base pose at the grasp's
+    comfortable distance that the base can drive to (the base is moved there). Raises
+    SkillFailure when none reaches."""
+    joints = ctx.robot.proprioception().joints
+    here = joints.base
+    planner = None
+    reason = ""
+    for grasp in plans:
+        for config in (FIXED_BASE_IK, PICK_IK):
+            result = solve_grasp(ctx, grasp, joints, config)
+            if result.success:
+                move_base_to(ctx, result.state.base)
+                return grasp, result.state
+            reason = reason or result.reason
+        planner = planner or BasePlanner(ctx.world_model.grid(here), config=ADJUST_PLANNER)
+        for pose in reposition_poses(grasp, here):
+            heading = planner.body_heading(here[0], here[1], here[2], pose[0], pose[1])
+            if planner.executable((here, (pose[0], pose[1], heading), pose)) is not None:
+                continue
+            result = solve_grasp(ctx, grasp, replace(joints, base=pose), FIXED_BASE_IK)
+            if result.success:
+                move_base_to(ctx, pose)
+                # The base stops within the follower's tolerance: solve again from where it is.
+                now = ctx.robot.proprioception().joints
+                for config in (FIXED_BASE_IK, PICK_IK):
+                    again = solve_grasp(ctx, grasp, now, config)
+                    if again.success:
+                        move_base_to(ctx, again.state.base)
+                        return grasp, again.state
+                return grasp, replace(result.state, base=now.base)
+    raise SkillFailure(f"unreachable: no arm pose reaches there ({reason})")
+
+
+def reposition_poses(grasp: GraspPlan, here: tuple[float, float, float]) -> list[tuple[float, float, float]]:
+    """Standoff poses around the grasp at the distances its kind reaches comfortably, facing it
+    from about the side the base is on; nearest to ``here`` first."""
+    p = (float(grasp.position[0]), float(grasp.position[1]))
+    angle = math.atan2(p[1] - here[1], p[0] - here[0])
+    poses = [standoff_pose(p, (math.cos(angle + da), math.sin(angle + da)), d)
+             for d in (SIDE_DISTANCES if grasp.side else TOP_DOWN_DISTANCES) for da in REPOSITION_ANGLES]
+    return sorted(poses, key=lambda q: math.hypot(q[0] - here[0], q[1] - here[1]))
+
+
 @dataclass(frozen=True)
 class PickConfig:
     """grasp: grasp geometry; lift: how far (m) to raise after closing; held_width: least finger gap
-    (m) that means something is held; obstacle_voxel: resolution (m) of the collision cloud.
+    (m) that means something is held; obstacle_voxel: resolution (m) of the collision cloud;
+    contact_tolerance: how far (m) short of the grasp the final move may stop on contact and still
+    close.
     The approach keeps clear of everything seen, the object included; only the final move onto
     the grasp (straight down, or straight along the arm) goes unchecked."""
 
@@ -57,6 +260,7 @@ class PickConfig:
     lift: float = 0.15
     held_width: float = 0.004
     obstacle_voxel: float = 0.02
+    contact_tolerance: float = 0.015
 
     def __post_init__(self) -> None:
         if self.lift <= 0 or self.held_width < 0:
@@ -88,7 +292,7 @@ def move_base_to(ctx: SkillContext, pose: tuple[float, float, float]) -> None:
     if math.hypot(pose[0] - here[0], pose[1] - here[1]) < 0.01 and abs(
             (pose[2] - here[2] + math.pi) % (2 * math.pi) - math.pi) < math.radians(1):
         return
-    planner = BasePlanner(ctx.world_model.grid(here))
+    planner = BasePlanner(ctx.world_model.grid(here), config=ADJUST_PLANNER)
     heading = planner.body_heading(here[0], here[1], here[2], pose[0], pose[1])
     waypoints = (here, (pose[0], pose[1], heading), pose)
     problem = planner.executable(waypoints)
@@ -106,12 +310,47 @@ def grasp_from_above(ctx: SkillContext, name: str, points: np.ndarray, obstacles
     heading = np.array([math.cos(joints.base[2]), math.sin(joints.base[2])])
     grasp: GraspPlan = plan_top_down(points, np.array(joints.base[:2]), config.grasp, round_closing=heading)
     target = reach_down(ctx, grasp.position, grasp.closing)
-    approach = ctx.arm.move_to(pre_grasp(target, config), np.concatenate([obstacles, points]), gripper=GRIPPER_OPEN)
+    return execute_grasp(ctx, name, grasp, target, points, obstacles, config)
+
+
+def pick_object(ctx: SkillContext, name: str, points: np.ndarray, obstacles: np.ndarray,
+                config: PickConfig) -> dict:
+    """Choose a grasp the arm reaches (`choose_grasp`), then approach, close and lift."""
+    plans = plan_grasps(points, ctx.robot.proprioception().joints, config.grasp)
+    grasp, target = choose_grasp(ctx, plans)
+    return execute_grasp(ctx, name, grasp, target, points, obstacles, config)
+
+
+def execute_grasp(ctx: SkillContext, name: str, grasp: GraspPlan, target: JointState, points: np.ndarray,
+                  obstacles: np.ndarray, config: PickConfig) -> dict:
+    """From a reachable grasp: approach clear of everything seen, make the final move (down, or
+    along the arm for a side grasp), close, lift and check the fingers hold something."""
+    pre = side_pre_grasp(target, config) if grasp.side else pre_grasp(target, config)
+    clutter = np.concatenate([obstacles, points])
+    # The fingers keep their opening on the way (the collision check models them as they are) and
+    # open wide only at the pre-grasp.
+    clutter = clutter[~_in_corridor(ctx, clutter, pre, target)]
+    if grasp.side:
+        # A level gripper unfolding next to the support would sweep its fingertips over it (and over
+        # whatever the camera has not seen): turn the wrist out retracted and high, then come down.
+        high = replace(pre, lift=min(LIFT_TOP, pre.lift + 0.15), arm=0.0)
+        unfold = ctx.arm.move_to(high, clutter)
+        if not unfold.success:
+            raise SkillFailure(f"unreachable: {unfold.reason}")
+    approach = ctx.arm.move_to(pre, clutter)
     if not approach.success:
         raise SkillFailure(f"unreachable: {approach.reason}")
-    descend = ctx.arm.move_to(target, None, gripper=GRIPPER_OPEN)
-    if not descend.success:
-        raise SkillFailure(f"blocked: could not descend to the grasp ({descend.reason})")
+    # Coming down, fingers opened just enough miss what is around the object; coming from the
+    # side, nothing is, and the fully open fingers close on the object's axis.
+    opening = GRIPPER_OPEN if grasp.side else opening_for(ctx.ik, grasp.width, fully_open=GRIPPER_OPEN)
+    ctx.robot.step(RobotCommand(gripper=opening), duration=1.0)
+    final = ctx.arm.move_to(target, None, gripper=opening)
+    short = float(np.linalg.norm(ctx.ik.forward(ctx.robot.proprioception().joints)[:3, 3] - grasp.position))
+    # Stopping a little short of the grasp is contact (a fingertip on the support, a hand, a rim):
+    # the pads are then still around the object, so close there.
+    if not final.success and short > config.contact_tolerance:
+        raise SkillFailure(f"blocked: could not {'reach around' if grasp.side else 'descend to'} the grasp, "
+                           f"stopped {short * 1000:.0f} mm short ({final.reason})")
     ctx.robot.step(RobotCommand(gripper=GRIPPER_CLOSED), duration=1.5)
     width = ctx.robot.proprioception().gripper_width
     lifted = replace(ctx.robot.proprioception().joints, lift=min(1.1, target.lift + config.lift))
@@ -122,19 +361,47 @@ def grasp_from_above(ctx: SkillContext, name: str, points: np.ndarray, obstacles
         raise SkillFailure("grasp missed: the fingers closed on nothing")
     ctx.state.held = name
     ctx.state.held_drop = float(grasp.position[2] - grasp.bottom)
-    return {"grasp": [float(v) for v in grasp.position], "rim": grasp.rim, "finger_gap": width}
+    ctx.state.held_side = grasp.side
+    return {"grasp": [float(v) for v in grasp.position], "rim": grasp.rim, "side": grasp.side,
+            "finger_gap": width}
 
 
 LIFT_TOP = 1.09
+# Radius (m) of the final move's corridor, left out of the approach's collision check.
+CORRIDOR_RADIUS = 0.025
+
+
+def _in_corridor(ctx: SkillContext, points: np.ndarray, pre: JointState, target: JointState) -> np.ndarray:
+    """Points within ``CORRIDOR_RADIUS`` of the grasp centre's straight final move (pre -> target),
+    between the fingers. That move goes unchecked; the approach only ends at its start, so what
+    lies in it (an object's rim just below a pre-grasp squeezed under the lift's top) must not
+    block the approach."""
+    a = ctx.ik.forward(pre)[:3, 3]
+    b = ctx.ik.forward(target)[:3, 3]
+    ab = b - a
+    t = np.clip((points - a) @ ab / max(float(ab @ ab), 1e-12), 0.0, 1.0)
+    return np.linalg.norm(points - (a + t[:, None] * ab), axis=1) < CORRIDOR_RADIUS
 
 
 def pre_grasp(target: JointState, config: PickConfig) -> JointState:
     """Where the gripper waits before the final move: above the grasp if the lift reaches that
     high, else level with it and pulled back along the arm (near the lift's top, e.g. on a
     kitchen counter, there is no room above)."""
-    # The lift moves the gripper straight up, so "above" is the grasp with the lift raised.
+    # The lift moves the gripper straight up, so "above" is the grasp with the lift raised; near
+    # the top, as high as the lift goes if that clears the object by a few centimetres.
     if target.lift + config.grasp.approach_height <= LIFT_TOP:
         return replace(target, lift=target.lift + config.grasp.approach_height)
+    if LIFT_TOP - target.lift >= MIN_ABOVE:
+        return replace(target, lift=LIFT_TOP)
+    return replace(target, arm=max(0.0, target.arm - config.grasp.approach_height))
+
+
+# Least room (m) above a grasp worth approaching from (the fingertips then clear a rim).
+MIN_ABOVE = 0.045
+
+
+def side_pre_grasp(target: JointState, config: PickConfig) -> JointState:
+    """Where the gripper waits before a side grasp: level with it, pulled back along the arm."""
     return replace(target, arm=max(0.0, target.arm - config.grasp.approach_height))
 
 
@@ -151,12 +418,20 @@ class PickUpSkill:
         if ctx.state.held is not None:
             raise SkillFailure(f"hands full: already holding {ctx.state.held!r}")
         points, obstacles = locate(ctx, name)
-        details = grasp_from_above(ctx, name, points, obstacles, self.config)
+        details = pick_object(ctx, name, points, obstacles, self.config)
         stow_arm(ctx, holding=True)
         return details
 
 
+# In the person's cupped hand an object's lower part is hidden and the visible bottom is not a
+# support: the pads close lower, and a fingertip meeting the (soft) hand stops the descent.
+TAKE_CONFIG = PickConfig(grasp=GraspConfig(min_height=0.005))
+
+
 class TakeFromHumanSkill(PickUpSkill):
-    """The same top-down grasp, of an object resting in the person's open hand."""
+    """The same grasp choice, of an object resting in the person's open hand."""
 
     verb = "take_from_human"
+
+    def __init__(self, config: PickConfig | None = None) -> None:
+        super().__init__(config or TAKE_CONFIG)

@@ -2,9 +2,12 @@
 
 Y's mask, deprojected, gives its horizontal levels (a table has one, a shelf
 several): heights where many points gather. On the chosen level, free space is
-where the level's points are and no other point rises above them; the spot
-nearest to the arm's comfortable reach is chosen. The arm lowers the object
-from above, opens, and rises again.
+where the level's points are and no other point rises above them; of the spots
+nearest to the arm's comfortable reach, the first the arm reaches is chosen
+(without moving the base if one allows it). The arm lowers the object
+from above, opens, and rises again. An object taken from the side (a bottle) is
+set down upright with the gripper level, and the gripper backs out along the
+arm before rising, so the fingers do not drag it.
 """
 
 from __future__ import annotations
@@ -19,7 +22,7 @@ from perception.pointcloud import PointCloud, deproject, voxelize
 from skills.base import SkillContext, SkillFailure, SkillResult, timed_run
 from skills.heuristic.common import find_in_view, stow_arm
 from skills.heuristic.grasping import GraspConfig
-from skills.heuristic.pick import PickConfig, pre_grasp, reach_down
+from skills.heuristic.pick import PickConfig, pre_grasp, reach_first
 from worlds.control import GRIPPER_CLOSED, GRIPPER_OPEN, RobotCommand
 
 
@@ -100,11 +103,14 @@ class PlaceOnSkill:
     def _run(self, ctx: SkillContext, surface: str) -> dict:
         if ctx.state.held is None:
             raise SkillFailure("nothing held: pick something up first")
-        spot, height, scene = self._find_spot(ctx, surface)
+        spots, height, scene = self._find_spots(ctx, surface)
         joints = ctx.robot.proprioception().joints
         target_z = height + ctx.state.held_drop + self.config.release_height
-        closing = self._current_closing(ctx)
-        target = replace(reach_down(ctx, np.array([spot[0], spot[1], target_z]), closing), gripper=joints.gripper)
+        side = ctx.state.held_side
+        goals = [np.array([x, y, target_z]) for x, y in spots]
+        k, reached = reach_first(ctx, goals, side, None if side else self._current_closing(ctx))
+        spot = spots[k]
+        target = replace(reached, gripper=joints.gripper)
         above = pre_grasp(target, PickConfig(grasp=GraspConfig(approach_height=0.1)))
         approach = ctx.arm.move_to(above, _obstacles(ctx, scene, spot), gripper=GRIPPER_CLOSED)
         if not approach.success:
@@ -118,6 +124,10 @@ class PlaceOnSkill:
         ctx.robot.step(RobotCommand(gripper=GRIPPER_OPEN), duration=1.2)
         held = ctx.state.held
         ctx.state.held = None
+        ctx.state.held_side = False
+        if side:
+            backed = replace(ctx.robot.proprioception().joints, arm=max(0.0, target.arm - 0.12))
+            ctx.arm.move_to(backed, None, gripper=GRIPPER_OPEN)
         raised = replace(ctx.robot.proprioception().joints, lift=min(1.1, target.lift + 0.12))
         ctx.arm.move_to(raised, None, gripper=GRIPPER_OPEN)
         stow_arm(ctx)
@@ -125,6 +135,13 @@ class PlaceOnSkill:
 
     def _find_spot(self, ctx: SkillContext, surface: str) -> tuple[np.ndarray, float, np.ndarray]:
         """A free spot on the surface, its height, and the rest of the scene's points."""
+        spots, height, scene = self._find_spots(ctx, surface)
+        return spots[0], height, scene
+
+    def _find_spots(self, ctx: SkillContext, surface: str, count: int = 8, spacing: float = 0.06
+                    ) -> tuple[np.ndarray, float, np.ndarray]:
+        """Up to ``count`` free spots on the surface (at least ``spacing`` apart, nearest the arm's
+        comfortable reach first), their height, and the rest of the scene's points."""
         guess = ctx.state.target_position if ctx.state.target == surface else None
         if guess is None:
             mapped = ctx.world_model.best_instance(surface, np.array(ctx.robot.proprioception().base_pose[:2]))
@@ -150,8 +167,13 @@ class PlaceOnSkill:
                 continue
             spots = free_spots(level, np.concatenate([scene, points]), height, self.config)
             if len(spots):
-                best = spots[np.argmin(np.linalg.norm(spots - preferred, axis=1))]
-                return best, height, scene
+                chosen: list[np.ndarray] = []
+                for k in np.argsort(np.linalg.norm(spots - preferred, axis=1)):
+                    if all(np.linalg.norm(spots[k] - c) >= spacing for c in chosen):
+                        chosen.append(spots[k])
+                        if len(chosen) == count:
+                            break
+                return np.array(chosen), height, scene
         raise SkillFailure(f"no room: no free flat space found on {surface!r}")
 
     def _current_closing(self, ctx: SkillContext) -> np.ndarray:
@@ -162,9 +184,14 @@ class PlaceOnSkill:
 
 
 def _obstacles(ctx: SkillContext, scene: np.ndarray, spot: np.ndarray) -> np.ndarray:
-    """The scene at 2 cm, without the robot's own points and the column above the spot."""
+    """The scene at 2 cm, without the robot's own points, the held object (a column around the
+    grasp centre, from the object's bottom up) and the column above the spot."""
     sparse = voxelize(PointCloud(scene, np.zeros_like(scene, dtype=np.uint8), "odom"), 0.02,
                       backend="numpy").xyz.astype(float)
-    own = ctx.world_model.occupancy.self_mask(sparse, ctx.robot.proprioception().joints)
+    joints = ctx.robot.proprioception().joints
+    own = ctx.world_model.occupancy.self_mask(sparse, joints)
+    grasp = ctx.ik.forward(joints)[:3, 3]
+    held = ((np.linalg.norm(sparse[:, :2] - grasp[:2], axis=1) < 0.08)
+            & (sparse[:, 2] > grasp[2] - ctx.state.held_drop - 0.03) & (sparse[:, 2] < grasp[2] + 0.25))
     far = np.linalg.norm(sparse[:, :2] - spot[:2], axis=1) > 0.12
-    return sparse[~own & far]
+    return sparse[~own & ~held & far]

@@ -2,7 +2,8 @@
 
 The Stretch's arm joints move independently, so a motion between two
 configurations can be made in several orders: all joints together, lift first,
-or arm (extension) first, with the wrist turned before or after. Each order is
+or arm (extension) first, with the wrist turned before or after, and as a last
+resort retracted and raised 15 cm above both ends to turn the wrist up there. Each order is
 sampled densely; at every sample the robot's arm, wrist and gripper are
 approximated by spheres (from pinocchio forward kinematics) and tested against
 the obstacle points. The first order that stays clear is executed. The SLAP
@@ -22,6 +23,7 @@ from worlds.control import JOINT_TOLERANCES, ControlLimits, RobotCommand
 from worlds.kinematics import JointState, StretchKinematics
 
 ARM_JOINTS = ("lift", "arm", "wrist_yaw", "wrist_pitch", "wrist_roll")
+LIFT_TOP = 1.09
 
 # Spheres (frame, offset in that frame, radius) approximating the moving parts.
 _SPHERES = (
@@ -108,9 +110,17 @@ class ArmMotion:
         retract_raise = a.copy()
         retract_raise[1] = 0.0
         retract_raise[0] = max(a[0], b[0])
+        # Last resort: retract, rise well above both ends, turn the wrist up there, extend, lower
+        # (a level gripper unfolding just above a counter would sweep its fingertips across it).
+        high = retract_raise.copy()
+        high[0] = min(LIFT_TOP, max(a[0], b[0]) + 0.15)
+        high_turned = _raised(high, b)
+        high_out = high_turned.copy()
+        high_out[1] = b[1]
         return {"together": [a, b], "lift first": [a, lift_first, b], "arm first": [a, arm_first, b],
                 "wrist first": [a, wrist_first, b],
-                "retract, raise, extend": [a, retract_raise, _raised(retract_raise, b), b]}
+                "retract, raise, extend": [a, retract_raise, _raised(retract_raise, b), b],
+                "retract, rise, turn, extend, lower": [a, high, high_turned, high_out, b]}
 
     def _samples(self, corners: list[np.ndarray]) -> list[np.ndarray]:
         out = []

@@ -75,6 +75,14 @@ class Footprint:
         o = self.outline
         return np.stack([x + c * o[:, 0] - s * o[:, 1], y + s * o[:, 0] + c * o[:, 1]], axis=1)
 
+    def points_many(self, poses: np.ndarray) -> np.ndarray:
+        """Outline points of many poses at once: (N, 3) poses -> (N, M, 2) points."""
+        poses = np.asarray(poses, dtype=float).reshape(-1, 3)
+        c, s = np.cos(poses[:, 2:3]), np.sin(poses[:, 2:3])
+        o = self.outline
+        return np.stack([poses[:, 0:1] + c * o[:, 0] - s * o[:, 1], poses[:, 1:2] + s * o[:, 0] + c * o[:, 1]],
+                        axis=2)
+
 
 @dataclass(frozen=True)
 class PlannerConfig:
@@ -146,6 +154,12 @@ class BasePlanner:
         obstacles are at least one cell, thicker than the outline's gaps)."""
         return bool(np.all(self.clearance.at(self.footprint.points(x, y, yaw)) > self.config.margin))
 
+    def valid_many(self, poses: np.ndarray) -> np.ndarray:
+        """`valid` for each of (N, 3) poses, in one vectorized look-up."""
+        pts = self.footprint.points_many(poses)
+        n, m, _ = pts.shape
+        return np.all(self.clearance.at(pts.reshape(-1, 2)).reshape(n, m) > self.config.margin, axis=1)
+
     def body_heading(self, x0: float, y0: float, yaw0: float, x1: float, y1: float) -> float:
         """Heading to hold while driving from (x0, y0) to (x1, y1): facing the way, or facing away
         (driving backwards) when that needs the smaller turn from ``yaw0``."""
@@ -154,21 +168,30 @@ class BasePlanner:
         return forward if abs(_wrap(forward - yaw0)) <= abs(_wrap(backward - yaw0)) else _wrap(backward)
 
     def segment_problem(self, a: tuple[float, float, float], b: tuple[float, float, float]) -> str | None:
-        """Why turn-drive-turn from pose a to pose b would collide, or None if it would not."""
+        """Why turn-drive-turn from pose a to pose b would collide, or None if it would not.
+
+        Every sample of the motion (turn, drive, turn, at ``check_step``) is checked in one
+        vectorized look-up on the clearance field; the first colliding phase is reported."""
         step = self.config.check_step
         (x0, y0, yaw0), (x1, y1, yaw1) = a, b
         dist = math.hypot(x1 - x0, y1 - y0)
         heading = self.body_heading(x0, y0, yaw0, x1, y1) if dist > 1e-6 else yaw1
-        for yaw in _turn(yaw0, heading, step):
-            if not self.valid(x0, y0, yaw):
-                return f"turning in place at ({x0:.2f}, {y0:.2f}) would collide"
-        for t in np.linspace(0.0, 1.0, max(2, int(dist / step) + 1)):
-            if not self.valid(x0 + t * (x1 - x0), y0 + t * (y1 - y0), heading):
-                return f"driving from ({x0:.2f}, {y0:.2f}) to ({x1:.2f}, {y1:.2f}) would collide"
-        for yaw in _turn(heading, yaw1, step):
-            if not self.valid(x1, y1, yaw):
-                return f"turning in place at ({x1:.2f}, {y1:.2f}) would collide"
-        return None
+        turn0 = _turn(yaw0, heading, step)
+        t = np.linspace(0.0, 1.0, max(2, int(dist / step) + 1))
+        turn1 = _turn(heading, yaw1, step)
+        poses = np.concatenate([
+            np.column_stack([np.full(len(turn0), x0), np.full(len(turn0), y0), turn0]),
+            np.column_stack([x0 + t * (x1 - x0), y0 + t * (y1 - y0), np.full(len(t), heading)]),
+            np.column_stack([np.full(len(turn1), x1), np.full(len(turn1), y1), turn1])])
+        ok = self.valid_many(poses)
+        if ok.all():
+            return None
+        first = int(np.argmin(ok))
+        if first < len(turn0):
+            return f"turning in place at ({x0:.2f}, {y0:.2f}) would collide"
+        if first < len(turn0) + len(t):
+            return f"driving from ({x0:.2f}, {y0:.2f}) to ({x1:.2f}, {y1:.2f}) would collide"
+        return f"turning in place at ({x1:.2f}, {y1:.2f}) would collide"
 
     def executable(self, waypoints) -> str | None:
         """Why driving through ``waypoints`` would collide, or None. Each waypoint's yaw is the body

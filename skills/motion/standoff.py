@@ -11,6 +11,11 @@ must put the whole base footprint on free floor in the region the robot can
 reach; among those, the
 one nearest to the straight line from the robot to p wins (it approaches from
 the side the robot already sees, usually the front).
+
+`rank_standoffs` is the reach-aware search the skills use: it scores many
+candidates (directions, distances, p ahead of or behind the axle) by how well
+the arm reaches p from there, their clearance and how directly the robot gets
+there, all in one vectorized pass over the planner's clearance field.
 """
 
 from __future__ import annotations
@@ -79,3 +84,103 @@ def in_reach(pose: Pose, p, out_range: tuple[float, float] = (0.35, 0.65), along
     along = dx * math.cos(yaw) + dy * math.sin(yaw)
     out = dx * math.sin(yaw) - dy * math.cos(yaw)
     return out_range[0] <= out <= out_range[1] and abs(along) <= along_limit
+
+
+@dataclass(frozen=True)
+class StandoffSearchConfig:
+    """Reach-aware standoff search (`rank_standoffs`).
+
+    distances: candidate distances (m) of p from the axle, out along the arm; along_offsets: how far
+    (m) p may lie ahead of (+) or behind (-) the axle along the heading (the IK's base correction
+    and the arm's wrist take it up); directions: candidate directions around p.
+    high_point: a point above this height (m) is out of the downward gripper's reach (0.96 m), so it
+    will be taken from the side: the preferred distance is then ``side_distance`` (the level
+    gripper reaches 0.45-0.9 m out) instead of ``top_distance`` (0.12-0.69 m pointing down).
+    wanted_clearance: clearance (m) beyond the planner's margin that a pose should keep from
+    obstacles; less is penalised (tight spots make the drive and the final turn fragile).
+    The weights score a candidate (lower is better): distance off the preferred one, along offset,
+    turn away from the robot's line of approach, clearance shortfall and the drive's length.
+    """
+
+    distances: tuple[float, ...] = (0.45, 0.5, 0.55, 0.6, 0.65, 0.7, 0.75)
+    along_offsets: tuple[float, ...] = (0.0, 0.1, -0.1, 0.2, -0.2, 0.25, -0.25)
+    directions: int = 36
+    high_point: float = 0.85
+    top_distance: float = 0.55
+    side_distance: float = 0.62
+    wanted_clearance: float = 0.1
+    distance_weight: float = 2.0
+    along_weight: float = 1.0
+    angle_weight: float = 0.3
+    clearance_weight: float = 2.0
+    drive_weight: float = 0.05
+
+    def __post_init__(self) -> None:
+        if not self.distances or min(self.distances) <= 0 or self.directions < 4:
+            raise ValueError("distances must be positive (at least one) and directions >= 4")
+        if self.wanted_clearance < 0:
+            raise ValueError("wanted_clearance must be >= 0")
+
+
+@dataclass(frozen=True)
+class StandoffCandidate:
+    """A standoff pose, its direction v, the along offset used, its clearance (m, beyond the
+    planner's margin) and its score (lower is better)."""
+
+    pose: Pose
+    direction: tuple[float, float]
+    along: float
+    clearance: float
+    score: float
+
+
+def rank_standoffs(planner: BasePlanner, p, robot_pose: Pose, config: StandoffSearchConfig | None = None,
+                   height: float | None = None) -> list[StandoffCandidate]:
+    """Every free standoff pose around point p (x, y) that the robot can get to, best first.
+
+    Candidates combine the directions around p, the distances and the along offsets; each must
+    put the footprint on free floor with the planner's margin, in the robot's region. They are
+    scored by how well the arm reaches p from there (the preferred distance depends on p's
+    ``height``: high points are taken from the side), clearance, and how directly the robot
+    approaches. All checks are vectorized over the candidates.
+    """
+    config = config or StandoffSearchConfig()
+    px, py = float(p[0]), float(p[1])
+    toward = np.array([px - robot_pose[0], py - robot_pose[1]])
+    toward_angle = math.atan2(toward[1], toward[0]) if np.linalg.norm(toward) > 1e-6 else 0.0
+    angles = toward_angle + 2 * math.pi * np.arange(config.directions) / config.directions
+    a, d, s = np.meshgrid(angles, np.asarray(config.distances, float), np.asarray(config.along_offsets, float),
+                          indexing="ij")
+    a, d, s = a.ravel(), d.ravel(), s.ravel()
+    vx, vy = np.cos(a), np.sin(a)
+    yaw = a - ARM_SIDE
+    # The base stands d back from p along v, shifted by -s along its heading (so p lies s ahead).
+    x = px - d * vx - s * np.cos(yaw)
+    y = py - d * vy - s * np.sin(yaw)
+    poses = np.column_stack([x, y, yaw])
+    pts = planner.footprint.points_many(poses)
+    n, m, _ = pts.shape
+    clearance = planner.clearance.at(pts.reshape(-1, 2)).reshape(n, m).min(axis=1) - planner.config.margin
+    region = planner.region(robot_pose)
+    x0, x1, _ = planner.footprint.box
+    mid = (x0 + x1) / 2
+    ci = np.floor((x + mid * np.cos(yaw) - planner.grid.origin[0]) / planner.grid.resolution).astype(int)
+    cj = np.floor((y + mid * np.sin(yaw) - planner.grid.origin[1]) / planner.grid.resolution).astype(int)
+    nx, ny = region.shape
+    inside = (ci >= 0) & (ci < nx) & (cj >= 0) & (cj < ny)
+    ok = clearance > 0
+    ok[inside] &= region[ci[inside], cj[inside]]
+    ok &= inside
+    preferred = config.side_distance if height is not None and height > config.high_point else config.top_distance
+    turn = np.abs((a - toward_angle + math.pi) % (2 * math.pi) - math.pi) / math.pi
+    drive = np.hypot(x - robot_pose[0], y - robot_pose[1])
+    shortfall = np.maximum(0.0, config.wanted_clearance - clearance)
+    score = (config.distance_weight * np.abs(d - preferred) + config.along_weight * np.abs(s)
+             + config.angle_weight * turn + config.clearance_weight * shortfall + config.drive_weight * drive)
+    order = np.flatnonzero(ok)[np.argsort(score[ok], kind="stable")]
+    return [StandoffCandidate((float(x[k]), float(y[k]), float(_wrap(yaw[k]))), (float(vx[k]), float(vy[k])),
+                              float(s[k]), float(clearance[k]), float(score[k])) for k in order]
+
+
+def _wrap(angle: float) -> float:
+    return (angle + math.pi) % (2 * math.pi) - math.pi
