@@ -56,7 +56,12 @@ def test_crop_input_is_relative_to_its_centre_and_survives_an_empty_crop():
     assert float(torch.linalg.norm(crop.xyz, dim=1).max()) <= 0.1 + 1e-5
     assert len(crop.centres2) <= len(crop.centres1)
     empty = crop_input(cloud, np.array([50.0, 50.0, 50.0]), CropInputConfig(), np.random.default_rng(0))
-    assert len(empty.xyz) == 0 and empty.centres1.shape == empty.centres2.shape == (1, 3)
+    assert empty.xyz.tolist() == [[0.0, 0.0, 0.0]] and empty.features.abs().sum() == 0
+    assert empty.centres1.shape == empty.centres2.shape == (1, 3)
+    from skills.slap.relative_action import RelativeActionConfig, RelativeActionPredictor
+
+    pos, q, g = RelativeActionPredictor(RelativeActionConfig())(empty, torch.zeros(384), torch.zeros(8), 3)
+    assert pos.shape == (3, 3) and bool(torch.isfinite(pos).all() and torch.isfinite(q).all())
 
 
 def test_nearest_index_is_the_closest_centre():

@@ -5,6 +5,9 @@
 under ``--demos``. Checkpoints are written to ``--out`` as they improve, so an interrupted run
 keeps its best models so far. Bad input (no demo files, unknown skills, an unreadable file)
 raises UsageError: exit code 2 with what was wrong and what is accepted.
+
+``agent train peract`` trains the PerAct-style baseline (`skills.baselines`) on the same demos
+with pi_I's augmentations and data volume, keeping its last epoch's checkpoint in OUT/peract.
 """
 
 from __future__ import annotations
@@ -57,6 +60,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                       help="torch threads (default 1: the 2 cores are shared)")
     slap.add_argument("--quiet", action="store_true", help="no progress bars")
     slap.set_defaults(handler=_train_slap)
+    _register_peract(commands)
 
 
 def _find_demo_files(path: Path) -> list[Path]:
@@ -137,4 +141,90 @@ def _train_slap(args: argparse.Namespace) -> int:
         print(f"{name}: best epoch {r.best_epoch}, loss {r.best_loss:.4g} ({figures}); {r.seconds:.0f} s "
               f"-> {r.checkpoint}")
     print(f"wrote {args.out}")
+    return 0
+
+
+# ---- agent train peract --------------------------------------------------------------------------
+
+def _register_peract(commands: argparse._SubParsersAction) -> None:
+    peract = commands.add_parser(
+        "peract", help="train the PerAct-style voxel baseline on demo files (same data volume as SLAP's pi_I)",
+        description="Train the PerAct baseline (skills.baselines.peract) on the demo files (*.h5) under --demos, "
+                    "with pi_I's augmentations and data volume (40 epochs x 1 augmented scene per demo by "
+                    "default). The last epoch's checkpoint is kept (PerAct's practice); the validation loss of "
+                    "every epoch is recorded. Output: OUT/peract (checkpoint and train_summary.json).")  # fmt: skip
+    peract.add_argument("--demos", type=Path, required=True, metavar="DIR",
+                        help="a folder searched recursively for demo files (*.h5), or one demo file")
+    peract.add_argument("--skills", default="all", metavar="all|NAME[,NAME]",
+                        help="skills to train on: all (default) or a comma-separated list of skill names in the demos")
+    peract.add_argument("--epochs", type=positive_int, default=None, help="epochs (default 40, as pi_I)")
+    peract.add_argument("--out", type=Path, default=DEFAULT_OUT,
+                        help=f"run folder; the checkpoint goes to OUT/peract (default {DEFAULT_OUT})")
+    peract.add_argument("--seed", type=non_negative_int, default=None,
+                        help="seeds split, augmentation, weights (default 0)")
+    peract.add_argument("--threads", type=positive_int, default=None,
+                        help="torch threads (default 1: the 2 cores are shared)")
+    peract.add_argument("--grid-size", type=positive_int, default=None, metavar="N",
+                        help="voxels per cube edge, a multiple of 5 (default 50: 3 cm voxels at 1.5 m; the paper: 100)")
+    peract.add_argument("--side", type=float, default=None, metavar="M",
+                        help="cube edge in metres (default 1.5, the paper's; door skills need about 2.0 to keep the "
+                             "ends of a door's swing inside)")
+    peract.add_argument("--quiet", action="store_true", help="no progress bar")
+    peract.set_defaults(handler=_train_peract)
+
+
+def _chosen_demos(args: argparse.Namespace):
+    """(demos of the --skills asked for, chosen skill names, demo files), or UsageError."""
+    from skills.slap.demos import load_demos
+
+    files = _find_demo_files(args.demos)
+    try:
+        demos = load_demos(files)
+    except (OSError, ValueError, KeyError) as err:
+        raise UsageError(f"could not read the demo files under {args.demos}: {err}") from None
+    if not demos:
+        raise UsageError(f"the demo files under {args.demos} hold no episodes")
+    available = sorted({d.skill for d in demos})
+    if args.skills.strip() == "all":
+        chosen = available
+    else:
+        chosen = sorted({s.strip() for s in args.skills.split(",") if s.strip()})
+        unknown = [s for s in chosen if s not in available]
+        if unknown or not chosen:
+            raise UsageError(f"--skills: no demos of {unknown or [args.skills]} under {args.demos}; "
+                             f"accepted: all, or a comma-separated list of {', '.join(available)}")
+    return [d for d in demos if d.skill in chosen], chosen, files
+
+
+def _train_peract(args: argparse.Namespace) -> int:
+    from skills.baselines.peract_training import PerActTrainConfig, train_peract
+
+    config = PerActTrainConfig(progress=not args.quiet)
+    if args.grid_size is not None or args.side is not None:
+        grid = args.grid_size or config.voxels.grid_size
+        try:
+            side = config.voxels.side if args.side is None else args.side
+            voxels = dataclasses.replace(config.voxels, grid_size=grid, side=side)
+            config = dataclasses.replace(config, voxels=voxels,
+                                         model=dataclasses.replace(config.model, grid_size=grid))
+        except ValueError as err:
+            raise UsageError(f"--grid-size / --side: {err}; accepted: a grid size that is a multiple of "
+                             f"{config.model.patch_size} and a positive side in metres") from None
+    overrides = {"seed": args.seed, "threads": args.threads}
+    config = dataclasses.replace(config, **{k: v for k, v in overrides.items() if v is not None})
+    if args.epochs is not None:
+        config = dataclasses.replace(config, fit=dataclasses.replace(config.fit, epochs=args.epochs))
+    demos, chosen, files = _chosen_demos(args)  # bad settings fail before the demos are read
+    if args.out.exists() and not args.out.is_dir():
+        raise UsageError(f"--out {args.out} exists and is not a folder")
+    longest = max(d.num_keyframes for d in demos)
+    if longest > config.model.max_keyframes:
+        raise UsageError(f"a demo has {longest} keyframes; the PerAct model predicts at most "
+                         f"{config.model.max_keyframes}")
+    print(f"training peract on {len(demos)} demos of {len(chosen)} skills ({', '.join(chosen)}) from "
+          f"{len(files)} file(s); seed {config.seed}, {config.threads} thread(s), {config.fit.epochs} epochs")
+    r = train_peract(demos, args.out, config)
+    figures = ", ".join(f"{k} {v:.4g}" for k, v in (r.last_val or r.last_train).items())
+    print(f"peract: last epoch {r.last_epoch} ({'validation' if r.last_val else 'training'}: {figures}); "
+          f"{r.seconds:.0f} s, {r.seconds_per_sample:.2f} s per sample -> {r.checkpoint}")
     return 0

@@ -159,7 +159,11 @@ class CropInputConfig:
 @dataclass(frozen=True, eq=False)
 class CropInput:
     """Fields: xyz (N, 3) relative to the crop centre, features (N, 4), centres1 (M1, 3) and
-    centres2 (M2, 3) of the SA layers (relative too; the origin alone when the crop is empty)."""
+    centres2 (M2, 3) of the SA layers (relative too).
+
+    An empty crop (nothing seen within the radius: an occluded shelf spot, a point predicted in
+    free space) becomes one featureless point at the centre, so pi_R still runs on language and
+    proprioception alone instead of failing."""
 
     xyz: torch.Tensor
     features: torch.Tensor
@@ -172,10 +176,15 @@ def crop_input(cloud: PointCloud, centre: np.ndarray, config: CropInputConfig, r
     centre = np.asarray(centre, dtype=np.float32).reshape(3)
     crop = cloud.select(cloud.within(centre, config.crop_radius))
     crop = subsample(crop, config.max_points, rng, 1.0, config.mask_channel)
+    if not len(crop):
+        origin = np.zeros((1, 3), np.float32)
+        channels = {name: np.zeros(1, np.float32) for name in crop.channels}
+        empty = PointCloud(origin, np.zeros((1, 3), np.uint8), crop.frame, channels)
+        return CropInput(_tensor(origin), _tensor(point_features(empty, config.mask_channel)), _tensor(origin),
+                         _tensor(origin))
     local = PointCloud(crop.xyz - centre, crop.rgb, crop.frame, crop.channels)
-    origin = np.zeros((1, 3), np.float32)
-    c1 = voxelize(local, config.sa1_voxel, backend="numpy").xyz if len(local) else origin
-    c2 = voxelize(local, config.sa2_voxel, backend="numpy").xyz if len(local) else origin
+    c1 = voxelize(local, config.sa1_voxel, backend="numpy").xyz
+    c2 = voxelize(local, config.sa2_voxel, backend="numpy").xyz
 
     return CropInput(_tensor(local.xyz), _tensor(point_features(local, config.mask_channel)), _tensor(c1),
                      _tensor(c2))
