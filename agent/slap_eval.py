@@ -28,7 +28,7 @@ from worlds import make
 from worlds.experts import expert_for
 from worlds.world import PhysicsFault
 
-MODELS = ("slap", "monolithic")
+MODELS = ("slap", "monolithic", "peract")
 
 
 @dataclass(frozen=True)
@@ -59,6 +59,16 @@ class SlapEpisode:
     wall_seconds: float = 0.0
 
 
+def call_argument(runner: SlapSkill, skill: str, target: str) -> str | None:
+    """The skill-code argument whose call runs ``skill``: the expert's detector target ("fridge")
+    or, where that names a family ("drawer" for open_top_drawer), the skill's own receptacle
+    ("top drawer"), as a plan would name it."""
+    for argument in (target, skill.split("_", 1)[1].replace("_", " ") if "_" in skill else target):
+        if runner.resolve(argument) == skill:
+            return argument
+    return None
+
+
 def run_episode(config: SlapEvalConfig, skill: str, seed: int, policy, model: str = "slap") -> SlapEpisode:
     """One evaluation episode of ``skill`` with ``policy`` (a SlapPolicy or MonolithicBaselinePolicy)."""
     wall0 = time.perf_counter()
@@ -72,7 +82,8 @@ def run_episode(config: SlapEvalConfig, skill: str, seed: int, policy, model: st
                            wall_seconds=time.perf_counter() - wall0, **kw)
 
     runner = SlapSkill(expert.verb, policy)
-    if runner.resolve(expert.target) != skill:
+    argument = call_argument(runner, skill, expert.target)
+    if argument is None:
         return episode(False, False, f"the model has no skill {skill!r}")
     try:
         try:
@@ -90,7 +101,7 @@ def run_episode(config: SlapEvalConfig, skill: str, seed: int, policy, model: st
         ctx = context_for(world, replace(DetectorConfig(noise=noise), seed=seed))
         if expert.holds is not None:
             ctx.state.held = expert.holds
-        result = runner.run(ctx, expert.target)
+        result = runner.run(ctx, argument)
         if world.fault is None:
             world.step(duration=config.settle_seconds)
         success = world.fault is None and expert.success(world)
@@ -113,7 +124,8 @@ def summarize(episodes: list[SlapEpisode]) -> dict:
         wins = sum(e.success for e in rows)
         low, high = wilson_interval(wins, len(rows))
         errors = [e.ipm_error_cm for e in rows if e.ipm_error_cm is not None]
-        latency = [e.latency_ms.get("interaction", e.latency_ms.get("monolithic")) for e in rows if e.latency_ms]
+        latency = [e.latency_ms.get("interaction", e.latency_ms.get("monolithic", e.latency_ms.get("peract")))
+                   for e in rows if e.latency_ms]
         table.setdefault(skill, {})[model] = {
             "valid": len(rows), "successes": wins, "success_rate": wins / len(rows) if rows else 0.0,
             "ci95": [low, high], "ipm_error_cm": statistics.fmean(errors) if errors else None,

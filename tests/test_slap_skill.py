@@ -106,3 +106,17 @@ def test_the_summary_table_against_hand_computed_values():
     assert s["by_skill"]["open_fridge"]["monolithic"]["ipm_error_cm"] is None
     assert s["overall"]["slap"] == {"mean_success_rate": pytest.approx(0.875), "skills": 2}
     assert s["overall"]["monolithic"]["mean_success_rate"] == 0.0
+
+
+def test_evaluation_calls_name_the_receptacle_as_a_plan_would():
+    from agent.slap_eval import call_argument
+
+    class Trained:
+        skills = {"open_top_drawer": 5, "close_drawer": 4, "place_in_fridge": 6, "take_bottle": 4}
+        instructions: dict = {}
+
+    cases = [("open_top_drawer", "open_object", "drawer", "top drawer"), ("close_drawer", "close_object", "drawer",
+             "drawer"), ("place_in_fridge", "place_in", "fridge", "fridge"), ("take_bottle", "pick_up", "bottle",
+             "bottle"), ("open_cabinet", "open_object", "cabinet", None)]
+    for skill, verb, target, argument in cases:
+        assert call_argument(SlapSkill(verb, Trained()), skill, target) == argument

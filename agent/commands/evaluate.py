@@ -58,7 +58,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     slap.add_argument("--split", choices=SPLITS, default="unseen")
     slap.add_argument("--episodes", type=positive_int, default=10, help="seeds per skill (default 10)")
     slap.add_argument("--seed", type=non_negative_int, default=100, help="first seed (default 100)")
-    slap.add_argument("--baseline", action="store_true", help="also evaluate the monolithic baseline")
+    slap.add_argument("--policies", default="slap",
+                      help="comma-separated: slap, monolithic (the ablation), peract (default slap)")
+    slap.add_argument("--baseline", action="store_true", help="shorthand for --policies slap,monolithic")
     slap.add_argument("--no-detector-noise", action="store_true", help="a perfect detector (default: noise on)")
     slap.add_argument("--threads", type=positive_int, default=1, help="torch threads (default 1)")
     slap.add_argument("--json", type=Path, default=None, help="write the table and every episode here")
@@ -174,13 +176,24 @@ def eval_slap(args: argparse.Namespace) -> int:
     from worlds.experts import EXPERTS
 
     args.models = args.models or DEFAULT_SLAP_CHECKPOINTS
+    names = [p.strip() for p in args.policies.split(",") if p.strip()] + (["monolithic"] if args.baseline else [])
+    loaders = {"slap": SlapPolicy, "monolithic": MonolithicBaselinePolicy}
+    unknown_policies = sorted(set(names) - {"slap", "monolithic", "peract"})
+    if unknown_policies or not names:
+        raise UsageError(f"unknown --policies {', '.join(unknown_policies) or '(none)'}; "
+                         "accepted: slap, monolithic, peract")
+    policies = {}
     try:
-        policies = {"slap": SlapPolicy(args.models, threads=args.threads)}
-        if args.baseline:
-            policies["monolithic"] = MonolithicBaselinePolicy(args.models, threads=args.threads)
+        for name in dict.fromkeys(names):
+            if name == "peract":
+                from skills.baselines.peract_policy import PerActPolicy
+
+                policies[name] = PerActPolicy(args.models, threads=args.threads)
+            else:
+                policies[name] = loaders[name](args.models, threads=args.threads)
     except (OSError, ValueError) as err:
-        raise UsageError(f"cannot load trained SLAP models from {args.models}: {err}") from None
-    trained = sorted(set(policies["slap"].skills) & set(EXPERTS))
+        raise UsageError(f"cannot load trained models from {args.models}: {err}") from None
+    trained = sorted(set.intersection(*(set(p.skills) for p in policies.values())) & set(EXPERTS))
     wanted = trained if args.skills == "all" else [s.strip() for s in args.skills.split(",") if s.strip()]
     unknown = sorted(set(wanted) - set(trained))
     if unknown or not wanted:
