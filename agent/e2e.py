@@ -137,7 +137,11 @@ def _instantiate(task: E2ETask, world: World) -> tuple[str, str] | str:
 def run_episode(config: E2EConfig, task: E2ETask, seed: int, planner=None) -> E2ERecord:
     """One (task, seed) episode; no state is shared between episodes."""
     t0 = time.perf_counter()
-    world = make(seed=seed, split=config.split)
+    try:
+        world = make(seed=seed, split=config.split)
+    except RuntimeError as err:
+        return E2ERecord(task.id, task.instruction, seed, False, False, f"apartment: {err}", [], {}, 0.0,
+                         time.perf_counter() - t0)
     world.step(duration=0.5)
     setup = _instantiate(task, world)
     if isinstance(setup, str):

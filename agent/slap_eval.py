@@ -74,7 +74,11 @@ def run_episode(config: SlapEvalConfig, skill: str, seed: int, policy, model: st
     wall0 = time.perf_counter()
     expert = expert_for(skill)
     rng = np.random.default_rng([seed, zlib.crc32(skill.encode()), 1])
-    world = make(seed=seed, split=config.split, render_gripper_camera=False)
+    try:
+        world = make(seed=seed, split=config.split, render_gripper_camera=False)
+    except RuntimeError as err:
+        return SlapEpisode(skill, model, seed, False, False, f"apartment: {err}",
+                           wall_seconds=time.perf_counter() - wall0)
 
     def episode(valid: bool, success: bool, reason: str, **kw) -> SlapEpisode:
         world.close()
