@@ -142,6 +142,11 @@ def run_episode(config: E2EConfig, task: E2ETask, seed: int, planner=None) -> E2
     except RuntimeError as err:
         return E2ERecord(task.id, task.instruction, seed, False, False, f"apartment: {err}", [], {}, 0.0,
                          time.perf_counter() - t0)
+    with world:
+        return _episode_in(world, config, task, seed, planner, t0)
+
+
+def _episode_in(world: World, config: E2EConfig, task: E2ETask, seed: int, planner, t0: float) -> E2ERecord:
     world.step(duration=0.5)
     setup = _instantiate(task, world)
     if isinstance(setup, str):

@@ -164,7 +164,17 @@ def run_task(config: TaskConfig, planner=None, on_plan: Callable[[Plan, int], No
     """
     wall0 = time.perf_counter()
     plan, planning_seconds = plan_for(config, planner)
+    owned = world is None
     world = world or make(seed=config.seed, split=config.split)
+    try:
+        return _run_in(world, plan, planning_seconds, wall0, config, planner, on_plan, on_outcome, registry)
+    finally:
+        if owned:
+            world.close()
+
+
+def _run_in(world: World, plan: Plan, planning_seconds: float, wall0: float, config: TaskConfig, planner,
+            on_plan, on_outcome, registry: SkillRegistry | None) -> TaskRecord:
     nouns = ApartmentNouns(world.ground_truth())
     try:
         registry = registry or build_registry(config.skills)

@@ -41,7 +41,7 @@ def test_placeholders_resolve_to_what_the_person_holds_or_make_the_episode_inval
 
 def test_a_plan_needing_learned_skills_fails_heuristic_only_without_moving():
     task = next(t for t in load_tasks() if t.id == "put-away-bottle")
-    record = run_episode(E2EConfig(plans="gt", split="seen", skills=SkillChoice()), task, 0)
+    record = run_episode(E2EConfig(plans="gt", split="seen", skills=SkillChoice(learned=False)), task, 0)
     assert record.valid and not record.success and record.steps == []
     assert "no skill is registered for 'open_object'" in record.reason
 

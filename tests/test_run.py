@@ -37,7 +37,8 @@ def write_plan(tmp_path: Path, text: str) -> Path:
     ('fly_to("moon")', "unknown verb"),
     ('goto("bottle"\n', "plan is not valid skill code"),
     ('goto("keys")\npick_up("keys")', "this apartment has no 'keys'"),
-    ('goto("bottle")\npick_up("bottle")\ngoto("fridge")\nopen_object("fridge")', "no skill is registered"),
+    ('goto("cup of candies")\npick_up("cup of candies")\ngoto("bowl")\npour_into("bowl")', "no skill is registered"),
+    ('goto("bottle")\npick_up("bottle")\ngoto("cabinet")\nplace_in("cabinet")', "not trained for 'cabinet'"),
     ('pick_up("fridge")', "fridge"),
 ])
 def test_bad_plans_exit_2_before_anything_moves(tmp_path, capsys, plan, message):

@@ -44,6 +44,7 @@ class OffscreenRenderer:
                              f"{model.vis.global_.offwidth}x{model.vis.global_.offheight}")
         self.model = model
         self.width, self.height = width, height
+        self._closed = True
         self._gl = _gl_context(width, height)
         self._gl.make_current()
         self._context = mujoco.MjrContext(model, mujoco.mjtFontScale.mjFONTSCALE_100)
@@ -56,6 +57,7 @@ class OffscreenRenderer:
         extent = model.stat.extent
         self._near = model.vis.map.znear * extent
         self._far = model.vis.map.zfar * extent
+        self._closed = False
 
     def render(self, data: mujoco.MjData, camera: mujoco.MjvCamera, option: mujoco.MjvOption,
                segmentation: bool) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
@@ -91,9 +93,21 @@ class OffscreenRenderer:
         return table[seg_code]
 
     def close(self) -> None:
+        """Free the GL resources with this renderer's own context current. Another context being
+        current would make MuJoCo delete that context's buffers (GL names are per context), which
+        is how an unclosed renderer collected by the garbage collector blanked other cameras."""
+        if getattr(self, "_closed", True):
+            return
+        self._closed = True
         self._gl.make_current()
         self._context.free()
         self._gl.free()
+
+    def __del__(self) -> None:
+        try:
+            self.close()
+        except Exception:  # interpreter shutdown: the GL library may already be gone
+            pass
 
 
 class CameraRenderer:
