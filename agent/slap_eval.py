@@ -6,7 +6,8 @@ let the skill's expert construct the start state (the robot at a standoff before
 a door ajar or a drawer open, the object in the gripper for place skills), then run the learned
 skill on what the robot observes and judge it with the world's success check after physics
 settles. Ground truth is used for the set-up, the verdict and one measurement: the interaction
-predictor's error, the distance from its p_I to the expert's interaction point in the same frame.
+predictor's error, the distance from its p_I (from the start pose, before any approach drive) to
+the expert's interaction point in the same frame.
 An episode whose set-up cannot be constructed is invalid and left out of the rates.
 """
 
@@ -109,7 +110,7 @@ def run_episode(config: SlapEvalConfig, skill: str, seed: int, policy, model: st
         if world.fault is None:
             world.step(duration=config.settle_seconds)
         success = world.fault is None and expert.success(world)
-        prediction = runner.last_prediction
+        prediction = getattr(runner, "start_prediction", None) or runner.last_prediction
         error = None
         if prediction is not None and prediction.interaction_point is not None:
             error = float(np.linalg.norm(prediction.interaction_point - truth_point) * 100.0)

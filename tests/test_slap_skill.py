@@ -59,15 +59,17 @@ def test_the_policy_keeps_its_phrasings_and_the_executor_checks_them(tiny_policy
         executor.check(parse_plan('open_object("cabinet")'))
 
 
-def test_a_real_call_observes_predicts_and_reports(tiny_policy):
+@pytest.mark.parametrize("approach", [False, True])
+def test_a_real_call_observes_predicts_and_reports(tiny_policy, approach):
     """An undertrained model will not open the fridge; the call must still end in a result with
-    the prediction it acted on, after a real head scan, without touching ground truth."""
+    the prediction it acted on, after a real head scan, without touching ground truth. With the
+    approach step its p_I may fall off the fridge's mask: "no approach pose" is then the answer."""
     world = make(seed=1, render_gripper_camera=False)
     expert_for("open_fridge").setup(world, np.random.default_rng(0))
     world.step(duration=0.5)
     ctx = context_for(world, DetectorConfig(noise=NoiseModel.off()))
     t0 = world.time
-    skill = SlapSkill("open_object", tiny_policy)
+    skill = SlapSkill("open_object", tiny_policy, approach=approach)
     result = skill.run(ctx, "fridge")
     assert world.time > t0 + 1.0
     assert result.details.get("skill") == "open_fridge", result.reason
@@ -76,7 +78,8 @@ def test_a_real_call_observes_predicts_and_reports(tiny_policy):
     assert any(np.allclose(prediction.interaction_point, v) for v in prediction.voxels)
     assert len(result.details["attention_odom"]) == int(np.ceil(0.05 * len(prediction.voxels)))
     assert len(result.details["keyframes_odom"]) == len(prediction.positions)
-    assert result.success or result.reason.split(":")[0] in ("unreachable", "collision", "blocked")
+    accepted = ("unreachable", "collision", "blocked") + (("no approach pose",) if approach else ())
+    assert result.success or result.reason.split(":")[0] in accepted
     assert ("fridge" in ctx.state.opened) == result.success
 
 

@@ -21,6 +21,7 @@ import numpy as np
 import torch
 
 from perception.pointcloud import BASE_FRAME, PointCloud
+from skills.slap.approach import ApproachTable
 from skills.slap.checkpoint import load_checkpoint
 from skills.slap.inputs import crop_input, scene_input
 from skills.slap.language import InstructionEmbedder, MiniLMEmbedder
@@ -108,6 +109,8 @@ class SlapPolicy:
         self.relative = load_checkpoint(folder / "relative_action", expect="relative_action")
         self.skills: dict[str, int] = dict(self.relative.meta.get("skills", {}))
         self.instructions: dict[str, list[str]] = dict(self.relative.meta.get("instructions", {}))
+        # The demos' start poses in their face frames (None for checkpoints from before the approach step).
+        self.approach: ApproachTable | None = ApproachTable.from_meta(self.relative.meta.get("approach"))
         names = {c.meta.get("embedder", MiniLMEmbedder.name) for c in (self.interaction, self.relative)}
         if len(names) != 1:
             raise ValueError(f"pi_I and pi_R in {folder} were trained with different text embedders: {sorted(names)}")

@@ -25,6 +25,9 @@ from perception.maps import OccupancyMap
 from perception.pointcloud import PointCloud, to_base, voxelize
 from perception.scan import HeadScanConfig, head_scan, scan_cloud
 from skills.base import SkillContext, SkillFailure, SkillResult, timed_run
+from skills.heuristic.common import NavigationConfig, drive_to, look_around, stow_arm
+from skills.motion.base_planner import BasePlanner
+from skills.slap.approach import FaceFitError, approach_pose, demo_like_poses, face_frame
 from skills.slap.demos import MASK_CHANNEL, proprio_vector
 from skills.slap.execution import ExecutionConfig, execute_keyframes
 from skills.slap.policy import SlapPolicy, SlapPrediction
@@ -64,10 +67,15 @@ class SlapObservation:
     proprio: np.ndarray
 
 
-def observe_for_slap(ctx: SkillContext, target: str, scan: HeadScanConfig | None = None) -> SlapObservation:
-    """Head scan, merged, with the detector's mask of ``target`` as the "semantic" channel."""
+def observe_for_slap(ctx: SkillContext, target: str, scan: HeadScanConfig | None = None,
+                     update_map: bool = False) -> SlapObservation:
+    """Head scan, merged, with the detector's mask of ``target`` as the "semantic" channel;
+    ``update_map`` also adds the views to the world model's occupancy (for driving)."""
     scan = scan or HeadScanConfig()
     result = head_scan(ctx.robot, scan)
+    if update_map:
+        for view in result.views:
+            ctx.world_model.update(view)
     detector = ctx.world_model.detector
 
     def channels(obs):
@@ -104,12 +112,33 @@ def _base_to_odom(base_pose: tuple[float, float, float]):
     return convert
 
 
+def _prediction_details(name: str, prediction: SlapPrediction, base_pose: tuple[float, float, float]) -> dict:
+    """What a call reports of the prediction it acted on (or would have): p_I (base frame), the
+    attention and the keyframes in odometry, the latencies."""
+    to_odom = _base_to_odom(base_pose)
+    point = prediction.interaction_point
+    return {"skill": name, "interaction_point": None if point is None else point.tolist(),
+            "latency_ms": prediction.timings_ms,
+            "attention_odom": to_odom(prediction.voxels[prediction.attention()]).tolist(),
+            "keyframes_odom": to_odom(prediction.positions).tolist()}
+
+
 @dataclass
 class SlapSkill:
     """A verb carried out by a trained SLAP policy (see the module docstring).
 
     ``min_mask_points``: the skill refuses to act when the detector marked fewer scan points than
     this as the argument: pi_I would be guessing.
+    ``approach``: before predicting the keyframes it acts on, move the base to the demo-like start
+    pose before the face at p_I (needs the checkpoint's start-pose statistics; skipped, and said so
+    in the details, for skills without them and for the monolithic baseline, which has no p_I).
+    The robot stays where it is when it is within ``approach_tolerance`` (m, rad) of that pose or,
+    with ``accept_demo_range``, when its pose in the face frame lies within the demos' 5-95 %
+    ranges widened by the tolerance. After a drive it scans and predicts again, and drives again
+    while the new goal is still off, at most ``approach_drives`` times (p_I from a view like the
+    demos' is better than from afar). ``navigation``: the drive's settings.
+    ``last_prediction`` is the prediction of the call's last scan (the one acted on);
+    ``start_prediction`` the one from the pose the call started at (they differ when it drove).
     """
 
     verb: str
@@ -117,9 +146,17 @@ class SlapSkill:
     scan: HeadScanConfig = field(default_factory=HeadScanConfig)
     execution: ExecutionConfig = field(default_factory=ExecutionConfig)
     min_mask_points: int = 20
+    approach: bool = True
+    approach_tolerance: tuple[float, float] = (0.10, math.radians(15.0))
+    accept_demo_range: bool = True
+    approach_drives: int = 2
+    navigation: NavigationConfig = field(default_factory=NavigationConfig)
     last_prediction: SlapPrediction | None = None
+    start_prediction: SlapPrediction | None = None
 
     def __post_init__(self) -> None:
+        if self.approach_drives < 1:
+            raise ValueError(f"approach_drives must be >= 1, got {self.approach_drives}")
         if self.verb not in VERB_PREFIX:
             raise ValueError(f"no SLAP skill family for verb {self.verb!r}; accepted: {', '.join(VERB_PREFIX)}")
 
@@ -140,29 +177,95 @@ class SlapSkill:
         return timed_run(self.verb, argument, ctx, lambda: self._body(ctx, argument))
 
     def _body(self, ctx: SkillContext, argument: str) -> dict:
+        self.last_prediction = self.start_prediction = None
         name = self.resolve(argument)
         if name is None:
             raise SkillFailure(f"no trained SLAP skill for {self.verb}({argument!r}); "
                                f"the model knows: {', '.join(sorted(self.policy.skills))}")
-        seen = observe_for_slap(ctx, argument, self.scan)
-        marked = int((seen.cloud.channels[MASK_CHANNEL] >= 0.5).sum())
-        if marked < self.min_mask_points:
-            raise SkillFailure(f"not found: the detector marked {marked} points as {argument!r}")
-        prediction = self.policy.predict(seen.cloud, self.instruction(argument), seen.proprio, skill=name)
-        self.last_prediction = prediction
+        seen, prediction = self._observe_and_predict(ctx, argument, name)
+        self.start_prediction = prediction
+        approach = None
+        if self.approach:
+            seen, prediction, approach = self._approach(ctx, argument, name, seen, prediction)
         obstacles = arm_obstacles(seen.odom_cloud, ctx, prediction.positions[0], seen.base_pose)
         result = execute_keyframes(ctx.robot, ctx.ik, ctx.arm, prediction.positions, prediction.quaternions,
                                    prediction.gripper_closed.astype(float), seen.base_pose, obstacles, self.execution)
-        to_odom = _base_to_odom(seen.base_pose)
-        point = prediction.interaction_point
-        details = {"skill": name, "interaction_point": None if point is None else point.tolist(),
-                   "keyframes_reached": result.reached, "latency_ms": prediction.timings_ms,
-                   "attention_odom": to_odom(prediction.voxels[prediction.attention()]).tolist(),
-                   "keyframes_odom": to_odom(prediction.positions).tolist()}
+        details = {**_prediction_details(name, prediction, seen.base_pose), "keyframes_reached": result.reached,
+                   "approach": approach}
         if not result.success:
             raise SkillFailure(result.reason, **details)
         self._update_state(ctx, argument)
         return details
+
+    def _observe_and_predict(self, ctx: SkillContext, argument: str, name: str
+                             ) -> tuple[SlapObservation, SlapPrediction]:
+        seen = observe_for_slap(ctx, argument, self.scan, update_map=self.approach)
+        marked = int((seen.cloud.channels[MASK_CHANNEL] >= 0.5).sum())
+        if marked < self.min_mask_points:
+            raise SkillFailure(f"not found: the detector marked {marked} points as {argument!r}", skill=name)
+        prediction = self.policy.predict(seen.cloud, self.instruction(argument), seen.proprio, skill=name)
+        self.last_prediction = prediction
+        return seen, prediction
+
+    def _approach(self, ctx: SkillContext, argument: str, name: str, seen: SlapObservation,
+                  prediction: SlapPrediction) -> tuple[SlapObservation, SlapPrediction, dict]:
+        """The approach step (see the class docstring): (observation, prediction, what it did)."""
+        table = getattr(self.policy, "approach", None)
+        stats = table.skills.get(name) if table is not None else None
+        point = prediction.interaction_point
+        if stats is None or point is None:
+            why = "the policy predicts no interaction point" if point is None else \
+                f"the checkpoint has no start-pose statistics for {name!r}"
+            return seen, prediction, {"moved": False, "skipped": why}
+        drives: list[dict] = []
+        while True:
+            details = {**_prediction_details(name, prediction, seen.base_pose), "keyframes_reached": 0}
+            try:
+                frame = face_frame(seen.cloud, prediction.interaction_point,
+                                   seen.cloud.channels[MASK_CHANNEL] >= 0.5, table.face)
+            except FaceFitError as err:
+                if drives:  # already driven to a demo-like pose: act from there
+                    return seen, prediction, {"moved": True, "refit_failed": str(err), "drives": drives}
+                raise SkillFailure(f"no approach pose: {err}", **details, approach={"drives": drives}) from None
+            here = frame.pose_in_frame((0.0, 0.0, 0.0))
+            odom_frame = frame.transformed(seen.base_pose)
+            goal = self._free_goal(ctx, seen.base_pose, approach_pose(stats, odom_frame), stats, odom_frame)
+            x, y, yaw = seen.base_pose
+            offset = math.hypot(goal[0] - x, goal[1] - y)
+            turn = abs((goal[2] - yaw + math.pi) % (2 * math.pi) - math.pi)
+            info = {"goal": list(goal), "start": list(seen.base_pose), "offset_m": offset, "turn_rad": turn,
+                    "face_frame_pose": list(here)}
+            if (offset <= self.approach_tolerance[0] and turn <= self.approach_tolerance[1]) or (
+                    self.accept_demo_range and stats.covers(*here, margin=self.approach_tolerance)):
+                return seen, prediction, {"moved": bool(drives), **info, "drives": drives}
+            if len(drives) >= self.approach_drives:
+                # p_I, and so the goal, came from a closer, more demo-like view: act from here
+                return seen, prediction, {"moved": True, **info, "drives": drives}
+            stow_arm(ctx, holding=ctx.state.held is not None)
+            self._drive(ctx, argument, goal, {**details, "approach": {"drives": drives, **info}})
+            drives.append(info)
+            seen, prediction = self._observe_and_predict(ctx, argument, name)
+
+    def _free_goal(self, ctx: SkillContext, here, goal, stats, frame):
+        """``goal`` if the robot's map has it free, else the demo-like pose nearest the median that
+        is (`demo_like_poses`); ``goal`` when none is (the drive then reports why)."""
+        planner = BasePlanner(ctx.world_model.grid(here), config=self.navigation.planner)
+        if planner.valid(*goal):
+            return goal
+        return next((pose for pose in demo_like_poses(stats, frame) if planner.valid(*pose)), goal)
+
+    def _drive(self, ctx: SkillContext, argument: str, goal, details: dict) -> None:
+        """drive_to ``goal``; when no path is found, look around (more of the map) and try once more."""
+        try:
+            drive_to(ctx, goal, self.navigation, [argument])
+        except SkillFailure as failure:
+            if not failure.reason.startswith("unreachable"):
+                raise SkillFailure(failure.reason, **details) from None
+            look_around(ctx, [argument])
+            try:
+                drive_to(ctx, goal, self.navigation, [argument])
+            except SkillFailure as again:
+                raise SkillFailure(f"{again.reason} (the approach pose)", **details) from None
 
     def _update_state(self, ctx: SkillContext, argument: str) -> None:
         state = ctx.state

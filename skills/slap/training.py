@@ -27,6 +27,7 @@ import torch
 from torch import nn
 from tqdm.auto import tqdm
 
+from skills.slap.approach import FaceConfig, start_pose_statistics
 from skills.slap.checkpoint import save_checkpoint
 from skills.slap.datasets import (
     CropAugmentConfig,
@@ -96,6 +97,8 @@ class SlapTrainConfig:
         threads: torch.set_num_threads (1: the 2 cores are shared).
         val_fraction: per skill, the share of demos held out for validation.
         progress: show tqdm bars.
+        approach_face: the face estimator whose demo start-pose statistics (`skills.slap.approach`,
+            on the training demos) go into the checkpoints' metadata as "approach"; None: none.
         scene_cache_points: before training, each demo's cloud is uniformly capped to this many
             points for pi_I and the monolithic baseline (memory, augmentation time; they read at
             most scene_inputs.max_points of it), and cut to the crop radius plus the largest
@@ -113,6 +116,7 @@ class SlapTrainConfig:
     threads: int = 1
     val_fraction: float = 0.2
     progress: bool = True
+    approach_face: FaceConfig | None = FaceConfig()
     scene_cache_points: int = 65536
     scene_inputs: SceneInputConfig = SceneInputConfig()
     crop_inputs: CropInputConfig = CropInputConfig()
@@ -143,7 +147,8 @@ class SlapTrainConfig:
                           ("interaction", InteractionConfig), ("relative_action", RelativeActionConfig),
                           ("monolithic", MonolithicConfig), ("interaction_loss", InteractionLossConfig),
                           ("action_loss", ActionLossConfig), ("interaction_fit", FitConfig),
-                          ("relative_fit", FitConfig), ("monolithic_fit", FitConfig)):
+                          ("relative_fit", FitConfig), ("monolithic_fit", FitConfig),
+                          ("approach_face", FaceConfig)):
             object.__setattr__(self, name, _sub(cls, getattr(self, name)))
         if abs(self.crop_inputs.crop_radius - self.relative_action.crop_radius) > 1e-9:
             raise ValueError(f"crop_inputs.crop_radius ({self.crop_inputs.crop_radius}) must equal "
@@ -284,6 +289,8 @@ def train_slap(demos: list[Demo], out: str | Path, config: SlapTrainConfig | Non
     meta = {"skills": keyframe_counts(demos), "embedder": embedder.name, "seed": config.seed,
             "instructions": {skill: sorted(texts) for skill, texts in phrasings.items()},
             "train_demos": len(train), "val_demos": len(val)}
+    if config.approach_face is not None:
+        meta["approach"] = start_pose_statistics(train, config.approach_face).to_meta()
     scene_aug = config.scene_augment.transform()
     results: dict[str, FitResult] = {}
 
