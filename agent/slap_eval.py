@@ -101,7 +101,10 @@ def run_episode(config: SlapEvalConfig, skill: str, seed: int, policy, model: st
             problem = grasp_for_setup(world, ctx_setup.ik, ctx_setup.arm, expert.holds)
             if problem:
                 return episode(False, False, f"setup: {problem}")
-        truth_point = np.asarray(expert.plan(world, rng, setup).interaction_point, dtype=float)
+        try:
+            truth_point = np.asarray(expert.plan(world, rng, setup).interaction_point, dtype=float)
+        except RuntimeError as err:
+            return episode(False, False, f"setup: the expert has no plan here ({err})")
         noise = NoiseModel() if config.detector_noise else NoiseModel.off()
         ctx = context_for(world, replace(DetectorConfig(noise=noise), seed=seed))
         if expert.holds is not None:
