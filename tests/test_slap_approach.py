@@ -329,8 +329,10 @@ def test_approach_failures_are_reported(fake_robot):
     assert failure.value.details["skill"] == "open_fridge" and len(fake_robot["goals"]) == 2  # re-tried once
     fake_robot["drive_error"] = None
     fake_robot["policy"].approach = ApproachTable(FaceConfig(radius=0.02), {"open_fridge": stats})
-    with pytest.raises(SkillFailure, match="no approach pose: too few mask points"):
+    # no face to fit (too few mask points near p_I): act from where it stands, without driving
+    with pytest.raises(_Stop):
         skill._body(_ctx(), "fridge")
+    assert len(fake_robot["goals"]) == 2
     # no statistics for the skill: act from where it stands, and say so
     fake_robot["policy"].approach = None
     with pytest.raises(_Stop):

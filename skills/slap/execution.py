@@ -81,6 +81,10 @@ class ExecutionConfig:
         sample_tolerance: m; an intermediate path sample the IK misses by less than this (and 5 deg)
             is commanded as solved (the path, not the keyframe, is approximate there).
         settle_seconds: s the arm is given at each keyframe to finish its motion.
+        keyframe_position_tolerance (m), keyframe_angle_tolerance (rad): how closely the IK must
+            meet a keyframe's pose. The experts' exact keyframes use the IK's own 5 mm / 3 deg; a
+            learned policy's keyframes are estimates, and a few degrees of wrist pitch the Stretch
+            cannot reach from its base should not stop a drawer pull, so `SlapSkill` loosens them.
     """
 
     spacing: float = 0.015
@@ -95,6 +99,8 @@ class ExecutionConfig:
     track_tolerance: float = 0.04
     sample_tolerance: float = 0.02
     settle_seconds: float = 1.0
+    keyframe_position_tolerance: float = 0.005
+    keyframe_angle_tolerance: float = math.radians(3.0)
 
     def __post_init__(self) -> None:
         if self.spacing <= 0 or self.angle_step <= 0:
@@ -221,11 +227,13 @@ class KeyframeExecutor:
         self.robot = robot
         self.config = config or ExecutionConfig()
         self.kin = ik.kin
-        self.fixed = StretchIK(FIXED_BASE, self.kin)
+        tol = {"position_tolerance": self.config.keyframe_position_tolerance,
+               "angle_tolerance": self.config.keyframe_angle_tolerance}
+        self.fixed = StretchIK(replace(FIXED_BASE, **tol), self.kin)
         self.sample_ik = StretchIK(SAMPLE_IK, self.kin)
-        self.base_ik = StretchIK(self.config.base_ik, self.kin)
+        self.base_ik = StretchIK(replace(self.config.base_ik, **tol), self.kin)
         self.moving_ik = StretchIK(MOVING_SAMPLE_IK, self.kin)
-        self.reach_ik = StretchIK(IKConfig(base_forward_limit=self.config.max_base_travel, base_yaw_limit=0.0),
+        self.reach_ik = StretchIK(IKConfig(base_forward_limit=self.config.max_base_travel, base_yaw_limit=0.0, **tol),
                                   self.kin)
         self.arm = arm
         self.limits = limits or ControlLimits()

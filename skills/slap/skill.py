@@ -32,6 +32,9 @@ from skills.slap.demos import MASK_CHANNEL, proprio_vector
 from skills.slap.execution import ExecutionConfig, execute_keyframes
 from skills.slap.policy import SlapPolicy, SlapPrediction
 
+# Learned keyframes are estimates: the IK may meet them within 2 cm and 8 degrees (see ExecutionConfig).
+LEARNED_EXECUTION = ExecutionConfig(keyframe_position_tolerance=0.02, keyframe_angle_tolerance=math.radians(8.0))
+
 VERB_PREFIX = {"open_object": "open", "close_object": "close", "place_in": "place_in", "pour_into": "pour_into",
                "wipe": "wipe", "hand_over": "hand_over", "pick_up": "take", "take_from_human": "take_from_human"}
 INSTRUCTION = {"open_object": "open the {}", "close_object": "close the {}", "place_in": "put it in the {}",
@@ -144,7 +147,7 @@ class SlapSkill:
     verb: str
     policy: SlapPolicy
     scan: HeadScanConfig = field(default_factory=HeadScanConfig)
-    execution: ExecutionConfig = field(default_factory=ExecutionConfig)
+    execution: ExecutionConfig = field(default_factory=lambda: LEARNED_EXECUTION)
     min_mask_points: int = 20
     approach: bool = True
     approach_tolerance: tuple[float, float] = (0.10, math.radians(15.0))
@@ -224,9 +227,10 @@ class SlapSkill:
                 frame = face_frame(seen.cloud, prediction.interaction_point,
                                    seen.cloud.channels[MASK_CHANNEL] >= 0.5, table.face)
             except FaceFitError as err:
-                if drives:  # already driven to a demo-like pose: act from there
-                    return seen, prediction, {"moved": True, "refit_failed": str(err), "drives": drives}
-                raise SkillFailure(f"no approach pose: {err}", **details, approach={"drives": drives}) from None
+                # No face to stand relative to (an open fridge's interior, a door seen edge-on): act
+                # from where the robot is, as without the approach step, rather than give up.
+                key = "refit_failed" if drives else "skipped"
+                return seen, prediction, {"moved": bool(drives), key: f"no face fit: {err}", "drives": drives}
             here = frame.pose_in_frame((0.0, 0.0, 0.0))
             odom_frame = frame.transformed(seen.base_pose)
             goal = self._free_goal(ctx, seen.base_pose, approach_pose(stats, odom_frame), stats, odom_frame)
