@@ -63,7 +63,8 @@ def test_the_policy_keeps_its_phrasings_and_the_executor_checks_them(tiny_policy
 def test_a_real_call_observes_predicts_and_reports(tiny_policy, approach):
     """An undertrained model will not open the fridge; the call must still end in a result with
     the prediction it acted on, after a real head scan, without touching ground truth. With the
-    approach step its p_I may fall off the fridge's mask: "no approach pose" is then the answer."""
+    approach step its p_I may fall off the fridge's mask; the skill then acts from where it stands,
+    or the drive to the approach pose fails ("unreachable")."""
     world = make(seed=1, render_gripper_camera=False)
     expert_for("open_fridge").setup(world, np.random.default_rng(0))
     world.step(duration=0.5)
@@ -78,8 +79,7 @@ def test_a_real_call_observes_predicts_and_reports(tiny_policy, approach):
     assert any(np.allclose(prediction.interaction_point, v) for v in prediction.voxels)
     assert len(result.details["attention_odom"]) == int(np.ceil(0.05 * len(prediction.voxels)))
     assert len(result.details["keyframes_odom"]) == len(prediction.positions)
-    accepted = ("unreachable", "collision", "blocked") + (("no approach pose",) if approach else ())
-    assert result.success or result.reason.split(":")[0] in accepted
+    assert result.success or result.reason.split(":")[0] in ("unreachable", "collision", "blocked")
     assert ("fridge" in ctx.state.opened) == result.success
 
 
