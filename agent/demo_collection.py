@@ -24,14 +24,14 @@ from functools import lru_cache
 import numpy as np
 
 from perception.detector import DetectorConfig, SegmentationDetector
-from perception.pointcloud import to_base, voxelize
-from perception.scan import HeadScanConfig, head_scan, scan_cloud
+from perception.scan import HeadScanConfig
 from perception.text import TextEncoder
 from skills.heuristic.grasping import solve_downward
 from skills.motion.arm import ArmMotion
 from skills.motion.ik import IKConfig, StretchIK
-from skills.slap.demos import MASK_CHANNEL, Demo, proprio_vector
+from skills.slap.demos import Demo
 from skills.slap.execution import ExecutionConfig, execute_keyframes
+from skills.slap.skill import arm_obstacles, scan_for_slap
 from worlds import make
 from worlds.control import GRIPPER_CLOSED, GRIPPER_OPEN, RobotCommand
 from worlds.experts import EXPERTS, expert_for
@@ -130,21 +130,14 @@ def collect_episode(config: CollectionConfig, seed: int) -> EpisodeResult:
             if problem:
                 return done(False, f"setup: {problem}")
         detector = SegmentationDetector.for_world(world, replace(config.detector, seed=seed), _text_encoder())
-        scan = head_scan(world, config.scan)
-
-        def channels(obs):
-            return {MASK_CHANNEL: detector.semantic_channel(obs.head, expert.target).astype(np.float32)}
-
-        odom_cloud = scan_cloud(scan, config.scan, channels=channels, frame="odom")
-        cloud = to_base(odom_cloud, scan.base_pose)
-        joints = world.joint_state()
-        proprio = proprio_vector(joints)
+        seen = scan_for_slap(world, detector, expert.target, config.scan)
+        cloud, proprio, joints = seen.cloud, seen.proprio, seen.joints
         try:
             plan = expert.plan(world, rng, setup)
         except RuntimeError as err:
             return done(False, f"plan: {err}")
         start = world.proprioception().base_pose
-        obstacles = _obstacles(odom_cloud, joints, plan, start, config.obstacle_voxel)
+        obstacles = arm_obstacles(seen.odom_cloud, joints, plan.positions[0], start, config.obstacle_voxel)
         result = execute_keyframes(world, ik, arm, plan.positions, plan.quaternions, plan.gripper, start,
                                    obstacles, config.execution)
         if not result.success:
@@ -184,21 +177,6 @@ def _jsonable(value):
     if isinstance(value, np.ndarray):
         return value.tolist()
     return value
-
-
-def _obstacles(cloud, joints, plan, base, voxel: float) -> np.ndarray:
-    """The scan cloud (odometry frame) for the first arm motion: voxelized, without the robot and
-    without the neighbourhood of the first keyframe (the final approach onto it is a contact)."""
-    from perception.maps import OccupancyMap
-
-    pts = voxelize(cloud, voxel, backend="numpy").xyz.astype(float)
-    x, y, yaw = base
-    c, s = math.cos(yaw), math.sin(yaw)
-    first = plan.positions[0]
-    first_odom = np.array([x + c * first[0] - s * first[1], y + s * first[0] + c * first[1], first[2]])
-    keep = np.linalg.norm(pts - first_odom, axis=1) > 0.12
-    keep &= ~OccupancyMap().self_mask(pts, joints)
-    return pts[keep]
 
 
 SETUP_BACK = 0.35

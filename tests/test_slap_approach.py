@@ -20,10 +20,9 @@ from skills.slap.approach import (
     face_frame,
     start_pose_statistics,
 )
-from skills.slap.demos import MASK_CHANNEL, Demo, load_demos
+from skills.slap.demos import MASK_CHANNEL, Demo
 from skills.slap.policy import SlapPolicy, SlapPrediction
 from skills.slap.skill import SlapObservation, SlapSkill
-from skills.slap.synthetic import synthetic_demo
 
 
 def _face(rng, n, centre, normal, width=0.8, height=0.8, noise=0.002):
@@ -156,28 +155,10 @@ def test_the_approach_pose_against_a_hand_computed_one():
 
 @pytest.fixture(scope="module")
 def tiny_run(tmp_path_factory):
-    from skills.slap.demos import DemoFile
-    from skills.slap.inputs import SceneInputConfig
-    from skills.slap.interaction import InteractionConfig, SceneEncoderConfig
-    from skills.slap.relative_action import RelativeActionConfig
-    from skills.slap.training import FitConfig, SlapTrainConfig, train_slap
-    from tests.slap_fakes import HashEmbedder
+    from tests.slap_fakes import HashEmbedder, train_tiny_open_fridge
 
-    root = tmp_path_factory.mktemp("slap-approach")
-    with DemoFile(root / "demos.h5", "a") as f:
-        for seed in range(4):
-            f.write(f"open_fridge/seed_{seed:05d}", synthetic_demo(seed, "open_fridge", "open the fridge", points=1500))
-    config = SlapTrainConfig(
-        models=("interaction", "relative_action"), seed=0, progress=False, val_fraction=0.25,
-        scene_inputs=SceneInputConfig(max_points=1500, max_tokens=256),
-        interaction=InteractionConfig(SceneEncoderConfig(width=32, latents=16, heads=2, self_attention_layers=1),
-                                      score_hidden=16),
-        relative_action=RelativeActionConfig(sa1_hidden=(16, 16), sa2_hidden=(16, 32), global_hidden=(32, 32),
-                                             decoder={"hidden": 32}),
-        interaction_fit=FitConfig(epochs=1, batch_size=2), relative_fit=FitConfig(epochs=1, batch_size=2))
-    demos = load_demos(root / "demos.h5")
-    train_slap(demos, root / "run", config, embedder=HashEmbedder())
-    return root / "run", demos, HashEmbedder
+    folder, demos = train_tiny_open_fridge(tmp_path_factory.mktemp("slap-approach"))
+    return folder, demos, HashEmbedder
 
 
 def test_the_checkpoint_carries_the_statistics(tiny_run):

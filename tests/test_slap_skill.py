@@ -9,35 +9,17 @@ from perception.detector import DetectorConfig, NoiseModel
 from planner.grammar import parse_plan
 from skills.base import SkillRegistry
 from skills.context import context_for
-from skills.slap.demos import DemoFile, load_demos
-from skills.slap.inputs import SceneInputConfig
-from skills.slap.interaction import InteractionConfig, SceneEncoderConfig
 from skills.slap.policy import SlapPolicy
-from skills.slap.relative_action import RelativeActionConfig
 from skills.slap.skill import SlapSkill, skill_name
-from skills.slap.synthetic import synthetic_demo
-from skills.slap.training import FitConfig, SlapTrainConfig, train_slap
-from tests.slap_fakes import HashEmbedder
+from tests.slap_fakes import HashEmbedder, train_tiny_open_fridge
 from worlds.experts import expert_for
 from worlds.world import make
 
 
 @pytest.fixture(scope="module")
 def tiny_policy(tmp_path_factory):
-    root = tmp_path_factory.mktemp("slap")
-    with DemoFile(root / "demos.h5", "a") as f:
-        for seed in range(4):
-            f.write(f"open_fridge/seed_{seed:05d}", synthetic_demo(seed, "open_fridge", "open the fridge", points=1500))
-    config = SlapTrainConfig(
-        models=("interaction", "relative_action"), seed=0, progress=False, val_fraction=0.25,
-        scene_inputs=SceneInputConfig(max_points=1500, max_tokens=256),
-        interaction=InteractionConfig(SceneEncoderConfig(width=32, latents=16, heads=2, self_attention_layers=1),
-                                      score_hidden=16),
-        relative_action=RelativeActionConfig(sa1_hidden=(16, 16), sa2_hidden=(16, 32), global_hidden=(32, 32),
-                                             decoder={"hidden": 32}),
-        interaction_fit=FitConfig(epochs=1, batch_size=2), relative_fit=FitConfig(epochs=1, batch_size=2))
-    train_slap(load_demos(root / "demos.h5"), root / "run", config, embedder=HashEmbedder())
-    return SlapPolicy(root / "run", embedder=HashEmbedder())
+    folder, _ = train_tiny_open_fridge(tmp_path_factory.mktemp("slap"))
+    return SlapPolicy(folder, embedder=HashEmbedder())
 
 
 def test_calls_map_to_trained_skill_names():

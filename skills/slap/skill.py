@@ -17,6 +17,7 @@ reached; the world's success checks judge it in evaluations. It reads no ground 
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -31,6 +32,8 @@ from skills.slap.approach import FaceFitError, approach_pose, demo_like_poses, f
 from skills.slap.demos import MASK_CHANNEL, proprio_vector
 from skills.slap.execution import ExecutionConfig, execute_keyframes
 from skills.slap.policy import SlapPolicy, SlapPrediction
+from worlds.kinematics import JointState
+from worlds.observation import Observation
 
 # Learned keyframes are estimates: the IK may meet them within 2 cm and 8 degrees (see ExecutionConfig).
 LEARNED_EXECUTION = ExecutionConfig(keyframe_position_tolerance=0.02, keyframe_angle_tolerance=math.radians(8.0))
@@ -62,45 +65,51 @@ def skill_candidates(verb: str, argument: str) -> list[str]:
 @dataclass(frozen=True)
 class SlapObservation:
     """What SLAP sees at a skill's start: the base-frame cloud with the mask channel, the same cloud
-    in the odometry frame (for collision checks), the base pose and the proprioception vector."""
+    in the odometry frame (for collision checks), the base pose, the proprioception vector and the
+    joint state it came from (the robot's own points are masked out of collision clouds with it)."""
 
     cloud: PointCloud
     odom_cloud: PointCloud
     base_pose: tuple[float, float, float]
     proprio: np.ndarray
+    joints: JointState | None = None
 
 
-def observe_for_slap(ctx: SkillContext, target: str, scan: HeadScanConfig | None = None,
-                     update_map: bool = False) -> SlapObservation:
-    """Head scan, merged, with the detector's mask of ``target`` as the "semantic" channel;
-    ``update_map`` also adds the views to the world model's occupancy (for driving)."""
+def scan_for_slap(robot, detector, target: str, scan: HeadScanConfig | None = None,
+                  on_view: Callable[[Observation], object] | None = None) -> SlapObservation:
+    """Head scan, merged, with ``detector``'s mask of ``target`` as the "semantic" channel: what
+    SLAP sees, the same for demo collection and for the learned skill. ``on_view`` hears each view."""
     scan = scan or HeadScanConfig()
-    result = head_scan(ctx.robot, scan)
-    if update_map:
+    result = head_scan(robot, scan)
+    if on_view is not None:
         for view in result.views:
-            ctx.world_model.update(view)
-    detector = ctx.world_model.detector
+            on_view(view)
 
     def channels(obs):
         return {MASK_CHANNEL: detector.semantic_channel(obs.head, target).astype(np.float32)}
 
     odom = scan_cloud(result, scan, channels=channels, frame="odom")
-    joints = ctx.robot.proprioception().joints
-    return SlapObservation(to_base(odom, result.base_pose), odom, result.base_pose, proprio_vector(joints))
+    joints = robot.proprioception().joints
+    return SlapObservation(to_base(odom, result.base_pose), odom, result.base_pose, proprio_vector(joints), joints)
 
 
-def arm_obstacles(odom_cloud: PointCloud, ctx: SkillContext, first_keyframe: np.ndarray,
+def observe_for_slap(ctx: SkillContext, target: str, scan: HeadScanConfig | None = None,
+                     update_map: bool = False) -> SlapObservation:
+    """`scan_for_slap` with the context's detector; ``update_map`` also adds the views to the world
+    model's occupancy (for driving)."""
+    return scan_for_slap(ctx.robot, ctx.world_model.detector, target, scan,
+                         ctx.world_model.update if update_map else None)
+
+
+def arm_obstacles(odom_cloud: PointCloud, joints: JointState, first_keyframe: np.ndarray,
                   base_pose: tuple[float, float, float], voxel: float = 0.02, contact_radius: float = 0.12
                   ) -> np.ndarray:
     """Scan points the first arm motion must avoid: voxelized, without the robot's own points and
     without the neighbourhood of the first keyframe (the last approach onto it is a contact)."""
     pts = voxelize(odom_cloud, voxel, backend="numpy").xyz.astype(float)
-    x, y, yaw = base_pose
-    c, s = math.cos(yaw), math.sin(yaw)
-    k = np.asarray(first_keyframe, dtype=float)
-    first = np.array([x + c * k[0] - s * k[1], y + s * k[0] + c * k[1], k[2]])
+    first = _base_to_odom(base_pose)(first_keyframe)[0]
     keep = np.linalg.norm(pts - first, axis=1) > contact_radius
-    keep &= ~OccupancyMap().self_mask(pts, ctx.robot.proprioception().joints)
+    keep &= ~OccupancyMap().self_mask(pts, joints)
     return pts[keep]
 
 
@@ -190,7 +199,7 @@ class SlapSkill:
         approach = None
         if self.approach:
             seen, prediction, approach = self._approach(ctx, argument, name, seen, prediction)
-        obstacles = arm_obstacles(seen.odom_cloud, ctx, prediction.positions[0], seen.base_pose)
+        obstacles = arm_obstacles(seen.odom_cloud, seen.joints, prediction.positions[0], seen.base_pose)
         result = execute_keyframes(ctx.robot, ctx.ik, ctx.arm, prediction.positions, prediction.quaternions,
                                    prediction.gripper_closed.astype(float), seen.base_pose, obstacles, self.execution)
         details = {**_prediction_details(name, prediction, seen.base_pose), "keyframes_reached": result.reached,
