@@ -17,7 +17,6 @@ from __future__ import annotations
 
 import math
 import time
-import zlib
 from dataclasses import dataclass, field, replace
 from functools import lru_cache
 
@@ -35,6 +34,7 @@ from skills.slap.skill import arm_obstacles, scan_for_slap
 from worlds import make
 from worlds.control import GRIPPER_CLOSED, GRIPPER_OPEN, RobotCommand
 from worlds.experts import EXPERTS, expert_for
+from worlds.experts.feasibility import setup_rng
 from worlds.kinematics import StretchKinematics
 from worlds.success import object_held
 from worlds.world import PhysicsFault
@@ -100,15 +100,11 @@ def episode_name(skill: str, seed: int) -> str:
     return f"{skill}/seed_{seed:05d}"
 
 
-def _rng(skill: str, seed: int) -> np.random.Generator:
-    return np.random.default_rng([seed, zlib.crc32(skill.encode())])
-
-
 def collect_episode(config: CollectionConfig, seed: int) -> EpisodeResult:
     """Run one demonstration episode (see the module docstring); never raises for a failed episode."""
     wall0 = time.perf_counter()
     expert = expert_for(config.skill)
-    rng = _rng(config.skill, seed)
+    rng = setup_rng(config.skill, seed)
     world = make(seed=seed, split=config.split, render_gripper_camera=False)
 
     def done(success: bool, reason: str, demo: Demo | None = None, **details) -> EpisodeResult:

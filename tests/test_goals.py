@@ -33,7 +33,9 @@ def test_inventory_names_the_apartment_by_canonical_nouns():
     nouns = ApartmentNouns(world.ground_truth())
     assert {"bottle", "fridge", "kitchen counter", "table", "drawer", "top drawer", "human"} <= nouns.all()
     assert sorted(nouns.articulations["drawer"]) == ["chest_of_drawers/bottom_drawer", "chest_of_drawers/top_drawer"]
-    assert "keys" not in nouns.all()
+    categories = {o.category for o in world.apartment.objects}
+    absent = next(n for n in ("keys", "teapot", "stapler", "umbrella") if n not in categories)
+    assert absent not in nouns.all()
 
 
 def test_verdict_on_a_bottle_in_the_fridge():
@@ -53,8 +55,8 @@ def test_verdict_on_a_bottle_in_the_fridge():
 
 def test_verdict_names_what_the_apartment_lacks():
     world = World(WorldConfig(seed=0))
-    verdict = judge(world.ground_truth(), [Condition("on", "keys", "table")])
-    assert not verdict.success and "no keys" in verdict.results[0].reason
+    verdict = judge(world.ground_truth(), [Condition("on", "teapot", "table")])
+    assert not verdict.success and "no teapot" in verdict.results[0].reason
     assert not judge(world.ground_truth(), []).success
     bottle = world.ground_truth().object_position("bottle")
     assert np.all(np.isfinite(bottle))

@@ -21,7 +21,7 @@ def seg_ids(world, *, names=(), kinds=()):
 
 @pytest.fixture(scope="module")
 def apartment():
-    w = make(seed=2, render_gripper_camera=False)
+    w = make(seed=7, render_gripper_camera=False)
     w.step(RobotCommand(head_pan=0.0, head_tilt=-0.7), 1.5)
     yield w
     w.close()

@@ -36,7 +36,7 @@ def write_plan(tmp_path: Path, text: str) -> Path:
 @pytest.mark.parametrize("plan, message", [
     ('fly_to("moon")', "unknown verb"),
     ('goto("bottle"\n', "plan is not valid skill code"),
-    ('goto("keys")\npick_up("keys")', "this apartment has no 'keys'"),
+    ('goto("teapot")\npick_up("teapot")', "this apartment has no 'teapot'"),
     ('goto("cup of candies")\npick_up("cup of candies")\ngoto("bowl")\npour_into("bowl")', "no skill is registered"),
     ('goto("bottle")\npick_up("bottle")\ngoto("cabinet")\nplace_in("cabinet")', "not trained for 'cabinet'"),
     ('pick_up("fridge")', "fridge"),

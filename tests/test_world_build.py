@@ -120,3 +120,27 @@ def test_model_uses_required_solver_settings():
         assert opt.timestep == pytest.approx(0.002)
         assert opt.cone == mujoco.mjtCone.mjCONE_ELLIPTIC
         assert opt.integrator == mujoco.mjtIntegrator.mjINT_IMPLICITFAST
+
+
+@pytest.mark.parametrize("split,seeds", [("seen", range(0, 6)), ("unseen", range(100, 106))])
+def test_hinged_door_pieces_keep_their_working_floor_free(split, seeds):
+    """The floor before a fridge or cabinet, widened on the handle side (where the robot pulls the
+    door) and the hinge side (where it pushes it shut), holds no other furniture and stays in the
+    room: without it a chair beside the handle leaves no standoff for opening the door."""
+    from worlds.apartment.generator import _front_zone, generate_apartment
+    from worlds.apartment.geometry import footprint_rect
+
+    for seed in seeds:
+        apartment = generate_apartment(mujoco.MjSpec(), seed, split)
+        rooms = {r.name: r.interior for r in apartment.layout.rooms}
+        for piece in apartment.furniture:
+            kind = FURNITURE_KINDS.get(piece.name)
+            if kind is None or kind.handle_clearance <= 0:
+                continue
+            zone = _front_zone(piece.pose, piece.size[0], piece.size[1], kind)
+            assert zone.width > piece.size[1] + 1.2 or zone.depth > piece.size[1] + 1.2
+            assert rooms[piece.room].contains_rect(zone), (seed, piece.name)
+            for other in apartment.furniture:
+                if other.name != piece.name:
+                    rect = footprint_rect(other.pose, other.size[0], other.size[1])
+                    assert not rect.overlaps(zone), (split, seed, piece.name, other.name)

@@ -9,6 +9,7 @@ blend instance ids at object borders.
 
 from __future__ import annotations
 
+import contextlib
 import os
 
 import mujoco
@@ -104,10 +105,8 @@ class OffscreenRenderer:
         self._gl.free()
 
     def __del__(self) -> None:
-        try:
+        with contextlib.suppress(Exception):  # interpreter shutdown: the GL library may already be gone
             self.close()
-        except Exception:  # interpreter shutdown: the GL library may already be gone
-            pass
 
 
 class CameraRenderer:

@@ -56,7 +56,13 @@ class FurnitureKind:
     """A kind of furniture: its category name, size ranges (depth, width, height) and builder.
 
     ``placement`` is "wall" (back against a wall) or "free" (stands in the room).
-    ``front_clearance`` is the free floor (m) kept in front for the robot to stand.
+    ``front_clearance`` is the free floor (m) kept in front for the robot to stand;
+    ``handle_clearance`` widens it on the handle side of a hinged door (hinges are on the right,
+    seen from the front), where the robot stands while it pulls the door open (without it a chair
+    beside a fridge can leave no base pose from which the handle's arc is reachable), and
+    ``hinge_clearance`` on the hinge side, where it stands to push the open door shut. The values
+    cover the expert standoffs: the base centre 0.45-0.65 m beyond the handle edge, and up to
+    0.2 m beyond the hinge edge about 1 m out, with its 0.24 m radius.
     """
 
     kind: str
@@ -67,6 +73,8 @@ class FurnitureKind:
     placement: str
     front_clearance: float
     build: Builder
+    handle_clearance: float = 0.0
+    hinge_clearance: float = 0.0
 
     def sample_size(self, rng: np.random.Generator) -> tuple[float, float, float]:
         return tuple(float(rng.uniform(*r)) for r in (self.depth, self.width, self.height))
@@ -444,8 +452,10 @@ def _segment(body, name: str, a, b, radius: float, style: GeomStyle) -> None:
 FURNITURE_KINDS: dict[str, FurnitureKind] = {k.kind: k for k in (
     FurnitureKind("kitchen_counter", "kitchen counter", (0.6, 0.65), (1.7, 2.3), (0.88, 0.92), "wall", 0.9,
                   build_kitchen_counter),
-    FurnitureKind("fridge", "fridge", (0.68, 0.72), (0.7, 0.78), (1.75, 1.85), "wall", 1.1, build_fridge),
-    FurnitureKind("cabinet", "cabinet", (0.42, 0.48), (0.55, 0.7), (0.85, 0.95), "wall", 1.0, build_cabinet),
+    FurnitureKind("fridge", "fridge", (0.68, 0.72), (0.7, 0.78), (1.75, 1.85), "wall", 1.3, build_fridge,
+                  handle_clearance=0.9, hinge_clearance=0.35),
+    FurnitureKind("cabinet", "cabinet", (0.42, 0.48), (0.55, 0.7), (0.85, 0.95), "wall", 1.2, build_cabinet,
+                  handle_clearance=0.9, hinge_clearance=0.35),
     FurnitureKind("dining_table", "table", (0.8, 0.95), (1.2, 1.5), (0.73, 0.77), "free", 0.8, build_table),
     FurnitureKind("chair", "chair", (0.42, 0.46), (0.42, 0.46), (0.85, 0.95), "free", 0.0, build_chair),
     FurnitureKind("sofa", "sofa", (0.85, 0.9), (1.8, 2.1), (0.8, 0.9), "wall", 0.5, build_sofa),

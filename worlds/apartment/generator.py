@@ -126,11 +126,17 @@ class _Placer:
             self.fronts.append(front)
 
 
-def _front_zone(pose: Pose2D, depth: float, width: float, clearance: float) -> Rect | None:
-    if clearance <= 0:
+def _front_zone(pose: Pose2D, depth: float, width: float, kind: fur.FurnitureKind) -> Rect | None:
+    """The floor kept free in front of a piece: ``front_clearance`` deep, as wide as the piece and
+    ``handle_clearance`` wider on its doors' handle side (+y in the piece's frame), where the robot
+    stands to pull a hinged door along its arc, and ``hinge_clearance`` on the other side, where it
+    stands to push the open door shut."""
+    if kind.front_clearance <= 0:
         return None
-    centre = pose.transform(depth / 2 + clearance / 2, 0.0)
-    return footprint_rect(Pose2D(centre[0], centre[1], pose.yaw), clearance, width)
+    centre = pose.transform(depth / 2 + kind.front_clearance / 2,
+                            (kind.handle_clearance - kind.hinge_clearance) / 2)
+    return footprint_rect(Pose2D(centre[0], centre[1], pose.yaw), kind.front_clearance,
+                          width + kind.handle_clearance + kind.hinge_clearance)
 
 
 def _wall_pose(room: Rect, side: str, depth: float, width: float, s: float) -> Pose2D | None:
@@ -159,7 +165,7 @@ def _place_wall_piece(p: _Placer, room: Rect, kind: fur.FurnitureKind, size) -> 
             if pose is None:
                 break
             rect = footprint_rect(pose, depth, width)
-            front = _front_zone(pose, depth, width, kind.front_clearance)
+            front = _front_zone(pose, depth, width, kind)
             if not room.contains_rect(rect) or (front and not room.contains_rect(front)):
                 continue
             if not p.blocked(rect, front):
@@ -180,7 +186,7 @@ def _place_free_piece(p: _Placer, region: Rect, kind: fur.FurnitureKind, size,
         pose = Pose2D(float(p.rng.uniform(region.x0 + half, region.x1 - half)),
                       float(p.rng.uniform(region.y0 + half, region.y1 - half)), heading)
         rect = footprint_rect(pose, depth, width)
-        front = _front_zone(pose, depth, width, kind.front_clearance)
+        front = _front_zone(pose, depth, width, kind)
         if not region.contains_rect(rect) or (front and not region.contains_rect(front)):
             continue
         if not p.blocked(rect, front):
@@ -200,7 +206,7 @@ def _place_coffee_table(p: _Placer, room: Rect, sofa: FurnitureInfo, size) -> Po
         cx, cy = sofa.pose.transform(sofa.size[0] / 2 + gap + depth / 2, shift)
         pose = Pose2D(cx, cy, sofa.pose.yaw)
         rect = footprint_rect(pose, depth, width)
-        front = _front_zone(pose, depth, width, kind.front_clearance)
+        front = _front_zone(pose, depth, width, kind)
         if not room.contains_rect(rect) or not room.contains_rect(front):
             continue
         if any(rect.overlaps(r.expanded(0.05)) or front.overlaps(r) for r in p.footprints):
@@ -531,7 +537,7 @@ def _probe_shape(kind: ObjectKind) -> tuple[float, float]:
 
 
 def generate_apartment(spec: mujoco.MjSpec, seed: int, split: str,
-                       ranges: SplitRanges | None = None, max_draws: int = 200) -> ApartmentInfo:
+                       ranges: SplitRanges | None = None, max_draws: int = 1000) -> ApartmentInfo:
     """Add a seeded apartment to ``spec`` (which already holds the robot) and describe it."""
     if split not in SPLITS:
         raise ValueError(f"unknown split {split!r}; accepted: {', '.join(SPLITS)}")
