@@ -40,7 +40,9 @@ class SkillResult:
 class ExecutionState:
     """What the agent believes it has done: the object in the gripper (how far its bottom hangs
     below the grasp centre, and whether it was taken from the side, gripper level), the last goto
-    target (name and estimated position) and which receptacles it opened."""
+    target (name and estimated position), which receptacles it opened and, per receptacle, the
+    front goto found (face centre x, y and outward normal, odometry frame) for skills that stand
+    before it again once a door hides the handle it was found by."""
 
     held: str | None = None
     held_drop: float = 0.0
@@ -48,6 +50,7 @@ class ExecutionState:
     target_position: np.ndarray | None = None
     opened: set[str] = field(default_factory=set)
     held_side: bool = False
+    fronts: dict[str, tuple[tuple[float, float], tuple[float, float]]] = field(default_factory=dict)
 
 
 @dataclass

@@ -68,6 +68,12 @@ class WorldModel:
         origin = (cfg.bounds[0] + i0 * cfg.cell_size, cfg.bounds[1] + j0 * cfg.cell_size)
         return GridMap(blocked, origin, cfg.cell_size)
 
+    def obstacles(self) -> GridMap:
+        """The obstacles seen so far over the whole mapped area (unexplored cells are not
+        blocked here): for judging what stands before a face, not for planning."""
+        occ = self.occupancy
+        return GridMap(occ.occupied.copy(), (occ.config.bounds[0], occ.config.bounds[1]), occ.config.cell_size)
+
     def _under_base(self, base_pose: tuple[float, float, float], margin: float) -> np.ndarray:
         x0, x1, half = Footprint().box
         occ = self.occupancy

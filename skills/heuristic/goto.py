@@ -8,6 +8,14 @@ around X by reach (farther out for high points, which are taken from the side),
 clearance and directness, and when the drive to the best one cannot be planned
 the next distinct ones are tried. A final look from there refines X's position
 for the skill that follows.
+
+For box-like receptacles (``front_targets``: fridge, cabinet, drawers) the standoff is then
+moved before the receptacle's front (`skills.heuristic.fronts`): a head scan with the detector's
+mask finds the side with a handle and free floor, and the robot stands ``front_distances`` out
+from its centre with the arm toward it (the paper's standoff p - d v facing v, with v the
+front's inward normal). When the sides in view show no handle, it looks from before an unseen
+side with free floor, at most ``front_looks`` times, and otherwise stays where it is (the
+details say so). This is what the learned skills that follow were demonstrated from.
 """
 
 from __future__ import annotations
@@ -18,8 +26,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from perception.scan import HeadScanConfig, head_scan, scan_cloud
 from skills.base import SkillContext, SkillFailure, SkillResult, timed_run
 from skills.heuristic.common import NavigationConfig, drive_to, find_in_view, look_around, stow_arm
+from skills.heuristic.fronts import FrontConfig, face_candidates, facing_yaw, unseen_open_faces
 from skills.motion.base_planner import BasePlanner
 from skills.motion.standoff import StandoffConfig, StandoffSearchConfig, in_reach, rank_standoffs
 
@@ -40,6 +50,11 @@ class GotoConfig:
     standoff_tries: int = 3
     navigation: NavigationConfig = NavigationConfig()
     min_frontier_distance: float = 0.8
+    front_targets: tuple[str, ...] = ("fridge", "cabinet", "drawer", "chest of drawers")
+    front_distances: tuple[float, ...] = (0.8, 0.7, 0.9, 1.0, 0.6)
+    front_looks: int = 2
+    front: FrontConfig = FrontConfig()
+    scan: HeadScanConfig = HeadScanConfig()
 
     def __post_init__(self) -> None:
         if self.max_frontiers < 0:
@@ -65,6 +80,8 @@ class GotoSkill:
             if found is not None:
                 details = self._approach(ctx, target, found.position)
                 if details is not None:
+                    if self._wants_front(target):
+                        details["front"] = self._stand_before_front(ctx, target)
                     return details
                 ctx.world_model.reject(found.id)
                 continue
@@ -77,6 +94,72 @@ class GotoSkill:
                 drive_to(ctx, goal, self.config.navigation, [target])
             visited += 1
             look_around(ctx, [target])
+
+    def _wants_front(self, target: str) -> bool:
+        return target in self.config.front_targets or target.split()[-1] in self.config.front_targets
+
+    def _stand_before_front(self, ctx: SkillContext, target: str) -> dict:
+        """Find the receptacle's front and stand before it (see the module docstring)."""
+        cfg = self.config
+        looked: list[list[float]] = []
+        for look in range(cfg.front_looks + 1):
+            xyz = self._masked_scan(ctx, target)
+            planner = BasePlanner(ctx.world_model.grid(ctx.robot.proprioception().base_pose),
+                                  config=cfg.navigation.planner)
+            try:
+                faces = face_candidates(xyz, ctx.world_model.obstacles(), ctx.robot.proprioception().base_pose[:2],
+                                        cfg.front)
+            except ValueError as err:
+                return {"found": False, "reason": str(err), "looked_from": looked}
+            front = next((f for f in sorted(faces, key=lambda f: -f.handle_points) if f.is_front(cfg.front)), None)
+            if front is not None:
+                ctx.state.fronts[target] = (front.centre, front.normal)
+                pose = self._free_pose_before(ctx, planner, front, cfg.front_distances, target)
+                if pose is None:
+                    return {"found": True, "moved": False, "reason": "no free pose before the front",
+                            "normal": list(front.normal), "looked_from": looked}
+                return {"found": True, "moved": True, "standoff": list(pose), "centre": list(front.centre),
+                        "normal": list(front.normal), "handle_points": front.handle_points, "looked_from": looked}
+            if look == cfg.front_looks:
+                break
+            pose = next((p for f in unseen_open_faces(faces, cfg.front)
+                         if (p := self._free_pose_before(ctx, planner, f, (1.0, 1.2, 0.8), target)) is not None),
+                        None)
+            if pose is None:
+                break
+            looked.append(list(pose))
+        return {"found": False, "reason": "no side in view has a handle and free floor", "looked_from": looked}
+
+    def _masked_scan(self, ctx: SkillContext, target: str) -> np.ndarray:
+        """Head scan; the odometry-frame points the detector marks as ``target`` (views mapped too)."""
+        result = head_scan(ctx.robot, self.config.scan)
+        for view in result.views:
+            ctx.world_model.update(view)
+        detector = ctx.world_model.detector
+
+        def channels(obs):
+            return {"mask": detector.semantic_channel(obs.head, target).astype(np.float32)}
+
+        cloud = scan_cloud(result, self.config.scan, channels=channels, frame="odom")
+        return cloud.xyz[cloud.channels["mask"] >= 0.5]
+
+    def _free_pose_before(self, ctx: SkillContext, planner: BasePlanner, face, distances, target: str):
+        """Drive to the first free pose ``distances`` out from ``face``'s centre, arm toward it;
+        the pose, or None when none is free or none can be driven to."""
+        cx, cy = face.centre
+        nx, ny = face.normal
+        for d in distances:
+            pose = (cx + d * nx, cy + d * ny, facing_yaw(face.normal))
+            if not planner.valid(*pose):
+                continue
+            try:
+                drive_to(ctx, pose, self.config.navigation, [target])
+            except SkillFailure as failure:
+                if not failure.reason.startswith("unreachable"):
+                    raise
+                continue
+            return pose
+        return None
 
     def _next_frontier(self, ctx: SkillContext, tried: list[np.ndarray]) -> tuple[float, float, float] | None:
         """A pose on seen floor, in the robot's region, next to the nearest frontier worth
