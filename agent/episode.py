@@ -17,6 +17,8 @@ from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
+import numpy as np
+
 from agent.executor import (
     ExecutionReport,
     Executor,
@@ -107,11 +109,32 @@ class TaskRecord:
         return asdict(self)
 
 
+def json_safe(value, max_items: int = 64):
+    """``value`` with numpy arrays and scalars as plain lists and numbers, so a skill's details can
+    go into the run's JSON; arrays longer than ``max_items`` (clouds, score maps) become a
+    "<array shape>" note: the JSON is a log to read, the recording holds the data."""
+    if isinstance(value, dict):
+        return {str(k): json_safe(v, max_items) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        if len(value) > max_items:
+            return f"<{len(value)} items>"
+        return [json_safe(v, max_items) for v in value]
+    if isinstance(value, np.ndarray):
+        if value.size > max_items:
+            return f"<array {tuple(value.shape)}>"
+        return json_safe(value.tolist(), max_items)
+    if isinstance(value, np.generic):
+        return value.item()
+    if isinstance(value, (str, int, float, bool)) or value is None:
+        return value
+    return str(value)
+
+
 def outcome_dict(o: StepOutcome) -> dict:
     r = o.result
     return {"plan": o.plan_round, "step": o.index + 1, "attempt": o.attempt + 1, "call": str(o.call),
             "success": r.success, "reason": r.reason, "sim_seconds": round(r.sim_seconds, 3),
-            "wall_seconds": round(r.wall_seconds, 3)}
+            "wall_seconds": round(r.wall_seconds, 3), "details": json_safe(r.details)}
 
 
 def plan_for(config: TaskConfig, planner) -> tuple[Plan, float]:

@@ -27,6 +27,7 @@ from perception.pointcloud import PointCloud, to_base, voxelize
 from perception.scan import HeadScanConfig, head_scan, scan_cloud
 from skills.base import SkillContext, SkillFailure, SkillResult, timed_run
 from skills.heuristic.common import NavigationConfig, drive_to, look_around, stow_arm
+from skills.heuristic.fronts import facing_yaw
 from skills.motion.base_planner import BasePlanner
 from skills.slap.approach import FaceFitError, approach_pose, demo_like_poses, face_frame
 from skills.slap.demos import MASK_CHANNEL, proprio_vector
@@ -149,6 +150,11 @@ class SlapSkill:
     ranges widened by the tolerance. After a drive it scans and predicts again, and drives again
     while the new goal is still off, at most ``approach_drives`` times (p_I from a view like the
     demos' is better than from afar). ``navigation``: the drive's settings.
+    Statistics from fewer than ``min_approach_demos`` demos, or with more demos refused by the
+    face estimator than fitted, are not trusted (a receptacle's inside seen past an open door
+    rarely gives a face). Without trusted statistics, when goto found the receptacle's front
+    (``ctx.state.fronts``), the robot first stands ``front_distance`` before its centre with the
+    arm toward it, as the place experts stand; otherwise it acts from where it is.
     ``last_prediction`` is the prediction of the call's last scan (the one acted on);
     ``start_prediction`` the one from the pose the call started at (they differ when it drove).
     """
@@ -162,6 +168,8 @@ class SlapSkill:
     approach_tolerance: tuple[float, float] = (0.10, math.radians(15.0))
     accept_demo_range: bool = True
     approach_drives: int = 2
+    min_approach_demos: int = 3
+    front_distance: float = 0.55
     navigation: NavigationConfig = field(default_factory=NavigationConfig)
     last_prediction: SlapPrediction | None = None
     start_prediction: SlapPrediction | None = None
@@ -225,10 +233,12 @@ class SlapSkill:
         table = getattr(self.policy, "approach", None)
         stats = table.skills.get(name) if table is not None else None
         point = prediction.interaction_point
-        if stats is None or point is None:
-            why = "the policy predicts no interaction point" if point is None else \
-                f"the checkpoint has no start-pose statistics for {name!r}"
-            return seen, prediction, {"moved": False, "skipped": why}
+        if point is None:
+            return seen, prediction, {"moved": False, "skipped": "the policy predicts no interaction point"}
+        if stats is None or stats.demos < self.min_approach_demos or stats.failed > stats.demos:
+            why = (f"the checkpoint has no start-pose statistics for {name!r}" if stats is None else
+                   f"start-pose statistics from {stats.demos} demos ({stats.failed} refused) are not trusted")
+            return self._stand_before_front(ctx, argument, name, seen, prediction, why)
         drives: list[dict] = []
         while True:
             details = {**_prediction_details(name, prediction, seen.base_pose), "keyframes_reached": 0}
@@ -258,6 +268,20 @@ class SlapSkill:
             self._drive(ctx, argument, goal, {**details, "approach": {"drives": drives, **info}})
             drives.append(info)
             seen, prediction = self._observe_and_predict(ctx, argument, name)
+
+    def _stand_before_front(self, ctx: SkillContext, argument: str, name: str, seen: SlapObservation,
+                            prediction: SlapPrediction, why: str) -> tuple[SlapObservation, SlapPrediction, dict]:
+        """Without trusted statistics: stand before the front goto found, if any (class docstring)."""
+        front = ctx.state.fronts.get(argument)
+        if front is None:
+            return seen, prediction, {"moved": False, "skipped": why}
+        (cx, cy), (nx, ny) = front
+        goal = (cx + self.front_distance * nx, cy + self.front_distance * ny, facing_yaw((nx, ny)))
+        details = {**_prediction_details(name, prediction, seen.base_pose), "keyframes_reached": 0}
+        stow_arm(ctx, holding=ctx.state.held is not None)
+        self._drive(ctx, argument, goal, {**details, "approach": {"goal": list(goal), "front": True}})
+        seen, prediction = self._observe_and_predict(ctx, argument, name)
+        return seen, prediction, {"moved": True, "goal": list(goal), "front": True, "why": why}
 
     def _free_goal(self, ctx: SkillContext, here, goal, stats, frame):
         """``goal`` if the robot's map has it free, else the demo-like pose nearest the median that
