@@ -15,6 +15,7 @@ from typing import Protocol
 
 import numpy as np
 
+from perception.detector import SegmentationDetector
 from perception.pointcloud import (
     BASE_FRAME,
     DEDUP_VOXEL,
@@ -137,6 +138,15 @@ def head_scan(robot: Robot, config: HeadScanConfig | None = None) -> ScanResult:
         views.append(obs)
         settled.append(ok)
     return ScanResult(tuple(views), tuple(settled), views[-1].proprio.base_pose)
+
+
+def mask_channel(detector: SegmentationDetector, target: str, name: str) -> ChannelFn:
+    """A `scan_cloud` channel: per view, ``detector``'s binary mask of ``target`` as feature
+    ``name`` (SLAP's "semantic" point feature; goto finds a receptacle's front by it too)."""
+    def channels(obs: Observation) -> dict[str, np.ndarray]:
+        return {name: detector.semantic_channel(obs.head, target).astype(np.float32)}
+
+    return channels
 
 
 def scan_cloud(scan: ScanResult, config: HeadScanConfig | None = None, channels: ChannelFn | None = None,

@@ -26,7 +26,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from perception.scan import HeadScanConfig, head_scan, scan_cloud
+from perception.scan import HeadScanConfig, head_scan, mask_channel, scan_cloud
 from skills.base import SkillContext, SkillFailure, SkillResult, timed_run
 from skills.heuristic.common import NavigationConfig, drive_to, find_in_view, look_around, stow_arm
 from skills.heuristic.fronts import FrontConfig, face_candidates, facing_yaw, unseen_open_faces
@@ -135,11 +135,7 @@ class GotoSkill:
         result = head_scan(ctx.robot, self.config.scan)
         for view in result.views:
             ctx.world_model.update(view)
-        detector = ctx.world_model.detector
-
-        def channels(obs):
-            return {"mask": detector.semantic_channel(obs.head, target).astype(np.float32)}
-
+        channels = mask_channel(ctx.world_model.detector, target, "mask")
         cloud = scan_cloud(result, self.config.scan, channels=channels, frame="odom")
         return cloud.xyz[cloud.channels["mask"] >= 0.5]
 

@@ -24,7 +24,7 @@ import numpy as np
 
 from perception.maps import OccupancyMap
 from perception.pointcloud import PointCloud, to_base, voxelize
-from perception.scan import HeadScanConfig, head_scan, scan_cloud
+from perception.scan import HeadScanConfig, head_scan, mask_channel, scan_cloud
 from skills.base import SkillContext, SkillFailure, SkillResult, timed_run
 from skills.heuristic.common import NavigationConfig, drive_to, look_around, stow_arm
 from skills.heuristic.fronts import facing_yaw
@@ -86,10 +86,7 @@ def scan_for_slap(robot, detector, target: str, scan: HeadScanConfig | None = No
         for view in result.views:
             on_view(view)
 
-    def channels(obs):
-        return {MASK_CHANNEL: detector.semantic_channel(obs.head, target).astype(np.float32)}
-
-    odom = scan_cloud(result, scan, channels=channels, frame="odom")
+    odom = scan_cloud(result, scan, channels=mask_channel(detector, target, MASK_CHANNEL), frame="odom")
     joints = robot.proprioception().joints
     return SlapObservation(to_base(odom, result.base_pose), odom, result.base_pose, proprio_vector(joints), joints)
 
