@@ -1,8 +1,13 @@
-"""Which implementation runs each verb: heuristic or learned (SLAP), configurable per verb.
+"""Which implementation runs each verb: heuristic or learned (SLAP), configurable per verb and
+per call.
 
 The default takes the heuristic skill where one exists and the learned one otherwise, as the
-SKILLS.md table assigns them. A learned skill is available only when its trained checkpoint is;
-asking for one that is not is an error naming the command that trains it.
+SKILLS.md table assigns them, with one measured exception: open_object on a hinged door
+(fridge, cabinet) runs the heuristic door skill (`skills.heuristic.doors`), because the learned
+one opened no door in the unseen evaluation (BENCHMARKS.md); `open_object=slap` (or
+`open_object(fridge)=slap`) brings it back. A choice for a whole verb overrides the per-call
+defaults of that verb. A learned skill is available only when its trained checkpoint is; asking
+for one that is not is an error naming the command that trains it.
 """
 
 from __future__ import annotations
@@ -11,8 +16,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from planner.vocabulary import Verb
-from skills.base import SkillRegistry
-from skills.heuristic import heuristic_registry
+from skills.base import RoutedSkill, SkillRegistry
+from skills.heuristic import argument_heuristics, heuristic_registry
 
 IMPLEMENTATIONS = ("heuristic", "slap")
 # The models shipped with the project; `agent train slap --out skills/slap/checkpoints` rebuilds them.
@@ -22,6 +27,20 @@ DEFAULT_SLAP_CHECKPOINTS = Path(__file__).resolve().parent.parent / "skills" / "
 def _default_choice() -> dict[str, str]:
     heuristic = set(heuristic_registry().verbs)
     return {str(v): "heuristic" if str(v) in heuristic else "slap" for v in Verb}
+
+
+# Calls whose default differs from their verb's (see the module docstring).
+DEFAULT_CALLS = {"open_object(fridge)": "heuristic", "open_object(cabinet)": "heuristic"}
+
+
+def split_call(key: str) -> tuple[str, str | None]:
+    """"open_object(fridge)" -> ("open_object", "fridge"); "goto" -> ("goto", None)."""
+    verb, sep, rest = key.partition("(")
+    if not sep:
+        return key, None
+    if not rest.endswith(")") or not rest[:-1].strip():
+        raise ValueError(f"expected VERB or VERB(ARGUMENT), got {key!r}")
+    return verb.strip(), rest[:-1].strip().strip('"')
 
 
 @dataclass(frozen=True)
@@ -39,14 +58,27 @@ class SkillChoice:
 
     def __post_init__(self) -> None:
         verbs = {str(v) for v in Verb}
-        for verb, impl in self.by_verb.items():
+        for key, impl in self.by_verb.items():
+            verb, argument = split_call(key)
             if verb not in verbs:
                 raise ValueError(f"unknown verb {verb!r}; accepted: {', '.join(sorted(verbs))}")
             if impl not in IMPLEMENTATIONS:
-                raise ValueError(f"unknown implementation {impl!r} for {verb}; accepted: {', '.join(IMPLEMENTATIONS)}")
+                raise ValueError(f"unknown implementation {impl!r} for {key}; accepted: {', '.join(IMPLEMENTATIONS)}")
+            heuristic = argument_heuristics().get(verb)
+            if argument is not None and impl == "heuristic" and verb not in heuristic_registry().verbs and (
+                    heuristic is None or not heuristic.handles(argument)):
+                raise ValueError(f"there is no heuristic skill for {key}")
 
     def resolved(self) -> dict[str, str]:
-        return _default_choice() | dict(self.by_verb)
+        """verb -> implementation."""
+        return _default_choice() | {k: v for k, v in self.by_verb.items() if split_call(k)[1] is None}
+
+    def resolved_calls(self) -> dict[tuple[str, str], str]:
+        """(verb, argument) -> implementation, for the calls chosen apart from their verb."""
+        chosen_verbs = {k for k in self.by_verb if split_call(k)[1] is None}
+        calls = {k: v for k, v in DEFAULT_CALLS.items() if split_call(k)[0] not in chosen_verbs}
+        calls |= {k: v for k, v in self.by_verb.items() if split_call(k)[1] is not None}
+        return {split_call(k): v for k, v in calls.items()}
 
 
 def slap_folder(choice: SkillChoice) -> Path | None:
@@ -60,29 +92,45 @@ def slap_folder(choice: SkillChoice) -> Path | None:
 
 
 def build_registry(choice: SkillChoice) -> SkillRegistry:
-    """A registry with the chosen implementation of each verb that has one.
+    """A registry with the chosen implementation of each verb (and call) that has one.
 
     A learned verb is registered only when the SLAP model has at least one trained skill for it, so
     the executor rejects a plan that needs a missing one before the robot moves, naming the verb.
+    A verb with calls chosen apart from it is a `RoutedSkill`.
     """
     heuristic = heuristic_registry()
-    registry = SkillRegistry()
+    by_argument = argument_heuristics()
     resolved = choice.resolved()
-    folder = slap_folder(choice) if choice.learned and "slap" in resolved.values() else None
+    calls = choice.resolved_calls()
+    wants_slap = "slap" in resolved.values() or "slap" in calls.values()
+    folder = slap_folder(choice) if choice.learned and wants_slap else None
     policy = None
     if folder is not None:
         from skills.slap.policy import SlapPolicy
 
         policy = SlapPolicy(folder)
-    for verb, impl in resolved.items():
+
+    def implementation(verb: str, impl: str):
         if impl == "heuristic":
-            if verb not in heuristic.verbs:
-                raise ValueError(f"there is no heuristic skill for {verb}; "
-                                 f"heuristic verbs: {', '.join(heuristic.verbs)}")
-            registry.register(heuristic.get(verb))
-        elif policy is not None:
+            if verb in heuristic.verbs:
+                return heuristic.get(verb)
+            if verb in by_argument:
+                return by_argument[verb]
+            raise ValueError(f"there is no heuristic skill for {verb}; heuristic verbs: {', '.join(heuristic.verbs)}")
+        if policy is not None:
             from skills.slap.skill import VERB_PREFIX, SlapSkill
 
             if verb in VERB_PREFIX and any(name.startswith(VERB_PREFIX[verb] + "_") for name in policy.skills):
-                registry.register(SlapSkill(verb, policy))
+                return SlapSkill(verb, policy)
+        return None
+
+    registry = SkillRegistry()
+    for verb, impl in resolved.items():
+        whole = implementation(verb, impl) if impl == "slap" or verb in heuristic.verbs else None
+        routes = {arg: skill for (v, arg), how in calls.items()
+                  if v == verb and how != impl and (skill := implementation(verb, how)) is not None}
+        if routes:
+            registry.register(RoutedSkill(verb, routes, whole))
+        elif whole is not None:
+            registry.register(whole)
     return registry

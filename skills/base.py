@@ -95,6 +95,34 @@ def timed_run(verb: str, argument: str, ctx: SkillContext, body: Callable[[], di
                        time.perf_counter() - wall0, details)
 
 
+@dataclass
+class RoutedSkill:
+    """One verb served by different implementations per argument: ``routes`` maps an argument to
+    the skill that runs it, every other argument goes to ``default`` (None: not served). How
+    open_object runs a fridge's door heuristically and a drawer with SLAP."""
+
+    verb: str
+    routes: dict[str, Skill]
+    default: Skill | None = None
+
+    def skill_for(self, argument: str) -> Skill | None:
+        return self.routes.get(argument, self.default)
+
+    def trained_for(self, argument: str) -> bool:
+        skill = self.skill_for(argument)
+        return skill is not None and getattr(skill, "trained_for", lambda arg: True)(argument)
+
+    def run(self, ctx: SkillContext, argument: str) -> SkillResult:
+        skill = self.skill_for(argument)
+        if skill is None:
+            return timed_run(self.verb, argument, ctx, lambda: _refuse(self.verb, argument, self.routes))
+        return skill.run(ctx, argument)
+
+
+def _refuse(verb: str, argument: str, routes: dict[str, Skill]) -> None:
+    raise SkillFailure(f"no {verb} skill serves {argument!r}; served: {', '.join(sorted(routes))}")
+
+
 class SkillRegistry:
     """Skills by verb. Built explicitly (no import-time registration), so two agents can hold
     different registries, e.g. heuristic-only and heuristic+SLAP."""

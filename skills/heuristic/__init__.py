@@ -1,4 +1,5 @@
-"""Heuristic skills: search and goto, top-down pick, place on a surface, take from the person."""
+"""Heuristic skills: search and goto, top-down pick, place on a surface, take from the person, and
+opening hinged doors (for some arguments of a verb that is otherwise learned)."""
 
 from skills.base import SkillRegistry
 
@@ -10,3 +11,11 @@ def heuristic_registry() -> SkillRegistry:
     from skills.heuristic.place import PlaceOnSkill
 
     return SkillRegistry([GotoSkill(), PickUpSkill(), PlaceOnSkill(), TakeFromHumanSkill()])
+
+
+def argument_heuristics() -> dict:
+    """Heuristic skills that serve a verb for some arguments only (``skill.handles(argument)``),
+    keyed by verb: open_object on hinged doors."""
+    from skills.heuristic.doors import OpenHingedDoorSkill
+
+    return {"open_object": OpenHingedDoorSkill()}

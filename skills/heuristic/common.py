@@ -9,7 +9,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from perception.scan import HeadScanConfig, settle_head
+from perception.pointcloud import PointCloud
+from perception.scan import HeadScanConfig, head_scan, mask_channel, scan_cloud, settle_head
 from skills.base import SkillContext, SkillFailure
 from skills.motion.base_planner import BasePath, BasePlanner, PlannerConfig
 from skills.motion.follower import PathFollower
@@ -125,3 +126,13 @@ def drive_to(ctx: SkillContext, goal: tuple[float, float, float], config: Naviga
             raise SkillFailure(f"physics fault: {reason}")
         look_around(ctx, queries)
     raise SkillFailure(f"blocked: {reason} (after {config.replans} re-plans)")
+
+
+def masked_scan(ctx: SkillContext, target: str, scan: HeadScanConfig) -> tuple[np.ndarray, PointCloud]:
+    """Head scan (its views added to the maps): the odometry-frame points the detector marks as
+    ``target`` and the whole merged cloud (odometry frame, with the "mask" channel)."""
+    result = head_scan(ctx.robot, scan)
+    for view in result.views:
+        ctx.world_model.update(view)
+    cloud = scan_cloud(result, scan, channels=mask_channel(ctx.world_model.detector, target, "mask"), frame="odom")
+    return cloud.xyz[cloud.channels["mask"] >= 0.5], cloud

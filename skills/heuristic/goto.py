@@ -15,7 +15,9 @@ mask finds the side with a handle and free floor, and the robot stands ``front_d
 from its centre with the arm toward it (the paper's standoff p - d v facing v, with v the
 front's inward normal). When the sides in view show no handle, it looks from before an unseen
 side with free floor, at most ``front_looks`` times, and otherwise stays where it is (the
-details say so). This is what the learned skills that follow were demonstrated from.
+details say so). This is what the learned skills that follow were demonstrated from. Back at a
+receptacle it opened, the robot stands before the front remembered from that visit: the open
+door now hides the handle the search looks for.
 """
 
 from __future__ import annotations
@@ -26,9 +28,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from perception.scan import HeadScanConfig, head_scan, mask_channel, scan_cloud
+from perception.scan import HeadScanConfig
 from skills.base import SkillContext, SkillFailure, SkillResult, timed_run
-from skills.heuristic.common import NavigationConfig, drive_to, find_in_view, look_around, stow_arm
+from skills.heuristic.common import NavigationConfig, drive_to, find_in_view, look_around, masked_scan, stow_arm
 from skills.heuristic.fronts import FrontConfig, face_candidates, facing_yaw, unseen_open_faces
 from skills.motion.base_planner import BasePlanner
 from skills.motion.standoff import StandoffConfig, StandoffSearchConfig, in_reach, rank_standoffs
@@ -72,6 +74,10 @@ class GotoSkill:
 
     def _run(self, ctx: SkillContext, target: str) -> dict:
         stow_arm(ctx, holding=ctx.state.held is not None)
+        if target in ctx.state.opened and target in ctx.state.fronts and self._wants_front(target):
+            details = self._back_to_open_front(ctx, target)
+            if details is not None:
+                return details
         look_around(ctx, [target])
         visited = 0
         tried: list[np.ndarray] = []
@@ -103,7 +109,7 @@ class GotoSkill:
         cfg = self.config
         looked: list[list[float]] = []
         for look in range(cfg.front_looks + 1):
-            xyz = self._masked_scan(ctx, target)
+            xyz, _ = masked_scan(ctx, target, cfg.scan)
             planner = BasePlanner(ctx.world_model.grid(ctx.robot.proprioception().base_pose),
                                   config=cfg.navigation.planner)
             try:
@@ -114,7 +120,7 @@ class GotoSkill:
             front = next((f for f in sorted(faces, key=lambda f: -f.handle_points) if f.is_front(cfg.front)), None)
             if front is not None:
                 ctx.state.fronts[target] = (front.centre, front.normal)
-                pose = self._free_pose_before(ctx, planner, front, cfg.front_distances, target)
+                pose = self._free_pose_before(ctx, planner, front.centre, front.normal, cfg.front_distances, target)
                 if pose is None:
                     return {"found": True, "moved": False, "reason": "no free pose before the front",
                             "normal": list(front.normal), "looked_from": looked}
@@ -122,30 +128,35 @@ class GotoSkill:
                         "normal": list(front.normal), "handle_points": front.handle_points, "looked_from": looked}
             if look == cfg.front_looks:
                 break
-            pose = next((p for f in unseen_open_faces(faces, cfg.front)
-                         if (p := self._free_pose_before(ctx, planner, f, (1.0, 1.2, 0.8), target)) is not None),
+            looks = ((f.centre, f.normal) for f in unseen_open_faces(faces, cfg.front))
+            pose = next((p for c, n in looks
+                         if (p := self._free_pose_before(ctx, planner, c, n, (1.0, 1.2, 0.8), target)) is not None),
                         None)
             if pose is None:
                 break
             looked.append(list(pose))
         return {"found": False, "reason": "no side in view has a handle and free floor", "looked_from": looked}
 
-    def _masked_scan(self, ctx: SkillContext, target: str) -> np.ndarray:
-        """Head scan; the odometry-frame points the detector marks as ``target`` (views mapped too)."""
-        result = head_scan(ctx.robot, self.config.scan)
-        for view in result.views:
-            ctx.world_model.update(view)
-        channels = mask_channel(ctx.world_model.detector, target, "mask")
-        cloud = scan_cloud(result, self.config.scan, channels=channels, frame="odom")
-        return cloud.xyz[cloud.channels["mask"] >= 0.5]
+    def _back_to_open_front(self, ctx: SkillContext, target: str) -> dict | None:
+        """Stand before the front remembered from the visit that opened ``target`` (an open door
+        hides the handle the front search looks for); None when no pose there can be reached."""
+        centre, normal = ctx.state.fronts[target]
+        look_around(ctx, [target])
+        planner = BasePlanner(ctx.world_model.grid(ctx.robot.proprioception().base_pose),
+                              config=self.config.navigation.planner)
+        pose = self._free_pose_before(ctx, planner, centre, normal, self.config.front_distances, target)
+        if pose is None:
+            return None
+        return {"standoff": list(pose), "front": {"found": True, "remembered": True, "centre": list(centre),
+                                                  "normal": list(normal)}}
 
-    def _free_pose_before(self, ctx: SkillContext, planner: BasePlanner, face, distances, target: str):
-        """Drive to the first free pose ``distances`` out from ``face``'s centre, arm toward it;
-        the pose, or None when none is free or none can be driven to."""
-        cx, cy = face.centre
-        nx, ny = face.normal
+    def _free_pose_before(self, ctx: SkillContext, planner: BasePlanner, centre, normal, distances, target: str):
+        """Drive to the first free pose ``distances`` out from a face's ``centre`` along its
+        ``normal``, arm toward it; the pose, or None when none is free or none can be driven to."""
+        cx, cy = centre
+        nx, ny = normal
         for d in distances:
-            pose = (cx + d * nx, cy + d * ny, facing_yaw(face.normal))
+            pose = (cx + d * nx, cy + d * ny, facing_yaw(normal))
             if not planner.valid(*pose):
                 continue
             try:

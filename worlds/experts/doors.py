@@ -20,6 +20,7 @@ from worlds.experts.base import (
     furniture_rects,
     keyframes,
     moving_standoff,
+    quaternion,
     rot2,
     rot_z,
     set_joint,
@@ -108,9 +109,10 @@ def close_all(world: World) -> None:
         set_joint(world, truth.articulation(name).joint, truth.articulation(name).open_range[0])
 
 
-def _moving(points_world: np.ndarray, approach_world: np.ndarray, base: tuple[float, float, float]
-            ) -> list[Reach] | None:
-    """Solutions (base driving along its heading) for world points with world approach directions."""
+def moving_reaches(points_world: np.ndarray, approach_world: np.ndarray, base: tuple[float, float, float]
+                   ) -> list[Reach] | None:
+    """Solutions (base driving along its heading) for world points with world approach directions;
+    None when any point is out of reach from ``base``."""
     tb = table(*HORIZONTAL)
     local = to_base(points_world, base)
     R = rot2(base[2])
@@ -123,13 +125,75 @@ def _moving(points_world: np.ndarray, approach_world: np.ndarray, base: tuple[fl
     return out
 
 
-def _arm_directions(door: DoorGeometry, thetas, rng: np.random.Generator, spread: float = 0.07) -> list[float]:
-    """World angles the arm may point along: against the door normal at the given angles, jittered."""
-    out = []
-    for t in thetas:
-        n = door.normal(t)
-        out.append(math.atan2(-n[1], -n[0]) + float(rng.uniform(-spread, spread)))
-    return out
+def hook_pose(door: DoorGeometry, theta: float, dz: float = 0.0, along: float = 0.0, out: float = HOOK_OUT,
+              side: int = 1) -> tuple[np.ndarray, np.ndarray]:
+    """Grasp-centre point and gripper direction hooking the bar at door angle theta, the gripper
+    coming from beyond the door's free edge (side 1) or from the hinge's side (side -1)."""
+    local = door.handle_local + np.array([out, side * (-PAD_OFFSET + along), dz])
+    return door.point(theta, local), -side * door.tangent(theta)[:2]
+
+
+def arc_points(door: DoorGeometry, theta: float, side: int = 1, samples: int = 17
+               ) -> tuple[np.ndarray, np.ndarray, list[tuple[np.ndarray, np.ndarray]]]:
+    """The hooked grasp along the whole swing to ``theta``: points (samples, 3), gripper
+    directions (samples, 2) and the door's panel at each sample (for standoff checks)."""
+    thetas = np.linspace(0.0, theta, samples)
+    hooks = [hook_pose(door, t, out=HOOK_OUT if t == 0 else 0.0, side=side) for t in thetas]
+    return (np.array([h[0] for h in hooks]), np.array([h[1] for h in hooks]),
+            [door.panel(t) for t in thetas])
+
+
+def arc_standoff(door: DoorGeometry, theta: float, obstacles: np.ndarray, rng: np.random.Generator,
+                 side: int = 1, stats: dict | None = None):
+    """A base pose (`moving_standoff`) from which the hooked grasp can follow the swing to
+    ``theta``, the arm pointing -23..+52 degrees off the arc's mean gripper direction; None if
+    no candidate keeps clear of ``obstacles`` (F, 4 rectangles) and the door."""
+    points, approach, panels = arc_points(door, theta, side)
+    mean = -side * door.tangent(theta / 2)
+    arm_dirs = [math.atan2(mean[1], mean[0]) + float(rng.uniform(-0.4, 0.9)) for _ in range(20)]
+    return moving_standoff(table(*HORIZONTAL), points, approach, arm_dirs, obstacles, panels, rng,
+                           arm0=(0.2, 0.5), forward_range=(-0.3, 1.2), tries=80, base_clearance=0.02, stats=stats)
+
+
+def open_path(door: DoorGeometry, theta: float, dz: float = 0.0, along: float = 0.0, side: int = 1
+              ) -> tuple[np.ndarray, np.ndarray, list[bool]]:
+    """`OpenDoor`'s six keyframes in the world: grasp-centre points (6, 3), gripper directions
+    (6, 2) and whether the gripper is closed at each (the last two share the slide-out point)."""
+    hook, direction = hook_pose(door, 0.0, dz, along, side=side)
+    mid, mid_dir = hook_pose(door, theta / 2, dz, along, out=0.0, side=side)
+    end, end_dir = hook_pose(door, theta, dz, along, out=0.0, side=side)
+    t0, tf = side * door.tangent(0.0), side * door.tangent(theta)
+    points = np.array([hook + 0.12 * t0, hook, mid, end, end + 0.12 * tf, end + 0.12 * tf])
+    directions = np.array([direction, direction, mid_dir, end_dir, end_dir, end_dir])
+    return points, directions, [False, True, True, True, True, False]
+
+
+def open_keyframes(door: DoorGeometry, theta: float, base: tuple[float, float, float], dz: float = 0.0,
+                   along: float = 0.0, side: int = 1) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """`open_path` as keyframes solved from ``base`` (base frame: positions, quaternions,
+    gripper); raises RuntimeError when the arc is out of reach from there."""
+    points, directions, closed = open_path(door, theta, dz, along, side)
+    reaches = moving_reaches(points[:5], directions[:5], base)
+    if reaches is None:
+        raise RuntimeError("the handle's arc is out of reach from the standoff")
+    return keyframes(list(zip([*reaches, reaches[-1]], closed, strict=True)))
+
+
+def level_keyframes(points: np.ndarray, directions: np.ndarray, closed: list[bool],
+                    base: tuple[float, float, float]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Keyframes (base frame at ``base``) with the gripper level and pointing along each world
+    direction, not solved for reach: the executor's IK, which may drive the base along its
+    heading, finds the joints (for a base that stopped near, not at, a planned standoff)."""
+    tb = table(*HORIZONTAL)
+    R = rot2(base[2])
+    quats = []
+    for d in directions:
+        local = R.T @ np.asarray(d, dtype=float)[:2]
+        i = int(np.argmax(tb.rotations[:, :2, 0] @ (local / np.linalg.norm(local))))
+        ref = tb.rotations[i, :2, 0]
+        turn = math.atan2(local[1], local[0]) - math.atan2(ref[1], ref[0])
+        quats.append(quaternion(rot_z(turn) @ tb.rotations[i]))
+    return to_base(points, base), np.array(quats), np.array([1.0 if c else 0.0 for c in closed])
 
 
 @dataclass(frozen=True)
@@ -173,14 +237,6 @@ class OpenDoor:
         truth = world.ground_truth()
         return next(a for a in truth.index.articulations.values() if a.category == self.category).name
 
-    @staticmethod
-    def _hook(door: DoorGeometry, theta: float, dz: float = 0.0, along: float = 0.0, out: float = HOOK_OUT,
-              side: int = 1):
-        """Grasp-centre point and gripper direction hooking the bar at door angle theta, the gripper
-        coming from beyond the door's free edge (side 1) or from the hinge's side (side -1)."""
-        local = door.handle_local + np.array([out, side * (-PAD_OFFSET + along), dz])
-        return door.point(theta, local), -side * door.tangent(theta)[:2]
-
     def setup(self, world: World, rng: np.random.Generator) -> dict:
         close_all(world)
         door = DoorGeometry.read(world, self.articulation(world))
@@ -190,15 +246,7 @@ class OpenDoor:
         side = 1
         for _ in range(3):
             theta = float(rng.uniform(math.radians(66), math.radians(78)))
-            thetas = np.linspace(0.0, theta, 17)
-            hooks = [self._hook(door, t, out=HOOK_OUT if t == 0 else 0.0, side=side) for t in thetas]
-            points = np.array([h[0] for h in hooks])
-            approach = np.array([h[1] for h in hooks])
-            mean = -side * door.tangent(theta / 2)
-            arm_dirs = [math.atan2(mean[1], mean[0]) + float(rng.uniform(-0.4, 0.9)) for _ in range(20)]
-            found = moving_standoff(table(*HORIZONTAL), points, approach, arm_dirs, _obstacles(world),
-                                    [door.panel(t) for t in thetas], rng, arm0=(0.2, 0.5),
-                                    forward_range=(-0.3, 1.2), tries=80, base_clearance=0.02, stats=stats)
+            found = arc_standoff(door, theta, _obstacles(world), rng, side, stats)
             if found is not None:
                 world.place_robot(*found.pose)
                 return {"articulation": door.name, "theta": theta, "side": side, "standoff": list(found.pose)}
@@ -210,18 +258,7 @@ class OpenDoor:
         theta = setup["theta"]
         dz, along = float(rng.uniform(-0.015, 0.015)), float(rng.uniform(-0.005, 0.005))
         side = int(setup.get("side", 1))
-        hook, direction = self._hook(door, 0.0, dz, along, side=side)
-        mid, mid_dir = self._hook(door, theta / 2, dz, along, out=0.0, side=side)
-        end, end_dir = self._hook(door, theta, dz, along, out=0.0, side=side)
-        t0, tf = side * door.tangent(0.0), side * door.tangent(theta)
-        path = np.array([hook + 0.12 * t0, hook, mid, end, end + 0.12 * tf])
-        directions = np.array([direction, direction, mid_dir, end_dir, end_dir])
-        reaches = _moving(path, directions, base)
-        if reaches is None:
-            raise RuntimeError("the handle's arc is out of reach from the standoff")
-        approach, grasp, half, last, out = reaches
-        positions, quats, grip = keyframes([(approach, False), (grasp, True), (half, True), (last, True),
-                                            (out, True), (out, False)])
+        positions, quats, grip = open_keyframes(door, theta, base, dz, along, side)
         return ExpertPlan(to_base(door.handle(0.0), base), positions, quats, grip,
                           {"articulation": door.name, "theta": theta, "side": side})
 
@@ -304,7 +341,7 @@ class CloseDoor:
         start, end, direction = self._line(door, theta0, setup)
         d3 = np.r_[direction, 0.0]
         points = np.array([start - 0.08 * d3, start, end, end - 0.10 * d3])
-        reaches = _moving(points, np.repeat(direction[None], 4, axis=0), base)
+        reaches = moving_reaches(points, np.repeat(direction[None], 4, axis=0), base)
         if reaches is None:
             raise RuntimeError("the push is out of reach from the standoff")
         positions, quats, grip = keyframes([(r, True) for r in reaches])
