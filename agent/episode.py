@@ -88,7 +88,8 @@ class TaskConfig:
 
 @dataclass
 class TaskRecord:
-    """What happened in one episode, JSON-ready through `to_dict`."""
+    """What happened in one episode, JSON-ready through `to_dict`. ``plans``: as run (in the
+    executor's hands-free order); ``planned``: as the planner or the plan file gave them."""
 
     instruction: str
     seed: int
@@ -104,6 +105,7 @@ class TaskRecord:
     wall_seconds: float
     interrupted: bool = False
     failures_by_verb: dict[str, int] = field(default_factory=dict)
+    planned: list[list[str]] = field(default_factory=list)
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -256,4 +258,5 @@ def _record(config: TaskConfig, report: ExecutionReport, verdict: list[dict], su
     return TaskRecord(config.instruction, config.seed, config.split, [p.lines() for p in report.plans],
                       [outcome_dict(o) for o in report.outcomes], report.completed, report.stop_reason, verdict,
                       success, round(planning_seconds, 3), round(sim_seconds, 3),
-                      round(time.perf_counter() - wall0, 3), report.interrupted, report.failures_by_verb)
+                      round(time.perf_counter() - wall0, 3), report.interrupted, report.failures_by_verb,
+                      [p.lines() for p in report.planned])

@@ -4,6 +4,10 @@ It parses with the planner's grammar (never `exec`/`eval`), checks the whole pla
 robot moves (every verb has a registered skill, every noun is in the vocabulary with the right
 role and, when an inventory is given, exists in this apartment), then runs the calls in order.
 
+Before a plan runs (the first and every replan) it is put in hands-free order
+(`agent.scheduling.hands_free`): an opening the plan asks for while the gripper would be full
+is done before the fetch instead; ``ExecutionReport.planned`` keeps the plans as given.
+
 Failure handling, in order: a failed step is retried after re-observing (a head sweep that
 refreshes the maps, looking for the step's argument); if it fails again and a replanner is
 given, the replanner is asked for a new plan from the current state with the failure reason,
@@ -17,6 +21,7 @@ from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 from typing import Protocol
 
+from agent.scheduling import hands_free
 from planner.grammar import Plan, SkillCall, SkillCodeError, parse_plan, plan_problems
 from skills.base import ExecutionState, SkillContext, SkillRegistry, SkillResult
 from skills.heuristic.common import look_around
@@ -38,11 +43,13 @@ class ExecutorConfig:
         retries: re-observe and retry a failed step this many times before replanning (the issue: 1).
         max_replans: how many times the replanner may be asked for a new plan in one run.
         max_steps: a bound on executed calls over all plans, so replanning cannot loop forever.
+        free_hands: run plans in hands-free order (module docstring); False runs them as given.
     """
 
     retries: int = 1
     max_replans: int = 1
     max_steps: int = 24
+    free_hands: bool = True
 
     def __post_init__(self) -> None:
         if self.retries < 0:
@@ -71,9 +78,11 @@ class StepOutcome:
 
 @dataclass
 class ExecutionReport:
-    """Everything that happened: the plans tried, each attempt, and why the run stopped."""
+    """Everything that happened: the plans run (after scheduling), the plans as given, each
+    attempt, and why the run stopped."""
 
     plans: list[Plan] = field(default_factory=list)
+    planned: list[Plan] = field(default_factory=list)
     outcomes: list[StepOutcome] = field(default_factory=list)
     completed: bool = False
     stop_reason: str = ""
@@ -148,7 +157,9 @@ class Executor:
         ``report`` so the caller can stop the robot and still write its recording.
         """
         inventory = list(inventory) if inventory is not None else None
-        report = ExecutionReport(plans=[self.check(plan, inventory)])
+        report = ExecutionReport(planned=[plan])
+        plan = self._schedule(plan, ctx)
+        report.plans.append(self.check(plan, inventory))
         if on_plan is not None:
             on_plan(plan, 0)
         pending = list(plan)
@@ -173,6 +184,8 @@ class Executor:
                     report.stop_reason = f"{call} failed: {reason}"
                     return report
                 new_plan = self.replanner.replan(instruction, done, call, reason, ctx.state)
+                report.planned.append(new_plan)
+                new_plan = self._schedule(new_plan, ctx)
                 report.plans.append(self.check(new_plan, inventory))
                 if on_plan is not None:
                     on_plan(new_plan, len(report.plans) - 1)
@@ -184,6 +197,9 @@ class Executor:
             report.stop_reason = "interrupted by the user"
             interrupt.report = report
             raise
+
+    def _schedule(self, plan: Plan, ctx: SkillContext) -> Plan:
+        return hands_free(plan, ctx.state.held) if self.config.free_hands else plan
 
     def _attempt(self, call: SkillCall, ctx: SkillContext, plan_round: int, index: int, report: ExecutionReport,
                  on_outcome: Callable[[StepOutcome], None] | None) -> StepOutcome:
