@@ -15,6 +15,7 @@ world's success check judges it in evaluations.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -32,6 +33,7 @@ from skills.heuristic.grasping import (
     solve_downward,
     solve_side,
 )
+from skills.motion.arm import ArmMotion
 from skills.motion.base_planner import BasePath, BasePlanner, PlannerConfig
 from skills.motion.follower import FollowerConfig, PathFollower
 from skills.motion.ik import IKConfig, IKResult
@@ -173,7 +175,7 @@ SIDE_MIN_ARM = 0.05
 # Base distances (m) from the object tried when no grasp reaches from where the base stands.
 TOP_DOWN_DISTANCES = (0.5, 0.42, 0.58, 0.64)
 SIDE_DISTANCES = (0.62, 0.55, 0.7, 0.78)
-REPOSITION_ANGLES = (0.0, 0.3, -0.3, 0.6, -0.6)
+REPOSITION_ANGLES = (0.0, 0.3, -0.3, 0.6, -0.6, 0.9, -0.9)
 
 
 def solve_grasp(ctx: SkillContext, grasp: GraspPlan, start: JointState, config: IKConfig) -> IKResult:
@@ -202,11 +204,14 @@ def plan_grasps(points: np.ndarray, joints: JointState, config: GraspConfig) -> 
     return [*plans, side]
 
 
-def choose_grasp(ctx: SkillContext, plans: list[GraspPlan]) -> tuple[GraspPlan, JointState]:
-    """The first grasp, in order of preference, that the arm reaches: with the base where it
-    stands, then with a small base correction, then from a nearby base pose at the grasp's
-    comfortable distance that the base can drive to (the base is moved there). Raises
-    SkillFailure when none reaches."""
+def choose_grasp(ctx: SkillContext, plans: list[GraspPlan],
+                 clear: Callable[[GraspPlan, JointState], bool] | None = None) -> tuple[GraspPlan, JointState]:
+    """The first grasp, in order of preference, that the arm reaches and whose approach is
+    ``clear`` (default: any): with the base where it stands, then with a small base correction,
+    then from a nearby base pose at the grasp's comfortable distance that the base can drive to
+    (the base is moved there; the reposition angles let a side grasp come in past clutter that
+    blocks the straight approach). Raises SkillFailure when none does."""
+    clear = clear or (lambda grasp, target: True)
     joints = ctx.robot.proprioception().joints
     here = joints.base
     planner = None
@@ -214,17 +219,17 @@ def choose_grasp(ctx: SkillContext, plans: list[GraspPlan]) -> tuple[GraspPlan, 
     for grasp in plans:
         for config in (FIXED_BASE_IK, PICK_IK):
             result = solve_grasp(ctx, grasp, joints, config)
-            if result.success:
+            if result.success and clear(grasp, result.state):
                 move_base_to(ctx, result.state.base)
                 return grasp, result.state
-            reason = reason or result.reason
+            reason = reason or result.reason or "the approach is blocked by what is around the object"
         planner = planner or BasePlanner(ctx.world_model.grid(here), config=ADJUST_PLANNER)
         for pose in reposition_poses(grasp, here):
             heading = planner.body_heading(here[0], here[1], here[2], pose[0], pose[1])
             if planner.executable((here, (pose[0], pose[1], heading), pose)) is not None:
                 continue
             result = solve_grasp(ctx, grasp, replace(joints, base=pose), FIXED_BASE_IK)
-            if result.success:
+            if result.success and clear(grasp, result.state):
                 move_base_to(ctx, pose)
                 # The base stops within the follower's tolerance: solve again from where it is.
                 now = ctx.robot.proprioception().joints
@@ -252,7 +257,10 @@ class PickConfig:
     """grasp: grasp geometry; lift: how far (m) to raise after closing; held_width: least finger gap
     (m) that means something is held; obstacle_voxel: resolution (m) of the collision cloud;
     contact_tolerance: how far (m) short of the grasp the final move may stop on contact and still
-    close.
+    close; side_contact_tolerance: the same along the arm for a side grasp (the pads straddle a
+    bottle's axis while they are less than its radius short).
+    A failed grasp backs the gripper off (open, out along the approach, stowed) before it reports,
+    so that a retry, or the next skill, starts from a safe pose.
     The approach keeps clear of everything seen, the object included; only the final move onto
     the grasp (straight down, or straight along the arm) goes unchecked."""
 
@@ -261,6 +269,7 @@ class PickConfig:
     held_width: float = 0.004
     obstacle_voxel: float = 0.02
     contact_tolerance: float = 0.015
+    side_contact_tolerance: float = 0.025
 
     def __post_init__(self) -> None:
         if self.lift <= 0 or self.held_width < 0:
@@ -315,25 +324,63 @@ def grasp_from_above(ctx: SkillContext, name: str, points: np.ndarray, obstacles
 
 def pick_object(ctx: SkillContext, name: str, points: np.ndarray, obstacles: np.ndarray,
                 config: PickConfig) -> dict:
-    """Choose a grasp the arm reaches (`choose_grasp`), then approach, close and lift."""
+    """Choose a grasp the arm reaches with a clear approach (`choose_grasp`, `approach_clear`),
+    then approach, close and lift."""
     plans = plan_grasps(points, ctx.robot.proprioception().joints, config.grasp)
-    grasp, target = choose_grasp(ctx, plans)
+    grasp, target = choose_grasp(ctx, plans, lambda g, t: approach_clear(ctx, g, t, points, obstacles, config))
     return execute_grasp(ctx, name, grasp, target, points, obstacles, config)
+
+
+def _approach(ctx: SkillContext, grasp: GraspPlan, target: JointState, clutter: np.ndarray, config: PickConfig
+              ) -> tuple[JointState, JointState | None, np.ndarray]:
+    """The pre-grasp, the high unfolding pose of a side grasp (else None) and the clutter the
+    approach must miss (without the final move's corridor)."""
+    pre = side_pre_grasp(target, config) if grasp.side else pre_grasp(target, config)
+    clutter = clutter[~_in_corridor(ctx, clutter, pre, target)]
+    # A level gripper unfolding next to the support would sweep its fingertips over it (and over
+    # whatever the camera has not seen): turn the wrist out retracted and high, then come down.
+    high = replace(pre, lift=min(LIFT_TOP, pre.lift + 0.15), arm=0.0) if grasp.side else None
+    return pre, high, clutter
+
+
+def approach_clear(ctx: SkillContext, grasp: GraspPlan, target: JointState, points: np.ndarray,
+                   obstacles: np.ndarray, config: PickConfig) -> bool:
+    """Whether the arm has a collision-free way from its current joints (at the target's base
+    pose) to the grasp's pre-grasp, through the high pose for a side grasp, and a side grasp's
+    final move has a finger opening that clears what stands beside the object (`side_opening`)."""
+    pre, high, clutter = _approach(ctx, grasp, target, np.concatenate([obstacles, points]), config)
+    legs = [replace(ctx.robot.proprioception().joints, base=target.base), *([high] if high is not None else []), pre]
+    if not all(ctx.arm.first_clear_order(a, b, clutter) is not None for a, b in zip(legs, legs[1:], strict=False)):
+        return False
+    return not grasp.side or side_opening(ctx, grasp, pre, target, obstacles) is not None
+
+
+def side_opening(ctx: SkillContext, grasp: GraspPlan, pre: JointState, target: JointState,
+                 obstacles: np.ndarray) -> float | None:
+    """The finger opening for a side grasp's straight final move along the arm: wide open if
+    that misses what stands beside the object (points more than 2 cm above its bottom, so not
+    its support, and more than 1.5 cm outside its width: the detector's eroded mask leaves the
+    object's own rim among the scene points), else opened just enough for it (a bottle 8 cm
+    from a cup), else None."""
+    outside = np.linalg.norm(obstacles[:, :2] - grasp.position[:2], axis=1) > grasp.width / 2 + 0.015
+    beside = obstacles[(obstacles[:, 2] > grasp.bottom + 0.02) & outside]
+    # The final move is slow and may end on contact: its spheres need not keep the approach's margin.
+    touching = ArmMotion(ctx.arm.robot, replace(ctx.arm.config, clearance=0.0), ctx.arm.kin)
+    for opening in (GRIPPER_OPEN, opening_for(ctx.ik, grasp.width, fully_open=GRIPPER_OPEN)):
+        order = touching.first_clear_order(replace(pre, gripper=opening), replace(target, gripper=opening), beside)
+        if order is not None and order[0] == "together":
+            return opening
+    return None
 
 
 def execute_grasp(ctx: SkillContext, name: str, grasp: GraspPlan, target: JointState, points: np.ndarray,
                   obstacles: np.ndarray, config: PickConfig) -> dict:
     """From a reachable grasp: approach clear of everything seen, make the final move (down, or
     along the arm for a side grasp), close, lift and check the fingers hold something."""
-    pre = side_pre_grasp(target, config) if grasp.side else pre_grasp(target, config)
-    clutter = np.concatenate([obstacles, points])
     # The fingers keep their opening on the way (the collision check models them as they are) and
     # open wide only at the pre-grasp.
-    clutter = clutter[~_in_corridor(ctx, clutter, pre, target)]
-    if grasp.side:
-        # A level gripper unfolding next to the support would sweep its fingertips over it (and over
-        # whatever the camera has not seen): turn the wrist out retracted and high, then come down.
-        high = replace(pre, lift=min(LIFT_TOP, pre.lift + 0.15), arm=0.0)
+    pre, high, clutter = _approach(ctx, grasp, target, np.concatenate([obstacles, points]), config)
+    if high is not None:
         unfold = ctx.arm.move_to(high, clutter)
         if not unfold.success:
             raise SkillFailure(f"unreachable: {unfold.reason}")
@@ -341,14 +388,18 @@ def execute_grasp(ctx: SkillContext, name: str, grasp: GraspPlan, target: JointS
     if not approach.success:
         raise SkillFailure(f"unreachable: {approach.reason}")
     # Coming down, fingers opened just enough miss what is around the object; coming from the
-    # side, nothing is, and the fully open fingers close on the object's axis.
-    opening = GRIPPER_OPEN if grasp.side else opening_for(ctx.ik, grasp.width, fully_open=GRIPPER_OPEN)
+    # side, fully open fingers close on the object's axis unless they would sweep a neighbour.
+    if grasp.side:
+        opening = side_opening(ctx, grasp, pre, target, obstacles) or GRIPPER_OPEN
+    else:
+        opening = opening_for(ctx.ik, grasp.width, fully_open=GRIPPER_OPEN)
     ctx.robot.step(RobotCommand(gripper=opening), duration=1.0)
     final = ctx.arm.move_to(target, None, gripper=opening)
     short = float(np.linalg.norm(ctx.ik.forward(ctx.robot.proprioception().joints)[:3, 3] - grasp.position))
     # Stopping a little short of the grasp is contact (a fingertip on the support, a hand, a rim):
     # the pads are then still around the object, so close there.
-    if not final.success and short > config.contact_tolerance:
+    if not final.success and short > (config.side_contact_tolerance if grasp.side else config.contact_tolerance):
+        _back_off(ctx, pre)
         raise SkillFailure(f"blocked: could not {'reach around' if grasp.side else 'descend to'} the grasp, "
                            f"stopped {short * 1000:.0f} mm short ({final.reason})")
     ctx.robot.step(RobotCommand(gripper=GRIPPER_CLOSED), duration=1.5)
@@ -357,13 +408,21 @@ def execute_grasp(ctx: SkillContext, name: str, grasp: GraspPlan, target: JointS
     ctx.arm.move_to(lifted, None, gripper=GRIPPER_CLOSED)
     width = ctx.robot.proprioception().gripper_width
     if width < config.held_width:
-        ctx.robot.step(RobotCommand(gripper=GRIPPER_OPEN), duration=1.0)
+        _back_off(ctx, replace(pre, lift=ctx.robot.proprioception().joints.lift))
         raise SkillFailure("grasp missed: the fingers closed on nothing")
     ctx.state.held = name
     ctx.state.held_drop = float(grasp.position[2] - grasp.bottom)
     ctx.state.held_side = grasp.side
     return {"grasp": [float(v) for v in grasp.position], "rim": grasp.rim, "side": grasp.side,
             "finger_gap": width}
+
+
+def _back_off(ctx: SkillContext, pre: JointState) -> None:
+    """After a failed final move: open the fingers, return to the pre-grasp (straight back up or
+    out along the arm, the way the gripper came) and stow the arm."""
+    ctx.robot.step(RobotCommand(gripper=GRIPPER_OPEN), duration=1.0)
+    ctx.arm.move_to(pre, None, gripper=GRIPPER_OPEN)
+    stow_arm(ctx)
 
 
 LIFT_TOP = 1.09
