@@ -2,12 +2,16 @@
 per call.
 
 The default takes the heuristic skill where one exists and the learned one otherwise, as the
-SKILLS.md table assigns them, with one measured exception: open_object on a hinged door
-(fridge, cabinet) runs the heuristic door skill (`skills.heuristic.doors`), because the learned
-one opened no door in the unseen evaluation (BENCHMARKS.md); `open_object=slap` (or
-`open_object(fridge)=slap`) brings it back. A choice for a whole verb overrides the per-call
-defaults of that verb. A learned skill is available only when its trained checkpoint is; asking
-for one that is not is an error naming the command that trains it.
+SKILLS.md table assigns them, with one measured exception: open_object, close_object and
+place_in on a hinged-door receptacle (fridge, cabinet) run heuristic skills
+(`skills.heuristic.doors`, `skills.heuristic.place.PlaceInSkill`), because the learned opening
+opened no door in the unseen evaluation (BENCHMARKS.md), the learned closing needs a face fit
+that an open door in front of the robot often spoils, and the learned placing was demonstrated
+with objects held from above while the heuristic pick takes tall ones from the side;
+`open_object=slap` (or `open_object(fridge)=slap`) brings the learned one back. A choice for a
+whole verb overrides the per-call defaults of that verb. A learned skill is available only when
+its trained checkpoint is; asking for one that is not is an error naming the command that
+trains it.
 """
 
 from __future__ import annotations
@@ -30,7 +34,8 @@ def _default_choice() -> dict[str, str]:
 
 
 # Calls whose default differs from their verb's (see the module docstring).
-DEFAULT_CALLS = {"open_object(fridge)": "heuristic", "open_object(cabinet)": "heuristic"}
+DEFAULT_CALLS = {f"{verb}({door})": "heuristic"
+                 for verb in ("open_object", "close_object", "place_in") for door in ("fridge", "cabinet")}
 
 
 def split_call(key: str) -> tuple[str, str | None]:

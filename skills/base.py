@@ -42,7 +42,8 @@ class ExecutionState:
     below the grasp centre, and whether it was taken from the side, gripper level), the last goto
     target (name and estimated position), which receptacles it opened and, per receptacle, the
     front goto found (face centre x, y and outward normal, odometry frame) for skills that stand
-    before it again once a door hides the handle it was found by."""
+    before it again once a door hides the handle it was found by, and, per hinged door it opened,
+    the door model it perceived (`skills.heuristic.doors.PerceivedDoor`) for closing it again."""
 
     held: str | None = None
     held_drop: float = 0.0
@@ -51,6 +52,7 @@ class ExecutionState:
     opened: set[str] = field(default_factory=set)
     held_side: bool = False
     fronts: dict[str, tuple[tuple[float, float], tuple[float, float]]] = field(default_factory=dict)
+    doors: dict[str, object] = field(default_factory=dict)
 
 
 @dataclass

@@ -7,7 +7,7 @@ import pytest
 
 from agent.skill_choice import SkillChoice, build_registry
 from skills.base import RoutedSkill
-from skills.heuristic.doors import OpenHingedDoorSkill, obstacle_rects, perceive_door
+from skills.heuristic.doors import CloseHingedDoorSkill, OpenHingedDoorSkill, door_angle, obstacle_rects, perceive_door
 from skills.heuristic.fronts import facing_yaw
 from skills.motion.base_planner import GridMap
 from tests.test_fronts import _free_grid, _fridge
@@ -52,14 +52,27 @@ def test_hinged_doors_default_to_the_heuristic_skill_and_a_verb_choice_overrides
     assert isinstance(opener, RoutedSkill)
     assert isinstance(opener.skill_for("fridge"), OpenHingedDoorSkill)
     assert opener.skill_for("top drawer") is None and not opener.trained_for("top drawer")
-    assert SkillChoice({"open_object": "slap"}).resolved_calls() == {}
-    assert SkillChoice({"open_object(cabinet)": "slap"}).resolved_calls() == {
-        ("open_object", "fridge"): "heuristic", ("open_object", "cabinet"): "slap"}
+    assert not any(verb == "open_object" for verb, _ in SkillChoice({"open_object": "slap"}).resolved_calls())
+    calls = SkillChoice({"open_object(cabinet)": "slap"}).resolved_calls()
+    assert calls[("open_object", "fridge")] == "heuristic" and calls[("open_object", "cabinet")] == "slap"
+    assert calls[("place_in", "fridge")] == calls[("close_object", "cabinet")] == "heuristic"
     with pytest.raises(ValueError, match="no heuristic skill for open_object"):
         SkillChoice({"open_object(top drawer)": "heuristic"})
 
 
-def test_the_skill_opens_the_default_apartments_fridge_from_before_its_front():
+def test_door_angle_is_the_swing_whose_panel_holds_the_points():
+    door = perceive_door(_fridge(np.random.default_rng(0)), _free_grid(), viewpoint=(1.2, 1.0)).geometry(0.02)
+    rng = np.random.default_rng(1)
+    a, b = door.panel(math.radians(63.0))
+    t = rng.uniform(0.0, 1.0, 400)
+    panel = np.column_stack([a + t[:, None] * (b - a), rng.uniform(0.3, 1.4, 400)])
+    noise = np.column_stack([rng.uniform(-1, 1, (100, 2)), rng.uniform(0.3, 1.4, 100)])
+    theta, support = door_angle(door, np.concatenate([panel, noise]), tolerance=0.03)
+    assert math.degrees(theta) == pytest.approx(63.0, abs=1.5)
+    assert support >= 400
+
+
+def test_the_skills_open_and_close_the_default_apartments_fridge_from_before_its_front():
     world = make(seed=0, split="seen", render_gripper_camera=False)
     try:
         from skills.context import context_for
@@ -81,5 +94,11 @@ def test_the_skill_opens_the_default_apartments_fridge_from_before_its_front():
         ctx.state.held = "bottle"
         refused = OpenHingedDoorSkill().run(ctx, "fridge")
         assert not refused.success and "gripper holds" in refused.reason
+        ctx.state.held = None
+        closed = CloseHingedDoorSkill().run(ctx, "fridge")
+        world.step(duration=1.0)
+        assert closed.success, closed.reason
+        assert S.articulation_closed(world.ground_truth(), articulation.name)
+        assert "fridge" not in ctx.state.opened
     finally:
         world.close()

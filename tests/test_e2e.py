@@ -40,10 +40,10 @@ def test_placeholders_resolve_to_what_the_person_holds_or_make_the_episode_inval
 
 
 def test_a_plan_needing_learned_skills_fails_heuristic_only_without_moving():
-    task = next(t for t in load_tasks() if t.id == "put-away-bottle")
+    task = next(t for t in load_tasks() if t.id == "sponge-into-top-drawer")
     record = run_episode(E2EConfig(plans="gt", split="seen", skills=SkillChoice(learned=False)), task, 0)
     assert record.valid and not record.success and record.steps == []
-    assert "no skill is registered for 'place_in'" in record.reason
+    assert "open_object(\"top drawer\")" in record.reason
 
 
 def test_bad_task_files_and_ids_exit_2(tmp_path, capsys):

@@ -38,7 +38,7 @@ def write_plan(tmp_path: Path, text: str) -> Path:
     ('goto("bottle"\n', "plan is not valid skill code"),
     ('goto("teapot")\npick_up("teapot")', "this apartment has no 'teapot'"),
     ('goto("cup of candies")\npick_up("cup of candies")\ngoto("bowl")\npour_into("bowl")', "no skill is registered"),
-    ('goto("bottle")\npick_up("bottle")\ngoto("cabinet")\nplace_in("cabinet")', "not trained for 'cabinet'"),
+    ('goto("drawer")\nopen_object("drawer")', "not trained for 'drawer'"),
     ('pick_up("fridge")', "fridge"),
 ])
 def test_bad_plans_exit_2_before_anything_moves(tmp_path, capsys, plan, message):

@@ -1,5 +1,5 @@
 """Heuristic skills: search and goto, top-down pick, place on a surface, take from the person, and
-opening hinged doors (for some arguments of a verb that is otherwise learned)."""
+opening, closing and filling hinged-door receptacles (for some arguments of a verb that is otherwise learned)."""
 
 from skills.base import SkillRegistry
 
@@ -15,7 +15,8 @@ def heuristic_registry() -> SkillRegistry:
 
 def argument_heuristics() -> dict:
     """Heuristic skills that serve a verb for some arguments only (``skill.handles(argument)``),
-    keyed by verb: open_object on hinged doors."""
-    from skills.heuristic.doors import OpenHingedDoorSkill
+    keyed by verb: open_object, close_object and place_in on hinged-door receptacles."""
+    from skills.heuristic.doors import CloseHingedDoorSkill, OpenHingedDoorSkill
+    from skills.heuristic.place import PlaceInSkill
 
-    return {"open_object": OpenHingedDoorSkill()}
+    return {"open_object": OpenHingedDoorSkill(), "close_object": CloseHingedDoorSkill(), "place_in": PlaceInSkill()}

@@ -1,4 +1,4 @@
-"""open_object(Y) for hinged doors (fridge, cabinet): hook the perceived handle and swing the door.
+"""open_object(Y) and close_object(Y) for hinged doors (fridge, cabinet) from perception.
 
 The learned skill's hook misses the slot between a door and its bar handle by 1-2 cm (the bar
 stands 4 cm proud, so the rear finger has about a centimetre to spare) and its later keyframes
@@ -22,6 +22,14 @@ reaches from the pose the base actually stopped at (driving along its heading wh
 executed as the experts' are (`skills.slap.execution`). Afterwards a third scan checks that the
 door has moved: fewer than ``closed_share`` of the handle points found before may remain where
 the bar was, else the skill fails with "the door did not open" so that the executor retries.
+
+Closing (`CloseHingedDoorSkill`) needs the door model its opening perceived (kept in
+``ctx.state.doors``): the door's angle is measured from a scan (the angle whose panel has the most
+masked points within ``panel_tolerance``), and the scripted expert's push follows: the closed
+gripper touches the open door's face half-way along and pushes along a line that ends just past
+the closed face near the free edge, from a base pose that reaches the whole line. Afterwards the
+handle must be back where it was (at least ``back_share`` of its points: an open door leaves none
+there, and the view after the push may be poorer than the one before the opening).
 """
 
 from __future__ import annotations
@@ -38,7 +46,16 @@ from skills.heuristic.fronts import FrontConfig, receptacle_front
 from skills.motion.base_planner import BasePlanner, GridMap
 from skills.slap.execution import ExecutionConfig, execute_keyframes
 from skills.slap.skill import arm_obstacles
-from worlds.experts.doors import DoorGeometry, arc_standoff, level_keyframes, open_path
+from worlds.experts.doors import (
+    DoorGeometry,
+    arc_standoff,
+    level_keyframes,
+    moving_reaches,
+    open_path,
+    push_keyframe_points,
+    push_line,
+    push_standoff,
+)
 
 HINGED = ("fridge", "cabinet")
 
@@ -53,7 +70,12 @@ class DoorOpenConfig:
     this near the front's ends are not handle points; min_handle_points: fewer means no handle
     was seen; obstacle_radius: map obstacles within this of the hinge constrain the standoff;
     standoff_rounds: base poses tried in turn when the drive to one cannot be planned;
-    closed_share: see the module docstring; verify: whether to look after the swing.
+    closed_share, back_share, panel_tolerance: see the module docstring; min_panel_points: with fewer on the
+    best panel the door is taken to be where the opening left it (``open_angle``); push_along, push_until: where the
+    closing push starts on the open door and ends on the closed one (shares of the width from the
+    hinge); push_end_out: the push stops this far before the perceived closed face (a door within
+    a couple of degrees of shut counts as closed, and a face estimated 1-2 cm out would otherwise
+    have the gripper push against the carcass); verify: whether to look after the motion.
     """
 
     open_angle: float = math.radians(74.0)
@@ -65,6 +87,12 @@ class DoorOpenConfig:
     obstacle_radius: float = 3.0
     standoff_rounds: int = 4
     closed_share: float = 0.3
+    back_share: float = 0.1
+    panel_tolerance: float = 0.03
+    min_panel_points: int = 60
+    push_along: float = 0.58
+    push_until: float = 0.82
+    push_end_out: float = 0.02
     verify: bool = True
     seed: int = 0
     scan: HeadScanConfig = field(default_factory=HeadScanConfig)
@@ -127,14 +155,72 @@ def perceive_door(xyz: np.ndarray, grid: GridMap, viewpoint, config: DoorOpenCon
     return PerceivedDoor(np.array([*hinge_xy, 0.0]), normal, -side * tangent, front.width, bar, pts[handle])
 
 
-def obstacle_rects(grid: GridMap, centre: np.ndarray, radius: float) -> np.ndarray:
-    """(F, 4) boxes (x0, y0, x1, y1) of the map's blocked cells within ``radius`` of ``centre``."""
+def obstacle_rects(grid: GridMap, centre: np.ndarray, radius: float, door: DoorGeometry | None = None,
+                   swept: float = 0.0) -> np.ndarray:
+    """(F, 4) boxes (x0, y0, x1, y1) of the map's blocked cells within ``radius`` of ``centre``,
+    without the cells ``door`` sweeps between closed and ``swept`` rad (the door itself, seen
+    open: the standoff checks keep the base clear of the moving panel instead)."""
     cells = np.argwhere(grid.blocked)
     x0 = grid.origin[0] + cells[:, 0] * grid.resolution
     y0 = grid.origin[1] + cells[:, 1] * grid.resolution
     rects = np.column_stack([x0, y0, x0 + grid.resolution, y0 + grid.resolution])
     mid = (rects[:, :2] + rects[:, 2:]) / 2
-    return rects[np.linalg.norm(mid - np.asarray(centre, dtype=float)[:2], axis=1) <= radius]
+    keep = np.linalg.norm(mid - np.asarray(centre, dtype=float)[:2], axis=1) <= radius
+    if door is not None and swept > 0:
+        v = mid - door.hinge[:2]
+        out, along = v @ door.normal(0.0)[:2], v @ door.tangent(0.0)[:2]
+        angle = np.arctan2(out, along)
+        keep &= ~((np.hypot(out, along) <= door.width + 0.08) & (angle > -0.1) & (angle < swept + 0.15))
+    return rects[keep]
+
+
+def _points_near(xyz: np.ndarray, reference: np.ndarray, radius: float = 0.03) -> int:
+    """How many of the points (N, 3) lie within ``radius`` of any reference point (M, 3)."""
+    near = np.zeros(len(xyz), dtype=bool)
+    for chunk in np.array_split(np.arange(len(xyz)), max(1, len(xyz) // 2000)):
+        near[chunk] = (np.linalg.norm(xyz[chunk, None] - reference[None], axis=2) < radius).any(axis=1)
+    return int(near.sum())
+
+
+def _free_near(planner: BasePlanner, pose: tuple[float, float, float], reaches,
+               shifts=(0.05, 0.1, 0.15, 0.2)) -> tuple[float, float, float] | None:
+    """``pose`` or the nearest pose shifted along its heading or sideways by up to 0.2 m that the
+    planner finds free and from which ``reaches(pose)`` still holds: the standoff search keeps
+    2 cm from the door's exact panel, the map's 5 cm cells and driving margin want more."""
+    x, y, yaw = pose
+    c, s = math.cos(yaw), math.sin(yaw)
+    candidates = [(0.0, 0.0)] + [(a * d, b * d) for d in shifts for a, b in ((1, 0), (-1, 0), (0, 1), (0, -1))]
+    for forward, left in candidates:
+        shifted = (x + c * forward - s * left, y + s * forward + c * left, yaw)
+        if planner.valid(*shifted) and reaches(shifted):
+            return shifted
+    return None
+
+
+def _drive_to_first(ctx: SkillContext, argument: str, config: DoorOpenConfig, propose, reaches, failure: str
+                    ) -> tuple[float, float, float]:
+    """Drive to the first proposed base pose (``propose()``: a `MovingStandoff` or None), or a
+    free pose next to it (`_free_near`), that a path leads to, over ``config.standoff_rounds``
+    proposals."""
+    tried = 0
+    for _ in range(config.standoff_rounds):
+        found = propose()
+        if found is None:
+            continue
+        planner = BasePlanner(ctx.world_model.grid(ctx.robot.proprioception().base_pose),
+                              config=config.navigation.planner)
+        pose = _free_near(planner, tuple(float(v) for v in found.pose), reaches)
+        if pose is None:
+            continue
+        tried += 1
+        try:
+            drive_to(ctx, pose, config.navigation, [argument])
+        except SkillFailure as err:
+            if not err.reason.startswith("unreachable"):
+                raise
+            continue
+        return pose
+    raise SkillFailure(f"unreachable: {failure} ({tried} drives tried)")
 
 
 @dataclass
@@ -168,7 +254,12 @@ class OpenHingedDoorSkill:
         rng = np.random.default_rng(cfg.seed)
         door, _ = self._door(ctx, argument)
         stow_arm(ctx)
-        standoff = self._drive_to_standoff(ctx, argument, door, rng)
+        geometry = door.geometry(cfg.door_thickness)
+        obstacles = obstacle_rects(ctx.world_model.obstacles(), door.hinge, cfg.obstacle_radius)
+        path, directions, _ = open_path(geometry, cfg.open_angle)
+        standoff = _drive_to_first(ctx, argument, cfg, lambda: arc_standoff(geometry, cfg.open_angle, obstacles, rng),
+                                   lambda pose: moving_reaches(path[:5], directions[:5], pose) is not None,
+                                   f"no base pose reaches the {argument} door's swing")
         door, cloud = self._door(ctx, argument)
         base = ctx.robot.proprioception().base_pose
         positions, quats, grip = level_keyframes(*open_path(door.geometry(cfg.door_thickness), cfg.open_angle),
@@ -187,41 +278,86 @@ class OpenHingedDoorSkill:
             if remaining > cfg.closed_share * len(door.handle_points):
                 raise SkillFailure("blocked: the door did not open (its handle is still where it was)", **details)
         ctx.state.opened.add(argument)
+        ctx.state.doors[argument] = door
         return details
-
-    def _drive_to_standoff(self, ctx: SkillContext, argument: str, door: PerceivedDoor,
-                           rng: np.random.Generator) -> tuple[float, float, float]:
-        """Drive to the first base pose that reaches the whole swing and that a path leads to."""
-        cfg = self.config
-        geometry = door.geometry(cfg.door_thickness)
-        obstacles = obstacle_rects(ctx.world_model.obstacles(), door.hinge, cfg.obstacle_radius)
-        stats: dict = {}
-        tried = 0
-        for _ in range(cfg.standoff_rounds):
-            found = arc_standoff(geometry, cfg.open_angle, obstacles, rng, stats=stats)
-            if found is None:
-                continue
-            pose = tuple(float(v) for v in found.pose)
-            planner = BasePlanner(ctx.world_model.grid(ctx.robot.proprioception().base_pose),
-                                  config=cfg.navigation.planner)
-            if not planner.valid(*pose):
-                continue
-            tried += 1
-            try:
-                drive_to(ctx, pose, cfg.navigation, [argument])
-            except SkillFailure as failure:
-                if not failure.reason.startswith("unreachable"):
-                    raise
-                continue
-            return pose
-        raise SkillFailure(f"unreachable: no base pose reaches the {argument} door's swing "
-                           f"({tried} drives tried; {stats})")
 
     def _handle_points_left(self, ctx: SkillContext, argument: str, door: PerceivedDoor) -> int:
         """Masked points now within 3 cm of where the handle points were."""
-        xyz, _ = masked_scan(ctx, argument, self.config.scan)
-        near = np.zeros(len(xyz), dtype=bool)
-        for chunk in np.array_split(np.arange(len(xyz)), max(1, len(xyz) // 2000)):
-            d = np.linalg.norm(xyz[chunk, None] - door.handle_points[None], axis=2)
-            near[chunk] = (d < 0.03).any(axis=1)
-        return int(near.sum())
+        return _points_near(masked_scan(ctx, argument, self.config.scan)[0], door.handle_points)
+
+def door_angle(door: DoorGeometry, xyz: np.ndarray, tolerance: float, most: float = 2.0) -> tuple[float, int]:
+    """The door angle (rad, 1 degree steps in [0, most]) whose outer face has the most of the
+    points (N, 3) within ``tolerance`` between 0.2 and 1.5 m up, and that count."""
+    pts = np.asarray(xyz, dtype=float).reshape(-1, 3)
+    pts = pts[(pts[:, 2] > 0.2) & (pts[:, 2] < 1.5), :2]
+    best = (0.0, -1)
+    for theta in np.radians(np.arange(0.0, math.degrees(most) + 1e-9, 1.0)):
+        a, b = door.panel(float(theta))
+        ab = b - a
+        t = np.clip((pts - a) @ ab / (ab @ ab), 0.0, 1.0)
+        count = int((np.linalg.norm(pts - (a + t[:, None] * ab), axis=1) < tolerance).sum())
+        if count > best[1]:
+            best = (float(theta), count)
+    return best
+
+
+@dataclass
+class CloseHingedDoorSkill:
+    """close_object(Y) for a fridge or cabinet this agent opened (see the module docstring)."""
+
+    config: DoorOpenConfig = field(default_factory=DoorOpenConfig)
+    verb: str = "close_object"
+
+    def handles(self, argument: str) -> bool:
+        return argument in HINGED
+
+    def run(self, ctx: SkillContext, argument: str) -> SkillResult:
+        return timed_run(self.verb, argument, ctx, lambda: self._body(ctx, argument))
+
+    def _body(self, ctx: SkillContext, argument: str) -> dict:
+        cfg = self.config
+        door = ctx.state.doors.get(argument)
+        if not isinstance(door, PerceivedDoor):
+            raise SkillFailure(f"no door model of the {argument}: this skill closes doors the agent opened")
+        geometry = door.geometry(cfg.door_thickness)
+        xyz, _ = masked_scan(ctx, argument, cfg.scan)
+        theta0, support = self._angle(geometry, xyz)
+        details: dict = {"door_angle_deg": math.degrees(theta0), "panel_points": support}
+        if theta0 < math.radians(5.0):
+            ctx.state.opened.discard(argument)
+            return {**details, "already_closed": True}
+        line = push_line(geometry, theta0, cfg.push_along * door.width, cfg.push_until * door.width, door.bar[2],
+                         cfg.push_end_out)
+        stow_arm(ctx, holding=ctx.state.held is not None)
+        rng = np.random.default_rng(cfg.seed)
+        obstacles = obstacle_rects(ctx.world_model.obstacles(), door.hinge, cfg.obstacle_radius, geometry, theta0)
+        points = push_keyframe_points(*line)
+        details["standoff"] = list(_drive_to_first(
+            ctx, argument, cfg, lambda: push_standoff(geometry, theta0, line, obstacles, rng),
+            lambda pose: moving_reaches(points, np.repeat(line[2][None], 4, axis=0), pose) is not None,
+            f"no base pose reaches the {argument} door's push"))
+        xyz, cloud = masked_scan(ctx, argument, cfg.scan)
+        theta0, _ = self._angle(geometry, xyz)
+        line = push_line(geometry, theta0, cfg.push_along * door.width, cfg.push_until * door.width, door.bar[2],
+                         cfg.push_end_out)
+        base = ctx.robot.proprioception().base_pose
+        points = push_keyframe_points(*line)
+        positions, quats, grip = level_keyframes(points, np.repeat(line[2][None], 4, axis=0), [True] * 4, base)
+        obstacles_3d = arm_obstacles(cloud, ctx.robot.proprioception().joints, positions[0], base)
+        result = execute_keyframes(ctx.robot, ctx.ik, ctx.arm, positions, quats, grip, base, obstacles_3d,
+                                   cfg.execution)
+        details["keyframes_reached"] = result.reached
+        if not result.success:
+            raise SkillFailure(result.reason, **details)
+        stow_arm(ctx, holding=ctx.state.held is not None)
+        if cfg.verify:
+            back = _points_near(masked_scan(ctx, argument, cfg.scan)[0], door.handle_points)
+            details["handle_points_back"] = back
+            if back < cfg.back_share * len(door.handle_points):
+                raise SkillFailure("blocked: the door did not close (its handle is not back)", **details)
+        ctx.state.opened.discard(argument)
+        return details
+
+    def _angle(self, geometry: DoorGeometry, xyz: np.ndarray) -> tuple[float, int]:
+        theta, support = door_angle(geometry, xyz, self.config.panel_tolerance)
+        return (theta if support >= self.config.min_panel_points else self.config.open_angle), support

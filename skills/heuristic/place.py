@@ -195,3 +195,24 @@ def _obstacles(ctx: SkillContext, scene: np.ndarray, spot: np.ndarray) -> np.nda
             & (sparse[:, 2] > grasp[2] - ctx.state.held_drop - 0.03) & (sparse[:, 2] < grasp[2] + 0.25))
     far = np.linalg.norm(sparse[:, :2] - spot[:2], axis=1) > 0.12
     return sparse[~own & ~held & far]
+
+
+class PlaceInSkill(PlaceOnSkill):
+    """place_in(Y) for a fridge or cabinet the agent opened: the held object goes onto the free
+    flat space of one of Y's inner levels (its shelf or floor), exactly as place_on puts it on a
+    surface. The levels come from Y's mask seen through the open door; a level above
+    ``max_level_height`` (the top of a fridge) is not used. Unlike the learned place_in skills,
+    demonstrated with objects held from above, it sets down objects taken from the side too."""
+
+    verb = "place_in"
+    receptacles = ("fridge", "cabinet")
+
+    def handles(self, argument: str) -> bool:
+        return argument in self.receptacles
+
+    def _run(self, ctx: SkillContext, surface: str) -> dict:
+        if surface not in self.receptacles:
+            raise SkillFailure(f"this skill places into {', '.join(self.receptacles)}, not {surface!r}")
+        if surface not in ctx.state.opened:
+            raise SkillFailure(f"blocked: the {surface} is not open (open_object it first)")
+        return super()._run(ctx, surface)

@@ -196,6 +196,41 @@ def level_keyframes(points: np.ndarray, directions: np.ndarray, closed: list[boo
     return to_base(points, base), np.array(quats), np.array([1.0 if c else 0.0 for c in closed])
 
 
+def push_line(door: DoorGeometry, theta0: float, along: float, until: float, z: float, end_out: float = -0.005
+              ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """`CloseDoor`'s push: from the open door's face (``along`` m from the hinge, 1 cm out) to
+    ``end_out`` m before the closed face (5 mm past it: the expert knows where it is), ``until``
+    m from the hinge, at height z: start, end (world) and the horizontal unit direction."""
+    start = door.face_point(theta0, along, z, 0.01)
+    end = door.face_point(0.0, until, z, end_out)
+    direction = (end - start)[:2] / np.linalg.norm((end - start)[:2])
+    return start, end, direction
+
+
+def push_keyframe_points(start: np.ndarray, end: np.ndarray, direction: np.ndarray) -> np.ndarray:
+    """The push's four keyframe points: 8 cm back along it, contact, shut, 10 cm back."""
+    d3 = np.r_[direction, 0.0]
+    return np.array([start - 0.08 * d3, start, end, end - 0.10 * d3])
+
+
+def push_standoff(door: DoorGeometry, theta0: float, line: tuple[np.ndarray, np.ndarray, np.ndarray],
+                  obstacles: np.ndarray, rng: np.random.Generator, stats: dict | None = None):
+    """A base pose (`moving_standoff`) from which the closed gripper can follow the whole push,
+    the arm pointing near the push or into the closed door; None if none keeps clear."""
+    start, end, direction = line
+    points = np.array([start + t * (end - start) for t in np.linspace(0.0, 1.0, 7)])
+    d3 = np.r_[direction, 0.0]
+    points = np.concatenate([[start - 0.08 * d3], points, [end - 0.10 * d3]])
+    approach = np.repeat(direction[None], len(points), axis=0)
+    angle = math.atan2(direction[1], direction[0])
+    inward = -door.normal(0.0)
+    dirs = [angle + float(rng.uniform(-0.6, 0.6)) for _ in range(8)] + [
+        math.atan2(inward[1], inward[0]) + float(rng.uniform(-0.4, 0.4)) for _ in range(8)]
+    return moving_standoff(table(*HORIZONTAL), points, approach, dirs, obstacles,
+                           [door.panel(door.angle_at(p, theta0)) for p in points], rng, arm0=(0.03, 0.3),
+                           forward_range=(-0.9, 1.2), tries=60, base_clearance=0.02, stats=stats)
+
+
 @dataclass(frozen=True)
 class OpenDoor:
     """Open a hinged door (fridge or cabinet) by its handle.
@@ -301,10 +336,7 @@ class CloseDoor:
 
     @staticmethod
     def _line(door: DoorGeometry, theta0: float, setup: dict) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        start = door.face_point(theta0, setup["along"], setup["z"], 0.01)
-        end = door.face_point(0.0, setup["until"], setup["z"], -0.005)
-        direction = (end - start)[:2] / np.linalg.norm((end - start)[:2])
-        return start, end, direction
+        return push_line(door, theta0, setup["along"], setup["until"], setup["z"])
 
     def setup(self, world: World, rng: np.random.Generator) -> dict:
         close_all(world)
@@ -317,18 +349,7 @@ class CloseDoor:
             info = {"articulation": name, "theta": theta0, "along": float(rng.uniform(0.50, 0.65) * door.width),
                     "until": float(rng.uniform(0.75, 0.90) * door.width),
                     "z": float(door.handle(0.0)[2] + rng.uniform(-0.05, 0.05))}
-            start, end, direction = self._line(door, theta0, info)
-            points = np.array([start + t * (end - start) for t in np.linspace(0.0, 1.0, 7)])
-            d3 = np.r_[direction, 0.0]
-            points = np.concatenate([[start - 0.08 * d3], points, [end - 0.10 * d3]])
-            approach = np.repeat(direction[None], len(points), axis=0)
-            angle = math.atan2(direction[1], direction[0])
-            inward = -door.normal(0.0)
-            dirs = [angle + float(rng.uniform(-0.6, 0.6)) for _ in range(8)] + [
-                math.atan2(inward[1], inward[0]) + float(rng.uniform(-0.4, 0.4)) for _ in range(8)]
-            found = moving_standoff(table(*HORIZONTAL), points, approach, dirs, _obstacles(world),
-                                    [door.panel(door.angle_at(p, theta0)) for p in points], rng, arm0=(0.03, 0.3),
-                                    forward_range=(-0.9, 1.2), tries=60, base_clearance=0.02, stats=stats)
+            found = push_standoff(door, theta0, self._line(door, theta0, info), _obstacles(world), rng, stats)
             if found is not None:
                 world.place_robot(*found.pose)
                 return {**info, "standoff": list(found.pose)}
@@ -339,8 +360,7 @@ class CloseDoor:
         base = world.proprioception().base_pose
         theta0 = world.ground_truth().joint_position(door.name)
         start, end, direction = self._line(door, theta0, setup)
-        d3 = np.r_[direction, 0.0]
-        points = np.array([start - 0.08 * d3, start, end, end - 0.10 * d3])
+        points = push_keyframe_points(start, end, direction)
         reaches = moving_reaches(points, np.repeat(direction[None], 4, axis=0), base)
         if reaches is None:
             raise RuntimeError("the push is out of reach from the standoff")
