@@ -70,12 +70,15 @@ class DoorOpenConfig:
     this near the front's ends are not handle points; min_handle_points: fewer means no handle
     was seen; obstacle_radius: map obstacles within this of the hinge constrain the standoff;
     standoff_rounds: base poses tried in turn when the drive to one cannot be planned;
-    closed_share, back_share, panel_tolerance: see the module docstring; min_panel_points: with fewer on the
-    best panel the door is taken to be where the opening left it (``open_angle``); push_along, push_until: where the
-    closing push starts on the open door and ends on the closed one (shares of the width from the
-    hinge); push_end_out: the push stops this far before the perceived closed face (a door within
-    a couple of degrees of shut counts as closed, and a face estimated 1-2 cm out would otherwise
-    have the gripper push against the carcass); verify: whether to look after the motion.
+    closed_share, back_share, panel_tolerance: see the module docstring; min_panel_points: with
+    fewer on the best panel the door is taken to be where the opening left it (``open_angle``);
+    push_along, push_until: where the closing push starts on the open door and ends on the closed
+    one (shares of the width from the hinge); push_end_out: the push stops this far before the
+    perceived closed face (a door within a couple of degrees of shut counts as closed, and a face
+    estimated 1-2 cm out would otherwise have the gripper push against the carcass); execution:
+    how the opening's keyframes are followed (as the experts', exactly: the hooked bar must stay
+    on its arc); push_execution: the closing push's keyframes may be met within 2 cm and 8 degrees
+    (the door resists the gripper at the end of the push); verify: whether to look after the motion.
     """
 
     open_angle: float = math.radians(74.0)
@@ -99,6 +102,8 @@ class DoorOpenConfig:
     front: FrontConfig = field(default_factory=FrontConfig)
     navigation: NavigationConfig = field(default_factory=NavigationConfig)
     execution: ExecutionConfig = field(default_factory=ExecutionConfig)
+    push_execution: ExecutionConfig = field(default_factory=lambda: ExecutionConfig(
+        keyframe_position_tolerance=0.02, keyframe_angle_tolerance=math.radians(8.0)))
 
     def __post_init__(self) -> None:
         if not 0 < self.open_angle < math.pi:
@@ -345,7 +350,7 @@ class CloseHingedDoorSkill:
         positions, quats, grip = level_keyframes(points, np.repeat(line[2][None], 4, axis=0), [True] * 4, base)
         obstacles_3d = arm_obstacles(cloud, ctx.robot.proprioception().joints, positions[0], base)
         result = execute_keyframes(ctx.robot, ctx.ik, ctx.arm, positions, quats, grip, base, obstacles_3d,
-                                   cfg.execution)
+                                   cfg.push_execution)
         details["keyframes_reached"] = result.reached
         if not result.success:
             raise SkillFailure(result.reason, **details)

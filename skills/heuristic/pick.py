@@ -360,13 +360,14 @@ def side_opening(ctx: SkillContext, grasp: GraspPlan, pre: JointState, target: J
     """The finger opening for a side grasp's straight final move along the arm: wide open if
     that misses what stands beside the object (points more than 2 cm above its bottom, so not
     its support, and more than 1.5 cm outside its width: the detector's eroded mask leaves the
-    object's own rim among the scene points), else opened just enough for it (a bottle 8 cm
-    from a cup), else None."""
+    object's own rim among the scene points), else opened 5 cm, then 3 cm, wider than it (a
+    bottle 8 cm from a cup), else None."""
     outside = np.linalg.norm(obstacles[:, :2] - grasp.position[:2], axis=1) > grasp.width / 2 + 0.015
     beside = obstacles[(obstacles[:, 2] > grasp.bottom + 0.02) & outside]
     # The final move is slow and may end on contact: its spheres need not keep the approach's margin.
     touching = ArmMotion(ctx.arm.robot, replace(ctx.arm.config, clearance=0.0), ctx.arm.kin)
-    for opening in (GRIPPER_OPEN, opening_for(ctx.ik, grasp.width, fully_open=GRIPPER_OPEN)):
+    narrow = (opening_for(ctx.ik, grasp.width, margin, fully_open=GRIPPER_OPEN) for margin in (0.05, 0.03))
+    for opening in (GRIPPER_OPEN, *narrow):
         order = touching.first_clear_order(replace(pre, gripper=opening), replace(target, gripper=opening), beside)
         if order is not None and order[0] == "together":
             return opening

@@ -23,6 +23,7 @@ from skills.base import SkillContext, SkillFailure, SkillResult, timed_run
 from skills.heuristic.common import find_in_view, stow_arm
 from skills.heuristic.grasping import GraspConfig
 from skills.heuristic.pick import PickConfig, pre_grasp, reach_first
+from skills.motion.arm import Payload
 from worlds.control import GRIPPER_CLOSED, GRIPPER_OPEN, RobotCommand
 
 
@@ -32,7 +33,9 @@ class PlaceConfig:
     spot; edge_margin: distance (m) kept from the level's edge; release_height: gap (m) between the
     object's bottom and the surface when the fingers open; reach: preferred distance (m) of the
     spot from the base axle along the arm; max_level_height: highest level (m) used;
-    landing_tolerance: how far (m) above its target the lowering may stop on contact."""
+    landing_tolerance: how far (m) above its target the lowering may stop on contact;
+    held_above: how far (m) an object taken from the side is assumed to stand above the grasp
+    (the skill knows its bottom, not its top) in the approach's collision check."""
 
     cell: float = 0.02
     footprint: float = 0.06
@@ -41,6 +44,7 @@ class PlaceConfig:
     reach: float = 0.55
     max_level_height: float = 1.1
     landing_tolerance: float = 0.06
+    held_above: float = 0.1
 
     def __post_init__(self) -> None:
         if min(self.cell, self.footprint, self.reach) <= 0 or self.edge_margin < 0:
@@ -112,7 +116,10 @@ class PlaceOnSkill:
         spot = spots[k]
         target = replace(reached, gripper=joints.gripper)
         above = pre_grasp(target, PickConfig(grasp=GraspConfig(approach_height=0.1)))
-        approach = ctx.arm.move_to(above, _obstacles(ctx, scene, spot), gripper=GRIPPER_CLOSED)
+        # The held object swings with the gripper: a column from its bottom to (taken from the
+        # side) ``held_above`` over the grasp, so that it does not strike a shelf's edge or a wall.
+        payload = Payload(ctx.state.held_drop, self.config.held_above if side else 0.0)
+        approach = ctx.arm.move_to(above, _obstacles(ctx, scene, spot), gripper=GRIPPER_CLOSED, payload=payload)
         if not approach.success:
             raise SkillFailure(f"unreachable: {approach.reason}")
         if not ctx.arm.move_to(target, None, gripper=GRIPPER_CLOSED).success:

@@ -62,6 +62,24 @@ class ArmMotionConfig:
 
 
 @dataclass(frozen=True)
+class Payload:
+    """A held object as the collision check sees it: a vertical column of spheres of ``radius``
+    (m) through the grasp centre, from ``below`` m under it to ``above`` m over it."""
+
+    below: float
+    above: float
+    radius: float = 0.035
+
+    def __post_init__(self) -> None:
+        if self.below < 0 or self.above < 0 or self.radius <= 0:
+            raise ValueError(f"payload extents must be >= 0 and its radius > 0, got {self}")
+
+    def centres(self, grasp_centre: np.ndarray) -> np.ndarray:
+        n = max(2, int(math.ceil((self.below + self.above) / self.radius)) + 1)
+        return grasp_centre + np.outer(np.linspace(-self.below, self.above, n), [0.0, 0.0, 1.0])
+
+
+@dataclass(frozen=True)
 class MotionResult:
     success: bool
     reason: str
@@ -86,9 +104,10 @@ class ArmMotion:
         self.kin = kinematics or StretchKinematics()
         self.limits = limits or ControlLimits()
 
-    def spheres(self, state: JointState) -> tuple[np.ndarray, np.ndarray]:
+    def spheres(self, state: JointState, payload: Payload | None = None) -> tuple[np.ndarray, np.ndarray]:
         """Centres (n, 3) and radii (n,) of the arm's bounding spheres in the odometry frame:
-        the gripper and wrist, and the telescoping tube from the lift to the arm's tip."""
+        the gripper and wrist, the telescoping tube from the lift to the arm's tip, and the held
+        ``payload`` if any."""
         names = tuple(dict.fromkeys([f for f, _, _ in _SPHERES] + list(_TUBE)))
         frames = self.kin.frame_poses(state, names)
         centres = [frames[f][:3, :3] @ np.array(o) + frames[f][:3, 3] for f, o, _ in _SPHERES]
@@ -97,6 +116,10 @@ class ArmMotion:
         n = max(2, int(np.linalg.norm(b - a) / _TUBE_SPACING) + 1)
         centres += [a + t * (b - a) for t in np.linspace(0.0, 1.0, n)]
         radii += [_TUBE_RADIUS] * n
+        if payload is not None:
+            held = payload.centres(centres[0])
+            centres += list(held)
+            radii += [payload.radius] * len(held)
         return np.array(centres), np.array(radii)
 
     def _orders(self, start: JointState, goal: JointState) -> dict[str, list[np.ndarray]]:
@@ -129,25 +152,27 @@ class ArmMotion:
             out.extend(p + t * (q - p) for t in np.linspace(0.0, 1.0, n))
         return out
 
-    def first_clear_order(self, start: JointState, goal: JointState,
-                          obstacles: np.ndarray | None) -> tuple[str, list[np.ndarray]] | None:
-        """The first motion order whose samples all keep clear of ``obstacles`` (odometry-frame points)."""
+    def first_clear_order(self, start: JointState, goal: JointState, obstacles: np.ndarray | None,
+                          payload: Payload | None = None) -> tuple[str, list[np.ndarray]] | None:
+        """The first motion order whose samples all keep the arm (and ``payload``) clear of
+        ``obstacles`` (odometry-frame points)."""
         tree = cKDTree(obstacles) if obstacles is not None and len(obstacles) else None
         for name, corners in self._orders(start, goal).items():
-            if tree is None or all(self._clear(_with(start, s), tree) for s in self._samples(corners)):
+            if tree is None or all(self._clear(_with(start, s), tree, payload) for s in self._samples(corners)):
                 return name, corners
         return None
 
-    def _clear(self, state: JointState, tree: cKDTree) -> bool:
-        centres, radii = self.spheres(state)
+    def _clear(self, state: JointState, tree: cKDTree, payload: Payload | None = None) -> bool:
+        centres, radii = self.spheres(state, payload)
         dist, _ = tree.query(centres)
         return bool(np.all(dist > radii + self.config.clearance))
 
-    def move_to(self, goal: JointState, obstacles: np.ndarray | None = None, gripper: float | None = None
-                ) -> MotionResult:
-        """Move lift, arm and wrist to ``goal`` along a collision-free order (base does not move)."""
+    def move_to(self, goal: JointState, obstacles: np.ndarray | None = None, gripper: float | None = None,
+                payload: Payload | None = None) -> MotionResult:
+        """Move lift, arm and wrist to ``goal`` along a collision-free order (base does not move),
+        the held ``payload`` included in the check."""
         start = self.robot.proprioception().joints
-        choice = self.first_clear_order(start, goal, obstacles)
+        choice = self.first_clear_order(start, goal, obstacles, payload)
         if choice is None:
             return MotionResult(False, "no collision-free arm motion to the target")
         name, corners = choice
