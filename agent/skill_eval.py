@@ -14,6 +14,11 @@ Episodes, per skill (X is drawn from the seed among the apartment's task objects
                    Success: X on Y (so it covers driving there with X as well as placing).
   take_from_human: in apartments where the person holds an object X, from a standoff near
                    the person, goto(X) then take_from_human(X). Success: X held.
+  open_object:     Y a fridge or cabinet (drawn from the seed among those the apartment has),
+                   from about 1.2 m from it, goto(Y) then open_object(Y) (the heuristic door
+                   skill). Success: the door open at least half its travel.
+  close_object:    as open_object, then close_object(Y); judged only when the opening
+                   succeeded. Success: the door closed (within 10% of its travel).
 """
 
 from __future__ import annotations
@@ -29,6 +34,7 @@ import numpy as np
 from perception.detector import DetectorConfig, NoiseModel
 from skills.base import SkillContext, SkillResult
 from skills.context import context_for
+from skills.heuristic.doors import CloseHingedDoorSkill, OpenHingedDoorSkill
 from skills.heuristic.goto import GotoSkill
 from skills.heuristic.pick import PickUpSkill, TakeFromHumanSkill
 from skills.heuristic.place import PlaceOnSkill
@@ -38,7 +44,9 @@ from worlds import success as S
 from worlds.apartment.generator import GRID_CELL, furniture_occupancy
 from worlds.world import PhysicsFault, World, make
 
-SKILLS = ("goto", "pick_up", "place_on", "take_from_human")
+SKILLS = ("goto", "pick_up", "place_on", "take_from_human", "open_object", "close_object")
+DOOR_SKILLS = ("open_object", "close_object")
+HINGED = ("fridge", "cabinet")
 PICKABLE = ("bottle", "cup", "mug", "apple", "sponge", "lemon", "bowl", "cup of candies")
 PLACE_SURFACES = ("table", "kitchen counter", "coffee table", "desk")
 
@@ -96,10 +104,16 @@ def _ground_truth_grid(world: World) -> GridMap:
 
 
 def _start_near(world: World, obj: str, rng: np.random.Generator) -> bool:
-    """Set up: put the robot (stowed) about 1.2 m from X, on free floor, facing a random way."""
+    """Set up: put the robot (stowed) about 1.2 m from X (an object, or a piece of furniture by
+    category), on free floor, facing a random way."""
     # A generous margin: the episode tests the skill, not squeezing out of a corner.
     planner = BasePlanner(_ground_truth_grid(world), config=PlannerConfig(margin=0.2))
-    p = world.ground_truth().object_position(obj)
+    truth = world.ground_truth()
+    if obj in truth.index.objects:
+        p = truth.object_position(obj)
+    else:
+        piece = next(f for f in world.apartment.furniture if f.category == obj)
+        p = (piece.pose.x, piece.pose.y)
     start = world.joint_state().base
     choice = choose_standoff(planner, (float(p[0]), float(p[1])), start, StandoffConfig(distance=1.2))
     if choice is None:
@@ -133,7 +147,12 @@ def run_episode(config: SkillEvalConfig, seed: int) -> EpisodeRecord:
             world.step(duration=1.0)
             rng = np.random.default_rng(world_seed)
             truth = world.ground_truth()
-            if config.skill == "take_from_human":
+            if config.skill in DOOR_SKILLS:
+                doors = sorted({a.category for a in truth.index.articulations.values()} & set(HINGED))
+                if not doors:
+                    continue
+                target = str(rng.choice(doors))
+            elif config.skill == "take_from_human":
                 held = [o for o in truth.object_names(role="target") if S.object_in_hand(truth, o)]
                 if not held:
                     continue
@@ -156,6 +175,8 @@ def _run_skill(config: SkillEvalConfig, seed: int, target: str, world: World, ct
                rng: np.random.Generator) -> EpisodeRecord:
     truth = world.ground_truth()
     goto = GotoSkill().run(ctx, target)
+    if config.skill in DOOR_SKILLS:
+        return _run_door(config, seed, target, world, ctx, goto)
     if config.skill == "goto":
         return _record(config, seed, target, world, goto, goto.success and within_reach(world, target)
                        and world.collision_steps == 0)
@@ -180,6 +201,27 @@ def _run_skill(config: SkillEvalConfig, seed: int, target: str, world: World, ct
     world.step(duration=1.0)
     return _record(config, seed, f"{target} -> {surface}", world, result,
                    S.object_on_surface(truth, target, surface))
+
+
+def _run_door(config: SkillEvalConfig, seed: int, target: str, world: World, ctx: SkillContext,
+              goto: SkillResult) -> EpisodeRecord:
+    """open_object / close_object episodes after goto(Y) (module docstring)."""
+    truth = world.ground_truth()
+    door = next(a.name for a in truth.index.articulations.values() if a.category == target)
+    if not goto.success:
+        return _record(config, seed, target, world, goto, False, valid=config.skill == "open_object",
+                       reason=f"goto failed: {goto.reason}")
+    opened = OpenHingedDoorSkill().run(ctx, target)
+    world.step(duration=1.0)
+    is_open = S.articulation_open(truth, door, 0.5)
+    if config.skill == "open_object":
+        return _record(config, seed, target, world, opened, is_open)
+    if not (opened.success and is_open):
+        return _record(config, seed, target, world, opened, False, valid=False,
+                       reason=f"open failed: {opened.reason or 'the door is not open'}")
+    closed = CloseHingedDoorSkill().run(ctx, target)
+    world.step(duration=1.0)
+    return _record(config, seed, target, world, closed, S.articulation_closed(truth, door))
 
 
 def wilson_interval(successes: int, n: int, z: float = 1.96) -> tuple[float, float]:
