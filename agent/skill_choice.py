@@ -115,25 +115,27 @@ def build_registry(choice: SkillChoice) -> SkillRegistry:
 
         policy = SlapPolicy(folder)
 
-    def implementation(verb: str, impl: str):
-        if impl == "heuristic":
-            if verb in heuristic.verbs:
-                return heuristic.get(verb)
-            if verb in by_argument:
-                return by_argument[verb]
-            raise ValueError(f"there is no heuristic skill for {verb}; heuristic verbs: {', '.join(heuristic.verbs)}")
-        if policy is not None:
-            from skills.slap.skill import VERB_PREFIX, SlapSkill
+    def learned(verb: str):
+        if policy is None:
+            return None
+        from skills.slap.skill import VERB_PREFIX, SlapSkill
 
-            if verb in VERB_PREFIX and any(name.startswith(VERB_PREFIX[verb] + "_") for name in policy.skills):
-                return SlapSkill(verb, policy)
+        if verb in VERB_PREFIX and any(name.startswith(VERB_PREFIX[verb] + "_") for name in policy.skills):
+            return SlapSkill(verb, policy)
         return None
+
+    def for_verb(verb: str, impl: str):
+        if impl == "slap":
+            return learned(verb)
+        if verb not in heuristic.verbs:
+            raise ValueError(f"there is no heuristic skill for {verb}; heuristic verbs: {', '.join(heuristic.verbs)}")
+        return heuristic.get(verb)
 
     registry = SkillRegistry()
     for verb, impl in resolved.items():
-        whole = implementation(verb, impl) if impl == "slap" or verb in heuristic.verbs else None
-        routes = {arg: skill for (v, arg), how in calls.items()
-                  if v == verb and how != impl and (skill := implementation(verb, how)) is not None}
+        whole = for_verb(verb, impl)
+        routes = {arg: skill for (v, arg), how in calls.items() if v == verb and how != impl
+                  and (skill := by_argument.get(verb) if how == "heuristic" else learned(verb)) is not None}
         if routes:
             registry.register(RoutedSkill(verb, routes, whole))
         elif whole is not None:

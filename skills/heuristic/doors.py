@@ -61,7 +61,7 @@ HINGED = ("fridge", "cabinet")
 
 
 @dataclass(frozen=True)
-class DoorOpenConfig:
+class DoorConfig:
     """Settings (lengths in m, angles in rad).
 
     open_angle: how far the door is swung (the success check asks for half its travel, ~57 deg
@@ -136,11 +136,11 @@ class PerceivedDoor:
                             self.width, thickness, (0.0, math.pi / 2))
 
 
-def perceive_door(xyz: np.ndarray, grid: GridMap, viewpoint, config: DoorOpenConfig | None = None
+def perceive_door(xyz: np.ndarray, grid: GridMap, viewpoint, config: DoorConfig | None = None
                   ) -> PerceivedDoor:
     """The door of the receptacle whose masked points (N, 3, odometry) are ``xyz``, seen from
     ``viewpoint`` (x, y); raises ValueError when no front with a handle is in view."""
-    config = config or DoorOpenConfig()
+    config = config or DoorConfig()
     front = receptacle_front(xyz, grid, viewpoint, config.front)
     if front is None:
         raise ValueError("no side in view has a handle and free floor")
@@ -202,7 +202,7 @@ def _free_near(planner: BasePlanner, pose: tuple[float, float, float], reaches,
     return None
 
 
-def _drive_to_first(ctx: SkillContext, argument: str, config: DoorOpenConfig, propose, reaches, failure: str
+def _drive_to_first(ctx: SkillContext, argument: str, config: DoorConfig, propose, reaches, failure: str
                     ) -> tuple[float, float, float]:
     """Drive to the first proposed base pose (``propose()``: a `MovingStandoff` or None), or a
     free pose next to it (`_free_near`), that a path leads to, over ``config.standoff_rounds``
@@ -228,18 +228,62 @@ def _drive_to_first(ctx: SkillContext, argument: str, config: DoorOpenConfig, pr
     raise SkillFailure(f"unreachable: {failure} ({tried} drives tried)")
 
 
-@dataclass
-class OpenHingedDoorSkill:
-    """open_object(Y) for a fridge or cabinet from perception (see the module docstring)."""
+def _handle_points_seen(ctx: SkillContext, argument: str, door: PerceivedDoor, config: DoorConfig) -> int:
+    """A new masked scan's points within 3 cm of where the handle points were when it was closed."""
+    return _points_near(masked_scan(ctx, argument, config.scan)[0], door.handle_points)
 
-    config: DoorOpenConfig = field(default_factory=DoorOpenConfig)
-    verb: str = "open_object"
+
+def _execute(ctx: SkillContext, cloud, keyframes: tuple[np.ndarray, np.ndarray, np.ndarray],
+             base: tuple[float, float, float], execution: ExecutionConfig, details: dict) -> None:
+    """Run keyframes (base frame at ``base``), the first motion checked against the scan
+    ``cloud``; stow the arm after; raise SkillFailure (with ``details``) when they fail."""
+    positions, quats, grip = keyframes
+    obstacles = arm_obstacles(cloud, ctx.robot.proprioception().joints, positions[0], base)
+    result = execute_keyframes(ctx.robot, ctx.ik, ctx.arm, positions, quats, grip, base, obstacles, execution)
+    details["keyframes_reached"] = result.reached
+    if not result.success:
+        raise SkillFailure(result.reason, **details)
+    stow_arm(ctx, holding=ctx.state.held is not None)
+
+
+def door_angle(door: DoorGeometry, xyz: np.ndarray, tolerance: float, most: float = 2.0) -> tuple[float, int]:
+    """The door angle (rad, 1 degree steps in [0, most]) whose outer face has the most of the
+    points (N, 3) within ``tolerance`` between 0.2 and 1.5 m up, and that count."""
+    pts = np.asarray(xyz, dtype=float).reshape(-1, 3)
+    pts = pts[(pts[:, 2] > 0.2) & (pts[:, 2] < 1.5), :2]
+    best = (0.0, -1)
+    for theta in np.radians(np.arange(0.0, math.degrees(most) + 1e-9, 1.0)):
+        a, b = door.panel(float(theta))
+        ab = b - a
+        t = np.clip((pts - a) @ ab / (ab @ ab), 0.0, 1.0)
+        count = int((np.linalg.norm(pts - (a + t[:, None] * ab), axis=1) < tolerance).sum())
+        if count > best[1]:
+            best = (float(theta), count)
+    return best
+
+
+@dataclass
+class _HingedDoorSkill:
+    """What the door skills share: their settings, the arguments they serve, timing."""
+
+    config: DoorConfig = field(default_factory=DoorConfig)
+    verb: str = ""
 
     def handles(self, argument: str) -> bool:
         return argument in HINGED
 
     def run(self, ctx: SkillContext, argument: str) -> SkillResult:
         return timed_run(self.verb, argument, ctx, lambda: self._body(ctx, argument))
+
+    def _body(self, ctx: SkillContext, argument: str) -> dict:
+        raise NotImplementedError
+
+
+@dataclass
+class OpenHingedDoorSkill(_HingedDoorSkill):
+    """open_object(Y) for a fridge or cabinet from perception (see the module docstring)."""
+
+    verb: str = "open_object"
 
     def _door(self, ctx: SkillContext, argument: str) -> tuple[PerceivedDoor, object]:
         xyz, cloud = masked_scan(ctx, argument, self.config.scan)
@@ -265,59 +309,26 @@ class OpenHingedDoorSkill:
         standoff = _drive_to_first(ctx, argument, cfg, lambda: arc_standoff(geometry, cfg.open_angle, obstacles, rng),
                                    lambda pose: moving_reaches(path[:5], directions[:5], pose) is not None,
                                    f"no base pose reaches the {argument} door's swing")
+        # From close by, the handle is measured again and the keyframes come from where the base stopped.
         door, cloud = self._door(ctx, argument)
         base = ctx.robot.proprioception().base_pose
-        positions, quats, grip = level_keyframes(*open_path(door.geometry(cfg.door_thickness), cfg.open_angle),
-                                                 base)
-        joints = ctx.robot.proprioception().joints
-        obstacles = arm_obstacles(cloud, joints, positions[0], base)
-        result = execute_keyframes(ctx.robot, ctx.ik, ctx.arm, positions, quats, grip, base, obstacles, cfg.execution)
-        details = {"standoff": list(standoff), "bar": door.bar.tolist(), "hinge": door.hinge.tolist(),
-                   "keyframes_reached": result.reached}
-        if not result.success:
-            raise SkillFailure(result.reason, **details)
-        stow_arm(ctx)
+        details = {"standoff": list(standoff), "bar": door.bar.tolist(), "hinge": door.hinge.tolist()}
+        _execute(ctx, cloud, level_keyframes(*open_path(door.geometry(cfg.door_thickness), cfg.open_angle), base),
+                 base, cfg.execution, details)
         if cfg.verify:
-            remaining = self._handle_points_left(ctx, argument, door)
-            details["handle_points_left"] = remaining
-            if remaining > cfg.closed_share * len(door.handle_points):
+            details["handle_points_left"] = left = _handle_points_seen(ctx, argument, door, cfg)
+            if left > cfg.closed_share * len(door.handle_points):
                 raise SkillFailure("blocked: the door did not open (its handle is still where it was)", **details)
         ctx.state.opened.add(argument)
         ctx.state.doors[argument] = door
         return details
 
-    def _handle_points_left(self, ctx: SkillContext, argument: str, door: PerceivedDoor) -> int:
-        """Masked points now within 3 cm of where the handle points were."""
-        return _points_near(masked_scan(ctx, argument, self.config.scan)[0], door.handle_points)
-
-def door_angle(door: DoorGeometry, xyz: np.ndarray, tolerance: float, most: float = 2.0) -> tuple[float, int]:
-    """The door angle (rad, 1 degree steps in [0, most]) whose outer face has the most of the
-    points (N, 3) within ``tolerance`` between 0.2 and 1.5 m up, and that count."""
-    pts = np.asarray(xyz, dtype=float).reshape(-1, 3)
-    pts = pts[(pts[:, 2] > 0.2) & (pts[:, 2] < 1.5), :2]
-    best = (0.0, -1)
-    for theta in np.radians(np.arange(0.0, math.degrees(most) + 1e-9, 1.0)):
-        a, b = door.panel(float(theta))
-        ab = b - a
-        t = np.clip((pts - a) @ ab / (ab @ ab), 0.0, 1.0)
-        count = int((np.linalg.norm(pts - (a + t[:, None] * ab), axis=1) < tolerance).sum())
-        if count > best[1]:
-            best = (float(theta), count)
-    return best
-
 
 @dataclass
-class CloseHingedDoorSkill:
+class CloseHingedDoorSkill(_HingedDoorSkill):
     """close_object(Y) for a fridge or cabinet this agent opened (see the module docstring)."""
 
-    config: DoorOpenConfig = field(default_factory=DoorOpenConfig)
     verb: str = "close_object"
-
-    def handles(self, argument: str) -> bool:
-        return argument in HINGED
-
-    def run(self, ctx: SkillContext, argument: str) -> SkillResult:
-        return timed_run(self.verb, argument, ctx, lambda: self._body(ctx, argument))
 
     def _body(self, ctx: SkillContext, argument: str) -> dict:
         cfg = self.config
@@ -325,44 +336,41 @@ class CloseHingedDoorSkill:
         if not isinstance(door, PerceivedDoor):
             raise SkillFailure(f"no door model of the {argument}: this skill closes doors the agent opened")
         geometry = door.geometry(cfg.door_thickness)
-        xyz, _ = masked_scan(ctx, argument, cfg.scan)
-        theta0, support = self._angle(geometry, xyz)
+        theta0, support = self._angle(geometry, masked_scan(ctx, argument, cfg.scan)[0])
         details: dict = {"door_angle_deg": math.degrees(theta0), "panel_points": support}
         if theta0 < math.radians(5.0):
             ctx.state.opened.discard(argument)
             return {**details, "already_closed": True}
-        line = push_line(geometry, theta0, cfg.push_along * door.width, cfg.push_until * door.width, door.bar[2],
-                         cfg.push_end_out)
+        line, points = self._push(door, geometry, theta0)
         stow_arm(ctx, holding=ctx.state.held is not None)
         rng = np.random.default_rng(cfg.seed)
         obstacles = obstacle_rects(ctx.world_model.obstacles(), door.hinge, cfg.obstacle_radius, geometry, theta0)
-        points = push_keyframe_points(*line)
+        directions = np.repeat(line[2][None], len(points), axis=0)
         details["standoff"] = list(_drive_to_first(
             ctx, argument, cfg, lambda: push_standoff(geometry, theta0, line, obstacles, rng),
-            lambda pose: moving_reaches(points, np.repeat(line[2][None], 4, axis=0), pose) is not None,
+            lambda pose: moving_reaches(points, directions, pose) is not None,
             f"no base pose reaches the {argument} door's push"))
         xyz, cloud = masked_scan(ctx, argument, cfg.scan)
         theta0, _ = self._angle(geometry, xyz)
-        line = push_line(geometry, theta0, cfg.push_along * door.width, cfg.push_until * door.width, door.bar[2],
-                         cfg.push_end_out)
+        line, points = self._push(door, geometry, theta0)
         base = ctx.robot.proprioception().base_pose
-        points = push_keyframe_points(*line)
-        positions, quats, grip = level_keyframes(points, np.repeat(line[2][None], 4, axis=0), [True] * 4, base)
-        obstacles_3d = arm_obstacles(cloud, ctx.robot.proprioception().joints, positions[0], base)
-        result = execute_keyframes(ctx.robot, ctx.ik, ctx.arm, positions, quats, grip, base, obstacles_3d,
-                                   cfg.push_execution)
-        details["keyframes_reached"] = result.reached
-        if not result.success:
-            raise SkillFailure(result.reason, **details)
-        stow_arm(ctx, holding=ctx.state.held is not None)
+        _execute(ctx, cloud, level_keyframes(points, directions, [True] * len(points), base), base,
+                 cfg.push_execution, details)
         if cfg.verify:
-            back = _points_near(masked_scan(ctx, argument, cfg.scan)[0], door.handle_points)
-            details["handle_points_back"] = back
+            details["handle_points_back"] = back = _handle_points_seen(ctx, argument, door, cfg)
             if back < cfg.back_share * len(door.handle_points):
                 raise SkillFailure("blocked: the door did not close (its handle is not back)", **details)
         ctx.state.opened.discard(argument)
         return details
 
     def _angle(self, geometry: DoorGeometry, xyz: np.ndarray) -> tuple[float, int]:
+        """The door's angle from masked points (the opening's angle when too little of it shows)."""
         theta, support = door_angle(geometry, xyz, self.config.panel_tolerance)
         return (theta if support >= self.config.min_panel_points else self.config.open_angle), support
+
+    def _push(self, door: PerceivedDoor, geometry: DoorGeometry, theta0: float):
+        """The push line (start, end, direction) from door angle ``theta0`` and its keyframe points."""
+        cfg = self.config
+        line = push_line(geometry, theta0, cfg.push_along * door.width, cfg.push_until * door.width, door.bar[2],
+                         cfg.push_end_out)
+        return line, push_keyframe_points(*line)
