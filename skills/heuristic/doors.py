@@ -66,8 +66,8 @@ class DoorConfig:
 
     open_angle: how far the door is swung (the success check asks for half its travel, ~57 deg
     on a fridge); door_thickness, bar_radius: assumed (not visible from the front);
-    handle_offset: how far proud of the front a point counts as the handle; edge_margin: points
-    this near the front's ends are not handle points; min_handle_points: fewer means no handle
+    edge_margin: points this near the front's ends are not handle points (how far proud of the
+    front a point must stand is the front finder's ``front.handle_offset``); min_handle_points: fewer means no handle
     was seen; obstacle_radius: map obstacles within this of the hinge constrain the standoff;
     standoff_rounds: base poses tried in turn when the drive to one cannot be planned;
     closed_share, back_share, panel_tolerance: see the module docstring; min_panel_points: with
@@ -84,7 +84,6 @@ class DoorConfig:
     open_angle: float = math.radians(74.0)
     door_thickness: float = 0.02
     bar_radius: float = 0.01
-    handle_offset: tuple[float, float] = (0.025, 0.08)
     edge_margin: float = 0.03
     min_handle_points: int = 10
     obstacle_radius: float = 3.0
@@ -108,8 +107,6 @@ class DoorConfig:
     def __post_init__(self) -> None:
         if not 0 < self.open_angle < math.pi:
             raise ValueError(f"open_angle must be in (0, pi), got {self.open_angle}")
-        if not 0 < self.handle_offset[0] < self.handle_offset[1]:
-            raise ValueError(f"handle_offset must be 0 < near < far, got {self.handle_offset}")
         if self.standoff_rounds < 1:
             raise ValueError(f"standoff_rounds must be >= 1, got {self.standoff_rounds}")
 
@@ -148,7 +145,8 @@ def perceive_door(xyz: np.ndarray, grid: GridMap, viewpoint, config: DoorConfig 
     tangent = np.array([-normal[1], normal[0]])
     pts = np.asarray(xyz, dtype=float).reshape(-1, 3)
     s, t = (pts[:, :2] - centre) @ normal, (pts[:, :2] - centre) @ tangent
-    proud = (s > config.handle_offset[0]) & (s < config.handle_offset[1])
+    near, far = config.front.handle_offset
+    proud = (s > near) & (s < far)
     handle = proud & (np.abs(t) < front.width / 2 - config.edge_margin)
     if handle.sum() < config.min_handle_points:
         raise ValueError(f"only {int(handle.sum())} handle points on the front (need {config.min_handle_points})")
@@ -295,7 +293,7 @@ class OpenHingedDoorSkill(_HingedDoorSkill):
         return door, cloud
 
     def _body(self, ctx: SkillContext, argument: str) -> dict:
-        if argument not in HINGED:
+        if not self.handles(argument):
             raise SkillFailure(f"this skill opens hinged doors ({', '.join(HINGED)}), not {argument!r}")
         if ctx.state.held is not None:
             raise SkillFailure(f"the gripper holds the {ctx.state.held}: opening a door needs it empty")
