@@ -9,7 +9,9 @@ Occupancy: 5 cm cells in the odometry frame. In each frame, a cell with enough p
 between ``obstacle_min_height`` and ``obstacle_max_height`` (the robot's height) is evidence of
 an obstacle; a cell where the floor is seen (and no obstacle) is evidence of free space.
 Evidence accumulates as log-odds, so a door that swings open is cleared after being seen
-open a few times. Points on the robot itself (its base footprint and the arm, located by
+open a few times. Each cell also keeps the highest obstacle point seen in it (``top``), so a
+planner can tell furniture a carried object would pass over from furniture it would strike.
+Points on the robot itself (its base footprint and the arm, located by
 forward kinematics) are ignored, and the cells under the base are free: the robot stands there.
 Free space is only what was seen as floor; rays are not traced through it.
 
@@ -107,6 +109,7 @@ class OccupancyMap:
         self.config = config or OccupancyConfig()
         self.log_odds = np.zeros(self.config.shape, dtype=np.float32)
         self.explored = np.zeros(self.config.shape, dtype=bool)
+        self.top = np.full(self.config.shape, -np.inf, dtype=np.float32)
         self.frames = 0
 
     @cached_property
@@ -120,6 +123,10 @@ class OccupancyMap:
     @property
     def free(self) -> np.ndarray:
         return self.explored & (self.log_odds <= 0.0)
+
+    def occupied_above(self, height: float) -> np.ndarray:
+        """Occupied cells where an obstacle was seen at or above ``height`` (m)."""
+        return self.occupied & (self.top >= height)
 
     def cells(self, xy: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Cell indices (ix, iy) of (N, 2) odometry positions, and which fall inside the map."""
@@ -169,6 +176,8 @@ class OccupancyMap:
         seen_free |= footprint
         hits &= ~footprint
         self.log_odds[hits] += cfg.hit_log_odds
+        ix, iy, inside = self.cells(xyz[obstacle, :2])
+        np.maximum.at(self.top, (ix[inside], iy[inside]), z[obstacle][inside].astype(np.float32))
         self.log_odds[seen_free] -= cfg.free_log_odds
         np.clip(self.log_odds, -cfg.clamp, cfg.clamp, out=self.log_odds)
         self.explored |= hits | seen_free

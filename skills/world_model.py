@@ -42,7 +42,7 @@ class WorldModel:
         return detections
 
     def grid(self, base_pose: tuple[float, float, float] | None = None, margin_cells: int = 10,
-             blind_radius: float = 0.55) -> GridMap:
+             blind_radius: float = 0.55, above: float | None = None) -> GridMap:
         """Occupancy for planning, cropped to the explored area (plus a margin).
 
         Observed obstacles and unexplored cells both block: the robot drives only where it
@@ -64,7 +64,8 @@ class WorldModel:
         else:
             i0, j0 = np.maximum(seen.min(axis=0) - margin_cells, 0)
             i1, j1 = np.minimum(seen.max(axis=0) + margin_cells + 1, (nx, ny))
-        blocked = (occ.occupied | unknown)[i0:i1, j0:j1].copy()
+        occupied = occ.occupied if above is None else occ.occupied_above(above)
+        blocked = (occupied | unknown)[i0:i1, j0:j1].copy()
         origin = (cfg.bounds[0] + i0 * cfg.cell_size, cfg.bounds[1] + j0 * cfg.cell_size)
         return GridMap(blocked, origin, cfg.cell_size)
 

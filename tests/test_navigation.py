@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from helpers import ground_truth_grid
 
-from skills.motion.base_planner import BasePlanner, GridMap, PlannerConfig
+from skills.motion.base_planner import BasePlanner, Footprint, GridMap, PlannerConfig
 from skills.motion.follower import PathFollower
 from worlds import make
 
@@ -61,3 +61,38 @@ def test_robot_drives_a_planned_path_across_the_apartment_without_touching_anyth
         assert math.hypot(x - gx, y - gy) < 0.06
         assert abs((yaw - goal[2] + math.pi) % (2 * math.pi) - math.pi) < math.radians(5)
         assert world.collision_steps == 0
+
+
+def fridge_and_table():
+    """A 4 x 4 m room with a fridge (tall) at x 2.0-2.6, y 1.0-1.6 and a table (low) at x 2.0-2.6,
+    y 2.6-3.2: the base's map blocks both, a payload carried above the table blocks only the fridge."""
+    room = np.zeros((80, 80), dtype=bool)
+    room[0, :] = room[-1, :] = room[:, 0] = room[:, -1] = True
+    tall = room.copy()
+    tall[40:52, 20:32] = True
+    base = tall.copy()
+    base[40:52, 52:64] = True
+    return GridMap(base, (0.0, 0.0), 0.05), GridMap(tall, (0.0, 0.0), 0.05)
+
+
+def test_a_carried_object_is_kept_off_tall_furniture_and_passes_over_low():
+    base, tall = fridge_and_table()
+    # Facing +y, the arm side (-y of the base) is +x: the payload 0.45 m out lies at x + 0.45.
+    carrying = BasePlanner(base, Footprint(payload=(-0.1, -0.45, 0.05)), payload_grid=tall)
+    empty = BasePlanner(base)
+    beside_fridge = (1.5, 1.3, math.pi / 2)  # payload disc at (1.95, 1.2), r 0.05: touches x = 2.0
+    beside_table = (1.5, 2.9, math.pi / 2)
+    assert empty.valid(*beside_fridge) and empty.valid(*beside_table), "the base alone keeps 0.33 m"
+    assert not carrying.valid(*beside_fridge)
+    assert carrying.valid(*beside_table), "the payload is carried above the table"
+    back = (1.2, 1.3, math.pi / 2)  # payload at (1.65, 1.2): 0.30 m from the fridge
+    assert carrying.valid(*back)
+    assert carrying.segment_problem(back, (1.2, 1.3, 0.0)) is None, "turning away swings it off the fridge"
+    # Moving 0.3 m toward the fridge and turning the arm side back to it brings the payload in.
+    assert "(1.50, 1.30) would collide" in carrying.segment_problem(back, beside_fridge)
+    assert empty.segment_problem(back, beside_fridge) is None
+
+
+def test_a_payload_needs_a_positive_radius():
+    with pytest.raises(ValueError, match="radius"):
+        Footprint(payload=(0.0, -0.4, 0.0))

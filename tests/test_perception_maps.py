@@ -46,6 +46,24 @@ def test_occupancy_marks_seen_floor_free_and_furniture_occupied(apartment):
     assert grid.explored.sum() == (grid.free | grid.occupied).sum()
 
 
+def test_occupancy_keeps_the_highest_obstacle_point_of_each_cell(apartment):
+    obs = apartment.observe()
+    grid = OccupancyMap()
+    grid.update_observation(obs)
+    image = obs.head
+    furniture = deproject(image, mask=np.isin(image.segmentation, seg_ids(apartment, kinds=("furniture",))),
+                          max_range=3.5)
+    furniture = furniture.select((furniture.xyz[:, 2] > 0.1) & (furniture.xyz[:, 2] < 1.5))
+    tops = grid.value_at(grid.top, furniture.xyz[:, :2])
+    assert np.all(tops >= furniture.xyz[:, 2] - 1e-4), "a cell's top is the highest point seen in it"
+    cfg = grid.config
+    occupied_tops = grid.top[grid.occupied]
+    assert np.all((occupied_tops >= cfg.obstacle_min_height) & (occupied_tops <= cfg.obstacle_max_height))
+    high, low = grid.occupied_above(1.0), grid.occupied_above(0.3)
+    assert not np.any(high & ~low) and not np.any(low & ~grid.occupied)
+    assert 0 < high.sum() < low.sum()
+
+
 def test_explored_area_grows_as_the_head_looks_around():
     w = make(seed=2, render_gripper_camera=False)
     try:

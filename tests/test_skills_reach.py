@@ -8,11 +8,12 @@ import pytest
 
 from perception.detector import DetectorConfig
 from skills.context import context_for
+from skills.heuristic.common import PAYLOAD_SLACK, base_planner, carried_footprint
 from skills.heuristic.goto import GotoSkill
 from skills.heuristic.grasping import plan_side, plan_top_down, side_pointings, solve_side
 from skills.heuristic.pick import PickUpSkill
 from skills.heuristic.place import PlaceOnSkill
-from skills.motion.base_planner import BasePlanner, GridMap, _turn
+from skills.motion.base_planner import BasePlanner, GridMap, PlannerConfig, _turn
 from skills.motion.ik import IKConfig, StretchIK
 from skills.motion.standoff import StandoffSearchConfig, in_reach, rank_standoffs
 from worlds import World, WorldConfig
@@ -126,6 +127,16 @@ def test_bottle_is_taken_from_the_side_and_put_down_upright():
         picked = PickUpSkill().run(ctx, "bottle")
         assert picked.success, picked.reason
         assert picked.details["side"] and S.object_held(truth, "bottle")
+        # The planners see the bottle where it hangs, about its true axis, as wide as it is.
+        footprint, bottom = carried_footprint(ctx)
+        x, y, yaw = world.proprioception().base_pose
+        px, py, r = footprint.payload
+        bottle = truth.object_position("bottle")
+        seen = (x + math.cos(yaw) * px - math.sin(yaw) * py, y + math.sin(yaw) * px + math.cos(yaw) * py)
+        assert math.dist(seen, bottle[:2]) < 0.03
+        assert py < -0.2, "the arm side is the base's -y"
+        assert 0.03 < r - PAYLOAD_SLACK < 0.06 and bottom < bottle[2]
+        assert base_planner(ctx, PlannerConfig()).valid(x, y, yaw), "where it is now is free"
         assert GotoSkill().run(ctx, "table").success
         placed = PlaceOnSkill().run(ctx, "table")
         assert placed.success, placed.reason

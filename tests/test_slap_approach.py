@@ -241,13 +241,10 @@ def fake_robot(monkeypatch):
     monkeypatch.setattr(skill_module, "execute_keyframes", execute)
 
     class Planner:  # the map: free everywhere but where state["blocked"] says
-        def __init__(self, grid, config=None):
-            pass
-
         def valid(self, x, y, yaw):
             return not state["blocked"](x, y, yaw)
 
-    monkeypatch.setattr(skill_module, "BasePlanner", Planner)
+    monkeypatch.setattr(skill_module, "base_planner", lambda ctx, config, here=None: Planner())
     state["blocked"] = lambda x, y, yaw: False
     policy = _Policy(None)
     state["policy"] = policy

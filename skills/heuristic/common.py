@@ -1,5 +1,5 @@
-"""Building blocks the heuristic skills share: looking around, looking at a point, driving
-to a pose with re-planning, stowing the arm."""
+"""Building blocks the heuristic skills share: looking around, looking at a point, planning on
+the robot's map with what it carries, driving to a pose with re-planning, stowing the arm."""
 
 from __future__ import annotations
 
@@ -12,7 +12,7 @@ import numpy as np
 from perception.pointcloud import PointCloud
 from perception.scan import HeadScanConfig, head_scan, mask_channel, scan_cloud, settle_head
 from skills.base import SkillContext, SkillFailure
-from skills.motion.base_planner import BasePath, BasePlanner, PlannerConfig
+from skills.motion.base_planner import BasePath, BasePlanner, Footprint, GridMap, PlannerConfig
 from skills.motion.follower import PathFollower
 from worlds.control import RobotCommand
 
@@ -20,6 +20,10 @@ HEAD_HEIGHT = 1.3
 # All around at two tilts: far (furniture, the person) and near (table tops, the floor).
 SEARCH_POSES = tuple((pan, tilt) for tilt in (-0.3, -0.7) for pan in np.linspace(1.4, -3.8, 8))
 STOW_ARM = {"arm": 0.0, "wrist_yaw": 3.0, "wrist_pitch": -0.5, "wrist_roll": 0.0}
+# Slack (m) added to a held object's measured radius, and the height below its bottom down to which
+# furniture counts as in its way, when the base plans with it.
+PAYLOAD_SLACK = 0.02
+PAYLOAD_CLEARANCE = 0.03
 
 
 @dataclass(frozen=True)
@@ -32,6 +36,49 @@ class NavigationConfig:
     def __post_init__(self) -> None:
         if self.replans < 0:
             raise ValueError("replans must be >= 0")
+
+
+def carried_footprint(ctx: SkillContext) -> tuple[Footprint, float]:
+    """The robot's footprint with the held object (if any) as its payload, where the arm holds it
+    now, and the height (m) of the object's bottom less ``PAYLOAD_CLEARANCE`` (-inf when nothing
+    is held). Held beside the base, an object sweeps a circle much wider than the base when it
+    turns: this is what drove a bottle into a fridge's side before the planners knew of it."""
+    if ctx.state.held is None:
+        return Footprint(), -math.inf
+    joints = ctx.robot.proprioception().joints
+    grasp = ctx.ik.forward(joints)[:3, 3]
+    x, y, yaw = joints.base
+    dx, dy = grasp[0] - x, grasp[1] - y
+    local = (math.cos(yaw) * dx + math.sin(yaw) * dy, -math.sin(yaw) * dx + math.cos(yaw) * dy)
+    payload = (float(local[0]), float(local[1]), ctx.state.held_radius + PAYLOAD_SLACK)
+    return Footprint(payload=payload), float(grasp[2] - ctx.state.held_drop - PAYLOAD_CLEARANCE)
+
+
+def base_planner(ctx: SkillContext, config: PlannerConfig, here: tuple[float, float, float] | None = None
+                 ) -> BasePlanner:
+    """A planner on the robot's map around ``here`` (default: where the base stands). While an
+    object is held it is part of the footprint, checked against the obstacles that reach its
+    height: it passes over a table, not into a fridge or a wall (`carried_footprint`). The cells
+    around the object where it hangs now are free on that map: it is there, so nothing else is
+    (what the map holds there is the object itself, seen before it was taken)."""
+    here = here or ctx.robot.proprioception().base_pose
+    grid = ctx.world_model.grid(here)
+    footprint, bottom = carried_footprint(ctx)
+    if footprint.payload is None:
+        return BasePlanner(grid, config=config)
+    payload_grid = ctx.world_model.grid(here, above=bottom)
+    now = footprint.points(*ctx.robot.proprioception().base_pose, footprint.payload_outline)[0]
+    clear = footprint.payload[2] + config.margin + payload_grid.resolution
+    payload_grid.blocked[_cells_within(payload_grid, now, clear)] = False
+    return BasePlanner(grid, footprint, config, payload_grid=payload_grid)
+
+
+def _cells_within(grid: GridMap, centre: np.ndarray, radius: float) -> np.ndarray:
+    """Mask of the grid cells whose centres lie within ``radius`` of ``centre``."""
+    nx, ny = grid.blocked.shape
+    xs = grid.origin[0] + (np.arange(nx) + 0.5) * grid.resolution
+    ys = grid.origin[1] + (np.arange(ny) + 0.5) * grid.resolution
+    return (xs[:, None] - centre[0]) ** 2 + (ys[None, :] - centre[1]) ** 2 <= radius ** 2
 
 
 def observe_views(ctx: SkillContext, poses: Sequence[tuple[float, float]], queries: Sequence[str]) -> int:
@@ -113,7 +160,7 @@ def drive_to(ctx: SkillContext, goal: tuple[float, float, float], config: Naviga
     config = config or NavigationConfig()
     reason = ""
     for _ in range(config.replans + 1):
-        planner = BasePlanner(ctx.world_model.grid(ctx.robot.proprioception().base_pose), config=config.planner)
+        planner = base_planner(ctx, config.planner)
         start = ctx.robot.proprioception().base_pose
         path = planner.plan(start, goal)
         if not path.ok:

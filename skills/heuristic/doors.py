@@ -41,7 +41,7 @@ import numpy as np
 
 from perception.scan import HeadScanConfig
 from skills.base import SkillContext, SkillFailure, SkillResult, timed_run
-from skills.heuristic.common import NavigationConfig, drive_to, masked_scan, stow_arm
+from skills.heuristic.common import NavigationConfig, base_planner, drive_to, masked_scan, stow_arm
 from skills.heuristic.fronts import FrontConfig, receptacle_front
 from skills.motion.base_planner import BasePlanner, GridMap
 from skills.slap.execution import ExecutionConfig, execute_keyframes
@@ -210,8 +210,7 @@ def _drive_to_first(ctx: SkillContext, argument: str, config: DoorConfig, propos
         found = propose()
         if found is None:
             continue
-        planner = BasePlanner(ctx.world_model.grid(ctx.robot.proprioception().base_pose),
-                              config=config.navigation.planner)
+        planner = base_planner(ctx, config.navigation.planner)
         pose = _free_near(planner, tuple(float(v) for v in found.pose), reaches)
         if pose is None:
             continue

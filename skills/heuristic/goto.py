@@ -30,7 +30,15 @@ import numpy as np
 
 from perception.scan import HeadScanConfig
 from skills.base import SkillContext, SkillFailure, SkillResult, timed_run
-from skills.heuristic.common import NavigationConfig, drive_to, find_in_view, look_around, masked_scan, stow_arm
+from skills.heuristic.common import (
+    NavigationConfig,
+    base_planner,
+    drive_to,
+    find_in_view,
+    look_around,
+    masked_scan,
+    stow_arm,
+)
 from skills.heuristic.fronts import FrontConfig, face_candidates, facing_yaw, unseen_open_faces
 from skills.motion.base_planner import BasePlanner
 from skills.motion.standoff import StandoffConfig, StandoffSearchConfig, in_reach, rank_standoffs
@@ -110,8 +118,7 @@ class GotoSkill:
         looked: list[list[float]] = []
         for look in range(cfg.front_looks + 1):
             xyz, _ = masked_scan(ctx, target, cfg.scan)
-            planner = BasePlanner(ctx.world_model.grid(ctx.robot.proprioception().base_pose),
-                                  config=cfg.navigation.planner)
+            planner = base_planner(ctx, cfg.navigation.planner)
             try:
                 faces = face_candidates(xyz, ctx.world_model.obstacles(), ctx.robot.proprioception().base_pose[:2],
                                         cfg.front)
@@ -142,8 +149,7 @@ class GotoSkill:
         hides the handle the front search looks for); None when no pose there can be reached."""
         centre, normal = ctx.state.fronts[target]
         look_around(ctx, [target])
-        planner = BasePlanner(ctx.world_model.grid(ctx.robot.proprioception().base_pose),
-                              config=self.config.navigation.planner)
+        planner = base_planner(ctx, self.config.navigation.planner)
         pose = self._free_pose_before(ctx, planner, centre, normal, self.config.front_distances, target)
         if pose is None:
             return None
@@ -172,7 +178,7 @@ class GotoSkill:
         """A pose on seen floor, in the robot's region, next to the nearest frontier worth
         visiting (frontiers touch the unknown, which the planner treats as blocked)."""
         here = ctx.robot.proprioception().base_pose
-        planner = BasePlanner(ctx.world_model.grid(here), config=self.config.navigation.planner)
+        planner = base_planner(ctx, self.config.navigation.planner, here)
         cells = np.argwhere(planner.region(here))
         if len(cells) == 0:
             return None
@@ -208,7 +214,7 @@ class GotoSkill:
             if in_reach(pose_now, position, out_range=(0.3, 0.75), along_limit=0.3):
                 pose, direction = pose_now, (0.0, 0.0)
                 break
-            planner = BasePlanner(ctx.world_model.grid(pose_now), config=self.config.navigation.planner)
+            planner = base_planner(ctx, self.config.navigation.planner, pose_now)
             candidates = rank_standoffs(planner, (float(position[0]), float(position[1])), pose_now,
                                         self.config.search, height=float(position[2]))
             reason = ""

@@ -22,7 +22,7 @@ import numpy as np
 
 from perception.pointcloud import deproject, voxelize
 from skills.base import SkillContext, SkillFailure, SkillResult, timed_run
-from skills.heuristic.common import find_in_view, stow_arm
+from skills.heuristic.common import base_planner, find_in_view, stow_arm
 from skills.heuristic.grasping import (
     GraspConfig,
     GraspPlan,
@@ -34,7 +34,7 @@ from skills.heuristic.grasping import (
     solve_side,
 )
 from skills.motion.arm import ArmMotion
-from skills.motion.base_planner import BasePath, BasePlanner, PlannerConfig
+from skills.motion.base_planner import BasePath, PlannerConfig
 from skills.motion.follower import FollowerConfig, PathFollower
 from skills.motion.ik import IKConfig, IKResult
 from skills.motion.standoff import standoff_pose
@@ -101,7 +101,7 @@ def reach_first(ctx: SkillContext, positions: list[np.ndarray], side: bool,
             return k, result.state
         reason = reason or result.reason
     here = joints.base
-    planner = BasePlanner(ctx.world_model.grid(here), config=ADJUST_PLANNER)
+    planner = base_planner(ctx, ADJUST_PLANNER, here)
     for k, position in enumerate(positions):
         result = solve(position, joints, PICK_IK)
         if not result.success:
@@ -148,7 +148,7 @@ def reach_first(ctx: SkillContext, positions: list[np.ndarray], side: bool,
                     move_base_to(ctx, pose)
                 else:
                     planned += 1
-                    path = BasePlanner(planner.grid, config=replace(ADJUST_PLANNER, solve_time=1.0)).plan(here, pose)
+                    path = base_planner(ctx, replace(ADJUST_PLANNER, solve_time=1.0), here).plan(here, pose)
                     if not path.ok or not PathFollower(ctx.robot, FINE_FOLLOWER).follow(path).reached:
                         here = ctx.robot.proprioception().base_pose
                         continue
@@ -223,7 +223,7 @@ def choose_grasp(ctx: SkillContext, plans: list[GraspPlan],
                 move_base_to(ctx, result.state.base)
                 return grasp, result.state
             reason = reason or result.reason or "the approach is blocked by what is around the object"
-        planner = planner or BasePlanner(ctx.world_model.grid(here), config=ADJUST_PLANNER)
+        planner = planner or base_planner(ctx, ADJUST_PLANNER, here)
         for pose in reposition_poses(grasp, here):
             heading = planner.body_heading(here[0], here[1], here[2], pose[0], pose[1])
             if planner.executable((here, (pose[0], pose[1], heading), pose)) is not None:
@@ -301,7 +301,7 @@ def move_base_to(ctx: SkillContext, pose: tuple[float, float, float]) -> None:
     if math.hypot(pose[0] - here[0], pose[1] - here[1]) < 0.01 and abs(
             (pose[2] - here[2] + math.pi) % (2 * math.pi) - math.pi) < math.radians(1):
         return
-    planner = BasePlanner(ctx.world_model.grid(here), config=ADJUST_PLANNER)
+    planner = base_planner(ctx, ADJUST_PLANNER, here)
     heading = planner.body_heading(here[0], here[1], here[2], pose[0], pose[1])
     waypoints = (here, (pose[0], pose[1], heading), pose)
     problem = planner.executable(waypoints)
@@ -413,9 +413,19 @@ def execute_grasp(ctx: SkillContext, name: str, grasp: GraspPlan, target: JointS
         raise SkillFailure("grasp missed: the fingers closed on nothing")
     ctx.state.held = name
     ctx.state.held_drop = float(grasp.position[2] - grasp.bottom)
+    ctx.state.held_radius = held_radius(points, grasp.position)
     ctx.state.held_side = grasp.side
     return {"grasp": [float(v) for v in grasp.position], "rim": grasp.rim, "side": grasp.side,
             "finger_gap": width}
+
+
+def held_radius(points: np.ndarray, grasp: np.ndarray, low: float = 0.02, high: float = 0.2) -> float:
+    """How far (m) the object's points reach horizontally from the grasp centre (95th
+    percentile, so stray depth does not count), within [low, high]."""
+    if len(points) == 0:
+        return high
+    reach = np.linalg.norm(points[:, :2] - np.asarray(grasp)[:2], axis=1)
+    return float(np.clip(np.percentile(reach, 95), low, high))
 
 
 def _back_off(ctx: SkillContext, pre: JointState) -> None:

@@ -107,14 +107,15 @@ class PlaceOnSkill:
     def _run(self, ctx: SkillContext, surface: str) -> dict:
         if ctx.state.held is None:
             raise SkillFailure("nothing held: pick something up first")
+        _still_held(ctx, "before placing")
         spots, height, scene = self._find_spots(ctx, surface)
-        joints = ctx.robot.proprioception().joints
         target_z = height + ctx.state.held_drop + self.config.release_height
         side = ctx.state.held_side
         goals = [np.array([x, y, target_z]) for x, y in spots]
         k, reached = reach_first(ctx, goals, side, None if side else self._current_closing(ctx))
+        _still_held(ctx, "while moving into position")
         spot = spots[k]
-        target = replace(reached, gripper=joints.gripper)
+        target = replace(reached, gripper=ctx.robot.proprioception().joints.gripper)
         above = pre_grasp(target, PickConfig(grasp=GraspConfig(approach_height=0.1)))
         # The held object swings with the gripper: a column from its bottom to (taken from the
         # side) ``held_above`` over the grasp, so that it does not strike a shelf's edge or a wall.
@@ -188,6 +189,18 @@ class PlaceOnSkill:
                                         ("link_gripper_fingertip_left", "link_gripper_fingertip_right"))
         axis = frames["link_gripper_fingertip_left"][:2, 3] - frames["link_gripper_fingertip_right"][:2, 3]
         return axis / max(np.linalg.norm(axis), 1e-9)
+
+
+def _still_held(ctx: SkillContext, when: str) -> None:
+    """Fail (and forget the object) when the fingers have closed on nothing: the object was lost
+    on the way, and what the plan does next must start from picking it up again."""
+    width = ctx.robot.proprioception().gripper_width
+    if width < PickConfig().held_width:
+        lost = ctx.state.held
+        ctx.state.held = None
+        ctx.state.held_side = False
+        raise SkillFailure(f"grasp lost: the {lost} slipped out of the gripper {when} "
+                           f"(finger gap {width * 1000:.0f} mm)")
 
 
 def _obstacles(ctx: SkillContext, scene: np.ndarray, spot: np.ndarray) -> np.ndarray:

@@ -46,20 +46,25 @@ class GridMap:
 
 @dataclass(frozen=True)
 class Footprint:
-    """The robot seen from above, arm retracted: the base's rectangle in the base frame.
+    """The robot seen from above: the base's rectangle in the base frame, and what it carries.
 
     ``box`` = (x from, x to, half width); the origin is the drive axle. Defaults: the Stretch 3
     base, 0.34 x 0.34 m, axle 5 cm behind the front. ``spacing`` is how densely the outline
-    is sampled for clearance checks (m).
+    is sampled for clearance checks (m). ``payload`` = (x, y, radius) is a held object's disc in
+    the base frame: with the arm retracted it hangs beside the base, beyond the rectangle, and
+    sweeps a wide circle when the base turns.
     """
 
     box: tuple[float, float, float] = (-0.29, 0.05, 0.17)
     spacing: float = 0.03
+    payload: tuple[float, float, float] | None = None
 
     def __post_init__(self) -> None:
         x0, x1, half = self.box
         if not (x0 < 0.0 <= x1 and half > 0 and self.spacing > 0):
             raise ValueError("box must contain the axle (x0 < 0 <= x1), half width and spacing > 0")
+        if self.payload is not None and self.payload[2] <= 0:
+            raise ValueError(f"a payload's radius must be positive, got {self.payload[2]}")
 
     @cached_property
     def outline(self) -> np.ndarray:
@@ -70,16 +75,24 @@ class Footprint:
         return np.concatenate([np.stack([xs, np.full_like(xs, -half)], 1), np.stack([xs, np.full_like(xs, half)], 1),
                                np.stack([np.full_like(ys, x0), ys], 1), np.stack([np.full_like(ys, x1), ys], 1)])
 
-    def points(self, x: float, y: float, yaw: float) -> np.ndarray:
-        c, s = math.cos(yaw), math.sin(yaw)
-        o = self.outline
-        return np.stack([x + c * o[:, 0] - s * o[:, 1], y + s * o[:, 0] + c * o[:, 1]], axis=1)
+    @cached_property
+    def payload_outline(self) -> np.ndarray:
+        """The payload disc's centre and boundary points in the base frame; none without a payload."""
+        if self.payload is None:
+            return np.zeros((0, 2))
+        x, y, r = self.payload
+        angles = np.linspace(0.0, 2 * math.pi, max(8, int(2 * math.pi * r / self.spacing) + 1), endpoint=False)
+        return np.concatenate([[[x, y]], np.stack([x + r * np.cos(angles), y + r * np.sin(angles)], 1)])
 
-    def points_many(self, poses: np.ndarray) -> np.ndarray:
-        """Outline points of many poses at once: (N, 3) poses -> (N, M, 2) points."""
+    def points(self, x: float, y: float, yaw: float, outline: np.ndarray | None = None) -> np.ndarray:
+        """``outline`` (default: the base's) placed at pose (x, y, yaw)."""
+        return self.points_many(np.array([[x, y, yaw]]), outline)[0]
+
+    def points_many(self, poses: np.ndarray, outline: np.ndarray | None = None) -> np.ndarray:
+        """``outline`` (default: the base's) at many poses at once: (N, 3) poses -> (N, M, 2) points."""
         poses = np.asarray(poses, dtype=float).reshape(-1, 3)
         c, s = np.cos(poses[:, 2:3]), np.sin(poses[:, 2:3])
-        o = self.outline
+        o = self.outline if outline is None else outline
         return np.stack([poses[:, 0:1] + c * o[:, 0] - s * o[:, 1], poses[:, 1:2] + s * o[:, 0] + c * o[:, 1]],
                         axis=2)
 
@@ -143,22 +156,31 @@ class BasePlanner:
     OMPL checks exactly these motions (`segment_problem`), so every plan can be driven.
     """
 
-    def __init__(self, grid: GridMap, footprint: Footprint | None = None, config: PlannerConfig | None = None):
+    def __init__(self, grid: GridMap, footprint: Footprint | None = None, config: PlannerConfig | None = None,
+                 payload_grid: GridMap | None = None):
+        """``payload_grid``: the obstacles the footprint's payload would strike (those reaching the
+        height it is carried at); the base's ``grid`` when not given."""
         self.grid = grid
         self.footprint = footprint or Footprint()
         self.config = config or PlannerConfig()
         self.clearance = ClearanceField(grid)
+        self.payload_clearance = self.clearance if payload_grid is None else ClearanceField(payload_grid)
 
     def valid(self, x: float, y: float, yaw: float) -> bool:
         """The footprint's outline keeps ``margin`` from every obstacle (the inside then does too:
-        obstacles are at least one cell, thicker than the outline's gaps)."""
-        return bool(np.all(self.clearance.at(self.footprint.points(x, y, yaw)) > self.config.margin))
+        obstacles are at least one cell, thicker than the outline's gaps), its payload's too."""
+        return bool(self.valid_many(np.array([[x, y, yaw]]))[0])
 
     def valid_many(self, poses: np.ndarray) -> np.ndarray:
-        """`valid` for each of (N, 3) poses, in one vectorized look-up."""
-        pts = self.footprint.points_many(poses)
+        """`valid` for each of (N, 3) poses, in one vectorized look-up per outline."""
+        ok = self._clear(self.clearance, self.footprint.points_many(poses))
+        if self.footprint.payload is not None:
+            ok &= self._clear(self.payload_clearance, self.footprint.points_many(poses, self.footprint.payload_outline))
+        return ok
+
+    def _clear(self, field: ClearanceField, pts: np.ndarray) -> np.ndarray:
         n, m, _ = pts.shape
-        return np.all(self.clearance.at(pts.reshape(-1, 2)).reshape(n, m) > self.config.margin, axis=1)
+        return np.all(field.at(pts.reshape(-1, 2)).reshape(n, m) > self.config.margin, axis=1)
 
     def body_heading(self, x0: float, y0: float, yaw0: float, x1: float, y1: float) -> float:
         """Heading to hold while driving from (x0, y0) to (x1, y1): facing the way, or facing away

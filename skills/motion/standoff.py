@@ -169,6 +169,8 @@ def rank_standoffs(planner: BasePlanner, p, robot_pose: Pose, config: StandoffSe
     nx, ny = region.shape
     inside = (ci >= 0) & (ci < nx) & (cj >= 0) & (cj < ny)
     ok = clearance > 0
+    if planner.footprint.payload is not None:
+        ok &= planner.valid_many(poses)
     ok[inside] &= region[ci[inside], cj[inside]]
     ok &= inside
     preferred = config.side_distance if height is not None and height > config.high_point else config.top_distance

@@ -26,9 +26,8 @@ from perception.maps import OccupancyMap
 from perception.pointcloud import PointCloud, to_base, voxelize
 from perception.scan import HeadScanConfig, head_scan, mask_channel, scan_cloud
 from skills.base import SkillContext, SkillFailure, SkillResult, timed_run
-from skills.heuristic.common import NavigationConfig, drive_to, look_around, stow_arm
+from skills.heuristic.common import NavigationConfig, base_planner, drive_to, look_around, stow_arm
 from skills.heuristic.fronts import facing_yaw
-from skills.motion.base_planner import BasePlanner
 from skills.slap.approach import FaceFitError, approach_pose, demo_like_poses, face_frame
 from skills.slap.demos import MASK_CHANNEL, proprio_vector
 from skills.slap.execution import ExecutionConfig, execute_keyframes
@@ -283,7 +282,7 @@ class SlapSkill:
     def _free_goal(self, ctx: SkillContext, here, goal, stats, frame):
         """``goal`` if the robot's map has it free, else the demo-like pose nearest the median that
         is (`demo_like_poses`); ``goal`` when none is (the drive then reports why)."""
-        planner = BasePlanner(ctx.world_model.grid(here), config=self.navigation.planner)
+        planner = base_planner(ctx, self.navigation.planner, here)
         if planner.valid(*goal):
             return goal
         return next((pose for pose in demo_like_poses(stats, frame) if planner.valid(*pose)), goal)
