@@ -2,7 +2,8 @@
 
 Task set: `agent/data/e2e_tasks.jsonl`, one task a line with an id, an instruction and its
 ground-truth plan (skill code lines). ``{in_hand}`` in a task stands for the object the person
-holds in that apartment; such a task is valid only where the person holds something.
+holds in that apartment; such a task is valid only where the person holds something, and a task
+that hands something over is valid only where the person's hand is empty (one hand, one object).
 
 Episode validity (invalid episodes are reported and left out of the rates, as in the skill
 evaluation): every noun of the ground-truth plan exists in the apartment, placeholders resolve,
@@ -125,6 +126,8 @@ def _instantiate(task: E2ETask, world: World) -> tuple[str, str] | str:
         if held is None:
             return "the person holds nothing here"
         instruction, plan = instruction.replace(IN_HAND, held), plan.replace(IN_HAND, held)
+    elif any(c.verb == "hand_over" for c in load_plan(plan)) and (held := _person_holds(world)) is not None:
+        return f"the person's hand is full (it holds the {held})"
     nouns = ApartmentNouns(world.ground_truth())
     missing = sorted({c.arg for c in load_plan(plan) if not nouns.has(c.arg)})
     if missing:

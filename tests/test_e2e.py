@@ -23,20 +23,28 @@ def test_the_shipped_task_set_meets_the_issue():
     assert {str(v) for v in Verb} == {v for t in tasks for v in t.verbs}
 
 
-def test_placeholders_resolve_to_what_the_person_holds_or_make_the_episode_invalid():
+def test_placeholders_resolve_to_what_the_person_holds_and_a_full_hand_takes_nothing():
     task = next(t for t in load_tasks() if t.id == "from-person-to-table")
-    seen = {}
+    give = next(t for t in load_tasks() if t.id == "lemon-to-person")
+    seen, setup_give = {}, {}
     for seed in range(8):
         world = make(seed=seed)
         world.step(duration=0.5)
         setup = _instantiate(task, world)
         seen[seed] = setup
+        setup_give[seed] = _instantiate(give, world)
     held = [s for s in seen.values() if not isinstance(s, str)]
     empty = [s for s in seen.values() if isinstance(s, str)]
     assert held and all("{in_hand}" not in p and "take the " in i for i, p in held)
     assert all(s == "the person holds nothing here" for s in empty)
     for instruction, plan in held:
         assert parse_plan(plan)[1].arg in instruction
+    # Handing over is valid exactly where the person's hand is empty.
+    for seed, setup in seen.items():
+        full = not isinstance(setup, str)
+        assert isinstance(setup_give[seed], str) == full
+        if full:
+            assert setup_give[seed] == f"the person's hand is full (it holds the {parse_plan(setup[1])[1].arg})"
 
 
 def test_a_plan_needing_learned_skills_fails_heuristic_only_without_moving():

@@ -1,4 +1,5 @@
-"""Heuristic skills: search and goto, top-down pick, place on a surface, take from the person, and
+"""Heuristic skills: search and goto, top-down pick, place on a surface, take from the person, hand
+over to the person, and
 opening, closing and filling hinged-door receptacles (for some arguments of a verb that is otherwise learned)."""
 
 from skills.base import SkillRegistry
@@ -7,10 +8,11 @@ from skills.base import SkillRegistry
 def heuristic_registry() -> SkillRegistry:
     """A registry with every heuristic skill, keyed by its SKILLS.md verb."""
     from skills.heuristic.goto import GotoSkill
+    from skills.heuristic.handover import HandOverSkill
     from skills.heuristic.pick import PickUpSkill, TakeFromHumanSkill
     from skills.heuristic.place import PlaceOnSkill
 
-    return SkillRegistry([GotoSkill(), PickUpSkill(), PlaceOnSkill(), TakeFromHumanSkill()])
+    return SkillRegistry([GotoSkill(), PickUpSkill(), PlaceOnSkill(), TakeFromHumanSkill(), HandOverSkill()])
 
 
 def argument_heuristics() -> dict:

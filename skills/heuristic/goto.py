@@ -18,6 +18,13 @@ side with free floor, at most ``front_looks`` times, and otherwise stays where i
 details say so). This is what the learned skills that follow were demonstrated from. Back at a
 receptacle it opened, the robot stands before the front remembered from that visit: the open
 door now hides the handle the search looks for.
+
+For the person (``person_target``) the standoff is then moved before the held-out hand, where
+`take_from_human` and `hand_over` work: a head scan with the detector's mask finds the palm
+(`skills.heuristic.handover.hand_spots`); when the body hides it, the robot looks from the
+person's other sides (``hand_looks``, ``hand_look_distance`` out), and once the palm is seen it
+stands where the palm is within reach, as for any point. The palm becomes the goto target's
+position.
 """
 
 from __future__ import annotations
@@ -40,6 +47,7 @@ from skills.heuristic.common import (
     stow_arm,
 )
 from skills.heuristic.fronts import FrontConfig, face_candidates, facing_yaw, unseen_open_faces
+from skills.heuristic.handover import HandOverConfig, hand_spots
 from skills.motion.base_planner import BasePlanner
 from skills.motion.standoff import StandoffConfig, StandoffSearchConfig, in_reach, rank_standoffs
 
@@ -65,6 +73,10 @@ class GotoConfig:
     front_looks: int = 2
     front: FrontConfig = FrontConfig()
     scan: HeadScanConfig = HeadScanConfig()
+    person_target: str = "human"
+    hand_looks: int = 3
+    hand_look_distance: float = 1.1
+    hand: HandOverConfig = HandOverConfig()
 
     def __post_init__(self) -> None:
         if self.max_frontiers < 0:
@@ -96,6 +108,8 @@ class GotoSkill:
                 if details is not None:
                     if self._wants_front(target):
                         details["front"] = self._stand_before_front(ctx, target)
+                    if target == self.config.person_target:
+                        details["hand"] = self._stand_before_hand(ctx, target)
                     return details
                 ctx.world_model.reject(found.id)
                 continue
@@ -144,6 +158,52 @@ class GotoSkill:
             looked.append(list(pose))
         return {"found": False, "reason": "no side in view has a handle and free floor", "looked_from": looked}
 
+    def _stand_before_hand(self, ctx: SkillContext, target: str) -> dict:
+        """Find the person's palm, looking from other sides when it is hidden, and stand with it
+        in reach (see the module docstring)."""
+        cfg = self.config
+        body = np.array(ctx.state.target_position[:2], dtype=float)
+        looked: list[list[float]] = []
+        for look in range(cfg.hand_looks + 1):
+            xyz, cloud = masked_scan(ctx, target, cfg.scan)
+            found = hand_spots(xyz, cloud.xyz.astype(float), cfg.hand) if len(xyz) else None
+            if found is not None:
+                palm = np.array([*found[0].mean(axis=0), found[1]])
+                ctx.state.target_position = palm
+                moved = self._approach_point(ctx, target, palm)
+                return {"found": True, "palm": [float(v) for v in palm], "moved": moved, "looked_from": looked}
+            if look == cfg.hand_looks:
+                break
+            pose = self._look_pose_around(ctx, body, look)
+            if pose is not None:
+                looked.append(list(pose))
+        return {"found": False, "reason": "the person's open hand was not seen from any side", "looked_from": looked}
+
+    def _look_pose_around(self, ctx: SkillContext, body: np.ndarray, look: int):
+        """Drive to a pose ``hand_look_distance`` from the person on another side (a quarter turn
+        around them, then the other quarter, then behind); the pose, or None if none was reached."""
+        here = ctx.robot.proprioception().base_pose
+        start = math.atan2(here[1] - body[1], here[0] - body[0])
+        turns = (math.pi / 2, -math.pi / 2, math.pi)
+        d = self.config.hand_look_distance
+        poses = []
+        for turn in turns[look % len(turns):] + turns[:look % len(turns)]:
+            normal = (math.cos(start + turn), math.sin(start + turn))
+            poses.append((float(body[0] + d * normal[0]), float(body[1] + d * normal[1]), facing_yaw(normal)))
+        return self._drive_to_first(ctx, base_planner(ctx, self.config.navigation.planner), poses,
+                                    self.config.person_target)
+
+    def _approach_point(self, ctx: SkillContext, target: str, point: np.ndarray) -> bool:
+        """Stand where ``point`` is within the arm's reach, unless it already is; whether the base moved."""
+        here = ctx.robot.proprioception().base_pose
+        if in_reach(here, point, out_range=(0.3, 0.75), along_limit=0.3):
+            return False
+        planner = base_planner(ctx, self.config.navigation.planner, here)
+        candidates = rank_standoffs(planner, (float(point[0]), float(point[1])), here, self.config.search,
+                                    height=float(point[2]))
+        poses = [c.pose for c in _spread(candidates, self.config.standoff_tries)]
+        return self._drive_to_first(ctx, planner, poses, target) is not None
+
     def _back_to_open_front(self, ctx: SkillContext, target: str) -> dict | None:
         """Stand before the front remembered from the visit that opened ``target`` (an open door
         hides the handle the front search looks for); None when no pose there can be reached."""
@@ -161,8 +221,13 @@ class GotoSkill:
         ``normal``, arm toward it; the pose, or None when none is free or none can be driven to."""
         cx, cy = centre
         nx, ny = normal
-        for d in distances:
-            pose = (cx + d * nx, cy + d * ny, facing_yaw(normal))
+        poses = [(cx + d * nx, cy + d * ny, facing_yaw(normal)) for d in distances]
+        return self._drive_to_first(ctx, planner, poses, target)
+
+    def _drive_to_first(self, ctx: SkillContext, planner: BasePlanner, poses, target: str):
+        """Drive to the first of ``poses`` that is free on ``planner``'s map and that a path leads
+        to; that pose, or None."""
+        for pose in poses:
             if not planner.valid(*pose):
                 continue
             try:

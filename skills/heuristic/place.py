@@ -34,6 +34,7 @@ class PlaceConfig:
     object's bottom and the surface when the fingers open; reach: preferred distance (m) of the
     spot from the base axle along the arm; max_level_height: highest level (m) used;
     landing_tolerance: how far (m) above its target the lowering may stop on contact;
+    standing: how far (m) above the level a point must be to stand on it (an obstacle);
     held_above: how far (m) an object taken from the side is assumed to stand above the grasp
     (the skill knows its bottom, not its top) in the approach's collision check."""
 
@@ -44,6 +45,7 @@ class PlaceConfig:
     reach: float = 0.55
     max_level_height: float = 1.1
     landing_tolerance: float = 0.06
+    standing: float = 0.015
     held_above: float = 0.1
 
     def __post_init__(self) -> None:
@@ -84,7 +86,7 @@ def free_spots(level_points: np.ndarray, obstacles: np.ndarray, height: float, c
     support[idx[:, 0], idx[:, 1]] = True
     support = ndimage.binary_closing(support, iterations=2)
     blocked = np.zeros(shape, dtype=bool)
-    above = obstacles[(obstacles[:, 2] > height + 0.015) & (obstacles[:, 2] < height + 0.35)]
+    above = obstacles[(obstacles[:, 2] > height + config.standing) & (obstacles[:, 2] < height + 0.35)]
     if len(above):
         oi = np.floor((above[:, :2] - lo) / config.cell).astype(int)
         keep = (oi[:, 0] >= 0) & (oi[:, 0] < shape[0]) & (oi[:, 1] >= 0) & (oi[:, 1] < shape[1])
@@ -141,15 +143,30 @@ class PlaceOnSkill:
         stow_arm(ctx)
         return {"placed": held, "spot": [float(spot[0]), float(spot[1]), float(height)]}
 
-    def _find_spot(self, ctx: SkillContext, surface: str) -> tuple[np.ndarray, float, np.ndarray]:
-        """A free spot on the surface, its height, and the rest of the scene's points."""
-        spots, height, scene = self._find_spots(ctx, surface)
-        return spots[0], height, scene
-
     def _find_spots(self, ctx: SkillContext, surface: str, count: int = 8, spacing: float = 0.06
                     ) -> tuple[np.ndarray, float, np.ndarray]:
         """Up to ``count`` free spots on the surface (at least ``spacing`` apart, nearest the arm's
         comfortable reach first), their height, and the rest of the scene's points."""
+        points, scene, base = self._surface_points(ctx, surface)
+        # The robot's own arm and the object it holds are no obstacles on the surface: they move.
+        scene = scene[~ctx.world_model.occupancy.self_mask(scene, ctx.robot.proprioception().joints)]
+        found = self._level_spots(points, np.concatenate([scene, points]))
+        if found is None:
+            raise SkillFailure(f"no room: no free flat space found on {surface!r}")
+        spots, height = found
+        arm_dir = np.array([math.cos(base[2] - math.pi / 2), math.sin(base[2] - math.pi / 2)])
+        preferred = base[:2] + self.config.reach * arm_dir
+        chosen: list[np.ndarray] = []
+        for k in np.argsort(np.linalg.norm(spots - preferred, axis=1)):
+            if all(np.linalg.norm(spots[k] - c) >= spacing for c in chosen):
+                chosen.append(spots[k])
+                if len(chosen) == count:
+                    break
+        return np.array(chosen), height, scene
+
+    def _surface_points(self, ctx: SkillContext, surface: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The surface's points and the rest of the scene (odometry frame) from a look toward it,
+        and the base pose they were seen from."""
         guess = ctx.state.target_position if ctx.state.target == surface else None
         if guess is None:
             mapped = ctx.world_model.best_instance(surface, np.array(ctx.robot.proprioception().base_pose[:2]))
@@ -164,25 +181,21 @@ class PlaceOnSkill:
             mask |= d.mask
         points = deproject(obs.head, mask=mask, max_range=3.0).xyz.astype(float)
         scene = deproject(obs.head, mask=~mask, max_range=3.0).xyz.astype(float)
-        base = np.array(obs.proprio.base_pose)
-        arm_dir = np.array([math.cos(base[2] - math.pi / 2), math.sin(base[2] - math.pi / 2)])
-        preferred = base[:2] + self.config.reach * arm_dir
+        return points, scene, np.array(obs.proprio.base_pose)
+
+    def _level_spots(self, points: np.ndarray, everything: np.ndarray) -> tuple[np.ndarray, float] | None:
+        """Free spots on the highest usable level of the surface's ``points`` and its height;
+        ``everything`` seen is what may stand on it."""
         for height in surface_levels(points):
             if height > self.config.max_level_height:
                 continue
             level = points[np.abs(points[:, 2] - height) < 0.015]
             if len(level) < 30:
                 continue
-            spots = free_spots(level, np.concatenate([scene, points]), height, self.config)
+            spots = free_spots(level, everything, height, self.config)
             if len(spots):
-                chosen: list[np.ndarray] = []
-                for k in np.argsort(np.linalg.norm(spots - preferred, axis=1)):
-                    if all(np.linalg.norm(spots[k] - c) >= spacing for c in chosen):
-                        chosen.append(spots[k])
-                        if len(chosen) == count:
-                            break
-                return np.array(chosen), height, scene
-        raise SkillFailure(f"no room: no free flat space found on {surface!r}")
+                return spots, height
+        return None
 
     def _current_closing(self, ctx: SkillContext) -> np.ndarray:
         frames = ctx.ik.kin.frame_poses(ctx.robot.proprioception().joints,
