@@ -39,8 +39,8 @@ class SkillResult:
 @dataclass
 class ExecutionState:
     """What the agent believes it has done: the object in the gripper (how far its bottom hangs
-    below the grasp centre, its horizontal radius about the grasp centre as seen when it was
-    taken, and whether it was taken from the side, gripper level), the last goto
+    below the grasp centre and its top stands above it, its horizontal radius about the grasp
+    centre as seen when it was taken, and whether it was taken from the side, gripper level), the last goto
     target (name and estimated position), which receptacles it opened and, per receptacle, the
     front goto found (face centre x, y and outward normal, odometry frame) for skills that stand
     before it again once a door hides the handle it was found by, and, per hinged door it opened,
@@ -49,6 +49,7 @@ class ExecutionState:
     held: str | None = None
     held_drop: float = 0.0
     held_radius: float = 0.05
+    held_top: float = 0.0
     target: str | None = None
     target_position: np.ndarray | None = None
     opened: set[str] = field(default_factory=set)

@@ -414,6 +414,7 @@ def execute_grasp(ctx: SkillContext, name: str, grasp: GraspPlan, target: JointS
     ctx.state.held = name
     ctx.state.held_drop = float(grasp.position[2] - grasp.bottom)
     ctx.state.held_radius = held_radius(points, grasp.position)
+    ctx.state.held_top = float(max(0.0, grasp.top - grasp.position[2]))
     ctx.state.held_side = grasp.side
     return {"grasp": [float(v) for v in grasp.position], "rim": grasp.rim, "side": grasp.side,
             "finger_gap": width}

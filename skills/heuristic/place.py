@@ -109,20 +109,20 @@ class PlaceOnSkill:
     def _run(self, ctx: SkillContext, surface: str) -> dict:
         if ctx.state.held is None:
             raise SkillFailure("nothing held: pick something up first")
-        _still_held(ctx, "before placing")
+        check_still_held(ctx, "before placing")
         spots, height, scene = self._find_spots(ctx, surface)
         target_z = height + ctx.state.held_drop + self.config.release_height
         side = ctx.state.held_side
         goals = [np.array([x, y, target_z]) for x, y in spots]
-        k, reached = reach_first(ctx, goals, side, None if side else self._current_closing(ctx))
-        _still_held(ctx, "while moving into position")
+        k, reached = reach_first(ctx, goals, side, None if side else finger_closing(ctx))
+        check_still_held(ctx, "while moving into position")
         spot = spots[k]
         target = replace(reached, gripper=ctx.robot.proprioception().joints.gripper)
         above = pre_grasp(target, PickConfig(grasp=GraspConfig(approach_height=0.1)))
         # The held object swings with the gripper: a column from its bottom to (taken from the
         # side) ``held_above`` over the grasp, so that it does not strike a shelf's edge or a wall.
         payload = Payload(ctx.state.held_drop, self.config.held_above if side else 0.0)
-        approach = ctx.arm.move_to(above, _obstacles(ctx, scene, spot), gripper=GRIPPER_CLOSED, payload=payload)
+        approach = ctx.arm.move_to(above, approach_obstacles(ctx, scene, spot), gripper=GRIPPER_CLOSED, payload=payload)
         if not approach.success:
             raise SkillFailure(f"unreachable: {approach.reason}")
         if not ctx.arm.move_to(target, None, gripper=GRIPPER_CLOSED).success:
@@ -197,14 +197,16 @@ class PlaceOnSkill:
                 return spots, height
         return None
 
-    def _current_closing(self, ctx: SkillContext) -> np.ndarray:
-        frames = ctx.ik.kin.frame_poses(ctx.robot.proprioception().joints,
-                                        ("link_gripper_fingertip_left", "link_gripper_fingertip_right"))
-        axis = frames["link_gripper_fingertip_left"][:2, 3] - frames["link_gripper_fingertip_right"][:2, 3]
-        return axis / max(np.linalg.norm(axis), 1e-9)
+
+def finger_closing(ctx: SkillContext) -> np.ndarray:
+    """The horizontal direction the fingers close along now (unit, odometry frame)."""
+    frames = ctx.ik.kin.frame_poses(ctx.robot.proprioception().joints,
+                                    ("link_gripper_fingertip_left", "link_gripper_fingertip_right"))
+    axis = frames["link_gripper_fingertip_left"][:2, 3] - frames["link_gripper_fingertip_right"][:2, 3]
+    return axis / max(np.linalg.norm(axis), 1e-9)
 
 
-def _still_held(ctx: SkillContext, when: str) -> None:
+def check_still_held(ctx: SkillContext, when: str) -> None:
     """Fail (and forget the object) when the fingers have closed on nothing: the object was lost
     on the way, and what the plan does next must start from picking it up again."""
     width = ctx.robot.proprioception().gripper_width
@@ -216,7 +218,7 @@ def _still_held(ctx: SkillContext, when: str) -> None:
                            f"(finger gap {width * 1000:.0f} mm)")
 
 
-def _obstacles(ctx: SkillContext, scene: np.ndarray, spot: np.ndarray) -> np.ndarray:
+def approach_obstacles(ctx: SkillContext, scene: np.ndarray, spot: np.ndarray) -> np.ndarray:
     """The scene at 2 cm, without the robot's own points, the held object (a column around the
     grasp centre, from the object's bottom up) and the column above the spot."""
     sparse = voxelize(PointCloud(scene, np.zeros_like(scene, dtype=np.uint8), "odom"), 0.02,

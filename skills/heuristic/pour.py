@@ -1,0 +1,214 @@
+"""pour_into(Y): tip the held container over Y so what it holds falls in, then right it again.
+
+The container's mouth is what has to be over Y, not the grasp: tipping swings the container
+about the wrist, so the mouth ends up well away from where the fingers were. The skill knows the
+container's geometry in the gripper's frame from the grasp (its up axis and how far its top
+stands above the grasp centre), so forward kinematics of the tipped wrist says where the mouth
+goes. It stands the container upright above Y at the height that puts the tipped mouth
+``mouth_clearance`` above Y's rim, corrects the upright target until the tipped mouth lies over
+Y's centre (a few fixed-base IK rounds), moves there clear of the scene, tips (wrist pitch for
+a container held from above, wrist roll for one held from the side), waits for the contents to
+fall, rights it and stows the arm, still holding the container.
+
+A container held from above tips about the wrist's pitch axis, which swings the mouth toward or
+away from the base by about the gripper's length; the wrist yaw that leaves the arm room to make
+up for it is chosen (`wrist_turns`).
+
+Y's centre is the middle of its points' horizontal extent (a bowl seen from one side shows its
+near outside and its far inside, so the median would lean toward the robot), its rim their
+95th height percentile.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from perception.pointcloud import deproject
+from skills.base import SkillContext, SkillFailure, SkillResult, timed_run
+from skills.heuristic.common import find_in_view, stow_arm
+from skills.heuristic.pick import move_base_to, reach_first
+from skills.heuristic.place import approach_obstacles, check_still_held, finger_closing
+from skills.motion.arm import Payload
+from skills.motion.ik import StretchIK
+from worlds.control import GRIPPER_CLOSED
+from worlds.kinematics import JointState
+
+PITCH_RANGE = (-1.57, 0.56)
+YAW_RANGE = (-1.75, 4.0)
+LIFT_RANGE = (0.0, 1.1)
+ARM_RANGE = (0.0, 0.52)
+# The highest grasp centre (m) the reach search is asked for: about what the lift reaches
+# pointing down; higher containers are reached tipped (`PourIntoSkill._over`).
+REACHABLE_Z = 0.92
+# Fractions of the full tilt tried for holding the container over the rim before pouring.
+APPROACH_TILTS = (0.0, 0.2, 0.35, 0.45)
+ROLL_RANGE = (-3.14, 3.14)
+
+
+@dataclass(frozen=True)
+class PourConfig:
+    """tilt: how far (rad) the wrist tips the container; mouth_clearance: height (m) of the
+    tipped mouth above the rim; aim_tolerance: how near (m) the tipped mouth must come to the
+    centre; aim_rounds: base slides toward that; over_tolerance: how far (m) from over the centre
+    the container may be held before it tips; pour_seconds: time the contents get
+    to fall."""
+
+    tilt: float = 2.0
+    mouth_clearance: float = 0.05
+    aim_tolerance: float = 0.02
+    aim_rounds: int = 3
+    over_tolerance: float = 0.06
+    pour_seconds: float = 2.0
+
+    def __post_init__(self) -> None:
+        if not 0 < self.tilt <= math.pi or self.mouth_clearance < 0 or self.aim_rounds < 1:
+            raise ValueError("tilt in (0, pi], mouth_clearance >= 0 and aim_rounds >= 1 are required")
+
+
+def tipped(joints: JointState, side: bool, tilt: float) -> JointState:
+    """The wrist tipped by ``tilt``: pitch up from pointing down for a container held from above,
+    roll (whichever way stays in range) for one held from the side, gripper level."""
+    if not side:
+        return replace(joints, wrist_pitch=min(PITCH_RANGE[1], joints.wrist_pitch + tilt))
+    roll = joints.wrist_roll + tilt
+    if roll > ROLL_RANGE[1]:
+        roll = joints.wrist_roll - tilt
+    return replace(joints, wrist_roll=float(np.clip(roll, *ROLL_RANGE)))
+
+
+def wrist_turns(joints: JointState, side: bool) -> list[JointState]:
+    """``joints`` and, for a container held from above, the wrist yaw turned half round (within
+    its range): the gripper then tips toward the other side, swinging the mouth the other way
+    (toward the base or away from it), which the arm's extension may allow when the first does not."""
+    out = [joints]
+    if not side:
+        for turn in (math.pi, -math.pi):
+            yaw = joints.wrist_yaw + turn
+            if YAW_RANGE[0] <= yaw <= YAW_RANGE[1]:
+                out.append(replace(joints, wrist_yaw=yaw))
+    return out
+
+
+def mouth_at(ik: StretchIK, joints: JointState, up_in_gripper: np.ndarray, rise: float) -> np.ndarray:
+    """Where the container's mouth (``rise`` along its up axis from the grasp centre) is at ``joints``."""
+    pose = ik.forward(joints)
+    return pose[:3, 3] + pose[:3, :3] @ (up_in_gripper * rise)
+
+
+def container_opening(points: np.ndarray) -> tuple[np.ndarray, float]:
+    """A container's centre (x, y: the middle of its points' extent) and rim height (m)."""
+    lo, hi = np.percentile(points[:, :2], 5, axis=0), np.percentile(points[:, :2], 95, axis=0)
+    return (lo + hi) / 2, float(np.percentile(points[:, 2], 95))
+
+
+class PourIntoSkill:
+    verb = "pour_into"
+
+    def __init__(self, config: PourConfig | None = None) -> None:
+        self.config = config or PourConfig()
+
+    def run(self, ctx: SkillContext, argument: str) -> SkillResult:
+        return timed_run(self.verb, argument, ctx, lambda: self._run(ctx, argument))
+
+    def _run(self, ctx: SkillContext, container: str) -> dict:
+        if ctx.state.held is None:
+            raise SkillFailure("nothing held: pick up what to pour first")
+        check_still_held(ctx, "before pouring")
+        centre, rim, scene = self._locate(ctx, container)
+        over, tipped_state, error = self._aim(ctx, centre, rim)
+        if error >= self.config.aim_tolerance:
+            raise SkillFailure(f"unreachable: the tipped mouth stays {error * 100:.0f} cm from above the {container}")
+        payload = Payload(ctx.state.held_drop, ctx.state.held_top)
+        goal = ctx.ik.forward(over)[:3, 3]
+        approach = ctx.arm.move_to(over, approach_obstacles(ctx, scene, goal), gripper=GRIPPER_CLOSED,
+                                   payload=payload)
+        if not approach.success:
+            raise SkillFailure(f"unreachable: {approach.reason}")
+        ctx.arm.move_to(tipped_state, None, gripper=GRIPPER_CLOSED)
+        ctx.robot.step(duration=self.config.pour_seconds)
+        ctx.arm.move_to(over, None, gripper=GRIPPER_CLOSED)
+        check_still_held(ctx, "after pouring")
+        stow_arm(ctx, holding=True)
+        return {"poured": ctx.state.held, "into": container, "centre": [float(v) for v in centre],
+                "rim": rim, "aim_error": error}
+
+    def _aim(self, ctx: SkillContext, centre: np.ndarray, rim: float) -> tuple[JointState, JointState, float]:
+        """Joints holding the container over the centre, its lowest point ``mouth_clearance`` above
+        the rim, tipped as little as that allows (a container held from above cannot rise above
+        the rim of a high bowl upright: tipping lifts it), and joints tipped fully with the mouth
+        ``mouth_clearance`` above the rim; and how far (m) the tipped mouth misses. The base
+        stands where the reach search puts it for the centre, then slides along its heading by
+        what lift and arm cannot make up."""
+        cfg, side = self.config, ctx.state.held_side
+        joints = ctx.robot.proprioception().joints
+        up = ctx.ik.forward(joints)[:3, :3].T @ np.array([0.0, 0.0, 1.0])
+        goal = np.array([centre[0], centre[1], min(rim + cfg.mouth_clearance + ctx.state.held_drop, REACHABLE_Z)])
+        _, start = reach_first(ctx, [goal], side, None if side else finger_closing(ctx))
+        start = min(wrist_turns(start, side), key=lambda state: float(np.linalg.norm(self._place_mouth(
+            ctx, tipped(state, side, cfg.tilt), up, centre, rim + cfg.mouth_clearance)[1])))
+        for _ in range(cfg.aim_rounds):
+            tipped_state, miss = self._place_mouth(ctx, tipped(start, side, cfg.tilt), up, centre,
+                                                   rim + cfg.mouth_clearance)
+            heading = np.array([math.cos(start.base[2]), math.sin(start.base[2])])
+            slide = float(miss[:2] @ heading)
+            if np.linalg.norm(miss) < cfg.aim_tolerance or abs(slide) < 0.005:
+                break
+            x, y, yaw = start.base
+            move_base_to(ctx, (x + slide * heading[0], y + slide * heading[1], yaw))
+            start = replace(start, base=ctx.robot.proprioception().joints.base)
+        return self._over(ctx, start, up, centre, rim), tipped_state, float(np.linalg.norm(miss))
+
+    def _over(self, ctx: SkillContext, start: JointState, up: np.ndarray, centre: np.ndarray, rim: float
+              ) -> JointState:
+        """The least tipped of ``APPROACH_TILTS`` whose container clears the rim over the centre."""
+        cfg, side = self.config, ctx.state.held_side
+        for fraction in APPROACH_TILTS:
+            state = tipped(start, side, fraction * cfg.tilt)
+            below = self._mouth_above_lowest(ctx, state, up)
+            placed, miss = self._place_mouth(ctx, state, up, centre, rim + cfg.mouth_clearance + below)
+            if abs(miss[2]) < cfg.aim_tolerance and np.linalg.norm(miss[:2]) < cfg.over_tolerance:
+                return placed
+        raise SkillFailure("unreachable: the container cannot be held above the rim")
+
+    def _mouth_above_lowest(self, ctx: SkillContext, state: JointState, up: np.ndarray) -> float:
+        """How far (m) the mouth's centre stands above the container's lowest point at ``state``."""
+        rotation = ctx.ik.forward(state)[:3, :3]
+        axis = rotation @ up
+        mouth_z = axis[2] * ctx.state.held_top
+        bottom_z = -axis[2] * ctx.state.held_drop
+        sideways = ctx.state.held_radius * math.sqrt(max(0.0, 1.0 - axis[2] ** 2))
+        return mouth_z - (min(mouth_z, bottom_z) - sideways)
+
+    def _place_mouth(self, ctx: SkillContext, state: JointState, up: np.ndarray, centre: np.ndarray,
+                     height: float) -> tuple[JointState, np.ndarray]:
+        """``state`` with lift and arm moved to bring the mouth over ``centre`` at ``height``, and what
+        is still missing (m, odometry frame)."""
+        wanted = np.array([centre[0], centre[1], height])
+        yaw = state.base[2]
+        arm_dir = np.array([math.cos(yaw - math.pi / 2), math.sin(yaw - math.pi / 2)])
+        for _ in range(3):
+            miss = wanted - mouth_at(ctx.ik, state, up, ctx.state.held_top)
+            state = replace(state, lift=float(np.clip(state.lift + miss[2], *LIFT_RANGE)),
+                            arm=float(np.clip(state.arm + miss[:2] @ arm_dir, *ARM_RANGE)))
+        return state, wanted - mouth_at(ctx.ik, state, up, ctx.state.held_top)
+
+    def _locate(self, ctx: SkillContext, container: str) -> tuple[np.ndarray, float, np.ndarray]:
+        guess = ctx.state.target_position if ctx.state.target == container else None
+        if guess is None:
+            mapped = ctx.world_model.best_instance(container, np.array(ctx.robot.proprioception().base_pose[:2]))
+            if mapped is None:
+                raise SkillFailure(f"not found: {container!r} has not been seen; goto it first")
+            guess = mapped.position
+        obs, detections = find_in_view(ctx, container, guess)
+        if not detections:
+            raise SkillFailure(f"not found: {container!r} is not visible from here")
+        best = min(detections, key=lambda d: float(np.linalg.norm(d.centroid - guess)))
+        points = deproject(obs.head, mask=best.mask, max_range=3.0).xyz.astype(float)
+        scene = deproject(obs.head, mask=~best.mask, max_range=3.0).xyz.astype(float)
+        centre, rim = container_opening(points)
+        return centre, rim, scene
+
+
