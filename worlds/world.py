@@ -34,7 +34,10 @@ from worlds.stretch import (
 )
 
 START_POSES = ("stow", "home")
+# Speeds beyond these mean the physics blew up: m/s for sliding and free-body translation,
+# rad/s for rotation (a rolling 8 mm candy at 0.5 m/s already spins at 60 rad/s).
 MAX_SPEED = 50.0
+MAX_SPIN = 1000.0
 BASE_HOLD_GAIN = 10.0
 
 
@@ -112,6 +115,7 @@ class World:
         self._base_hold: np.ndarray | None = None
         self._base_act = np.array([self._act.base_x, self._act.base_y, self._act.base_yaw])
         self._fault: str | None = None
+        self._spin_dof = _rotational_dofs(self.model)
         self.collision_steps = 0
         self.reset()
 
@@ -206,8 +210,11 @@ class World:
             return "physics diverged (MuJoCo reported bad accelerations and reset the state)"
         if not np.all(np.isfinite(self.data.qvel)):
             return "physics diverged (non-finite velocities)"
-        if np.max(np.abs(self.data.qvel)) > MAX_SPEED:
-            return f"physics diverged (a body moved faster than {MAX_SPEED} units/s)"
+        speed = np.abs(self.data.qvel)
+        if np.any(speed[~self._spin_dof] > MAX_SPEED):
+            return f"physics diverged (a body moved faster than {MAX_SPEED} m/s)"
+        if np.any(speed[self._spin_dof] > MAX_SPIN):
+            return f"physics diverged (a body spun faster than {MAX_SPIN} rad/s)"
         return None
 
     # ---- sensing -------------------------------------------------------------------------------
@@ -263,6 +270,20 @@ class World:
 
     def __exit__(self, *exc) -> None:
         self.close()
+
+
+def _rotational_dofs(model: mujoco.MjModel) -> np.ndarray:
+    """Which velocity entries are rotations: hinge and ball joints, and a free joint's last three."""
+    spin = np.zeros(model.nv, dtype=bool)
+    for j in range(model.njnt):
+        kind, adr = model.jnt_type[j], model.jnt_dofadr[j]
+        if kind == mujoco.mjtJoint.mjJNT_FREE:
+            spin[adr + 3:adr + 6] = True
+        elif kind == mujoco.mjtJoint.mjJNT_BALL:
+            spin[adr:adr + 3] = True
+        elif kind == mujoco.mjtJoint.mjJNT_HINGE:
+            spin[adr] = True
+    return spin
 
 
 def _wrap(angle: float) -> float:

@@ -21,9 +21,11 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from perception.pointcloud import deproject, voxelize
+from planner.vocabulary import VOCABULARY
 from skills.base import SkillContext, SkillFailure, SkillResult, timed_run
 from skills.heuristic.common import base_planner, find_in_view, stow_arm
 from skills.heuristic.grasping import (
+    SIDE_MIN_HEIGHT,
     GraspConfig,
     GraspPlan,
     opening_for,
@@ -489,7 +491,12 @@ class PickUpSkill:
         if ctx.state.held is not None:
             raise SkillFailure(f"hands full: already holding {ctx.state.held!r}")
         points, obstacles = locate(ctx, name)
-        details = pick_object(ctx, name, points, obstacles, self.config)
+        config = self.config
+        if name in VOCABULARY.spillable:
+            # Held from above, the gripper's palm would cover the mouth: a container of something
+            # is taken from the side, as a person would, so that it can be poured from.
+            config = replace(config, grasp=replace(config.grasp, side_first_height=SIDE_MIN_HEIGHT))
+        details = pick_object(ctx, name, points, obstacles, config)
         stow_arm(ctx, holding=True)
         return details
 

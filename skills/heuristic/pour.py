@@ -2,13 +2,15 @@
 
 The container's mouth is what has to be over Y, not the grasp: tipping swings the container
 about the wrist, so the mouth ends up well away from where the fingers were. The skill knows the
-container's geometry in the gripper's frame from the grasp (its up axis and how far its top
-stands above the grasp centre), so forward kinematics of the tipped wrist says where the mouth
-goes. It stands the container upright above Y at the height that puts the tipped mouth
-``mouth_clearance`` above Y's rim, corrects the upright target until the tipped mouth lies over
-Y's centre (a few fixed-base IK rounds), moves there clear of the scene, tips (wrist pitch for
-a container held from above, wrist roll for one held from the side), waits for the contents to
-fall, rights it and stows the arm, still holding the container.
+container's geometry in the gripper's frame from the grasp (its up axis, how far its top stands
+above and its bottom below the grasp centre, its radius), so forward kinematics of a tipped
+wrist says where the mouth and the container's lowest point go. It plans a tipping path: from
+over Y's centre, tipped as little as lets the container clear the rim, to fully tipped (wrist
+pitch for a container held from above, wrist roll for one held from the side), each step with
+the mouth over the centre and the container's lowest point ``rim_clearance`` above the rim (the
+lift and arm make up for the wrist's swing; a base slide along its heading for what they cannot).
+It moves to the path's start clear of the scene, follows it, waits for the contents to fall,
+follows it back and stows the arm, still holding the container.
 
 A container held from above tips about the wrist's pitch axis, which swings the mouth toward or
 away from the base by about the gripper's length; the wrist yaw that leaves the arm room to make
@@ -41,31 +43,36 @@ YAW_RANGE = (-1.75, 4.0)
 LIFT_RANGE = (0.0, 1.1)
 ARM_RANGE = (0.0, 0.52)
 # The highest grasp centre (m) the reach search is asked for: about what the lift reaches
-# pointing down; higher containers are reached tipped (`PourIntoSkill._over`).
+# pointing down; higher containers are reached tipped (`PourIntoSkill._path`).
 REACHABLE_Z = 0.92
+ROLL_RANGE = (-3.14, 3.14)
 # Fractions of the full tilt tried for holding the container over the rim before pouring.
 APPROACH_TILTS = (0.0, 0.2, 0.35, 0.45)
-ROLL_RANGE = (-3.14, 3.14)
 
 
 @dataclass(frozen=True)
 class PourConfig:
-    """tilt: how far (rad) the wrist tips the container; mouth_clearance: height (m) of the
-    tipped mouth above the rim; aim_tolerance: how near (m) the tipped mouth must come to the
-    centre; aim_rounds: base slides toward that; over_tolerance: how far (m) from over the centre
-    the container may be held before it tips; pour_seconds: time the contents get
-    to fall."""
+    """tilt: how far (rad) the wrist tips the container; rim_clearance: height (m) of the
+    container's lowest point above the rim all along the path; tip_steps: steps of the path;
+    aim_tolerance: how near (m) the fully tipped mouth must come to over the centre; aim_rounds:
+    base slides toward that; over_tolerance: how far (m) from over the centre the path may start;
+    pour_seconds: time the contents get to fall; lead: how far (m) short of the centre the mouth
+    of a container leaning over is held (what pours leaves it moving the way it leans);
+    step_pause: time (s) held at each step of the path, so the contents trickle out."""
 
     tilt: float = 2.0
-    mouth_clearance: float = 0.05
+    rim_clearance: float = 0.03
+    tip_steps: int = 6
     aim_tolerance: float = 0.02
     aim_rounds: int = 3
     over_tolerance: float = 0.06
     pour_seconds: float = 2.0
+    lead: float = 0.0
+    step_pause: float = 0.5
 
     def __post_init__(self) -> None:
-        if not 0 < self.tilt <= math.pi or self.mouth_clearance < 0 or self.aim_rounds < 1:
-            raise ValueError("tilt in (0, pi], mouth_clearance >= 0 and aim_rounds >= 1 are required")
+        if not 0 < self.tilt <= math.pi or self.rim_clearance < 0 or self.aim_rounds < 1 or self.tip_steps < 1:
+            raise ValueError("tilt in (0, pi], rim_clearance >= 0, aim_rounds >= 1 and tip_steps >= 1 are required")
 
 
 def tipped(joints: JointState, side: bool, tilt: float) -> JointState:
@@ -118,40 +125,39 @@ class PourIntoSkill:
             raise SkillFailure("nothing held: pick up what to pour first")
         check_still_held(ctx, "before pouring")
         centre, rim, scene = self._locate(ctx, container)
-        over, tipped_state, error = self._aim(ctx, centre, rim)
+        path, error = self._aim(ctx, centre, rim)
         if error >= self.config.aim_tolerance:
             raise SkillFailure(f"unreachable: the tipped mouth stays {error * 100:.0f} cm from above the {container}")
         payload = Payload(ctx.state.held_drop, ctx.state.held_top)
-        goal = ctx.ik.forward(over)[:3, 3]
-        approach = ctx.arm.move_to(over, approach_obstacles(ctx, scene, goal), gripper=GRIPPER_CLOSED,
+        goal = ctx.ik.forward(path[0])[:3, 3]
+        approach = ctx.arm.move_to(path[0], approach_obstacles(ctx, scene, goal), gripper=GRIPPER_CLOSED,
                                    payload=payload)
         if not approach.success:
             raise SkillFailure(f"unreachable: {approach.reason}")
-        ctx.arm.move_to(tipped_state, None, gripper=GRIPPER_CLOSED)
+        for state in path[1:]:
+            ctx.arm.move_to(state, None, gripper=GRIPPER_CLOSED)
+            ctx.robot.step(duration=self.config.step_pause)
         ctx.robot.step(duration=self.config.pour_seconds)
-        ctx.arm.move_to(over, None, gripper=GRIPPER_CLOSED)
+        for state in reversed(path[:-1]):
+            ctx.arm.move_to(state, None, gripper=GRIPPER_CLOSED)
         check_still_held(ctx, "after pouring")
         stow_arm(ctx, holding=True)
         return {"poured": ctx.state.held, "into": container, "centre": [float(v) for v in centre],
-                "rim": rim, "aim_error": error}
+                "rim": rim, "aim_error": error, "tip_steps": len(path) - 1}
 
-    def _aim(self, ctx: SkillContext, centre: np.ndarray, rim: float) -> tuple[JointState, JointState, float]:
-        """Joints holding the container over the centre, its lowest point ``mouth_clearance`` above
-        the rim, tipped as little as that allows (a container held from above cannot rise above
-        the rim of a high bowl upright: tipping lifts it), and joints tipped fully with the mouth
-        ``mouth_clearance`` above the rim; and how far (m) the tipped mouth misses. The base
-        stands where the reach search puts it for the centre, then slides along its heading by
-        what lift and arm cannot make up."""
+    def _aim(self, ctx: SkillContext, centre: np.ndarray, rim: float) -> tuple[list[JointState], float]:
+        """The tipping path (`_path`) and how far (m) its last, fully tipped mouth misses the centre.
+        The base stands where the reach search puts it for the centre, then slides along its
+        heading by what lift and arm cannot make up for the fully tipped container."""
         cfg, side = self.config, ctx.state.held_side
         joints = ctx.robot.proprioception().joints
         up = ctx.ik.forward(joints)[:3, :3].T @ np.array([0.0, 0.0, 1.0])
-        goal = np.array([centre[0], centre[1], min(rim + cfg.mouth_clearance + ctx.state.held_drop, REACHABLE_Z)])
+        goal = np.array([centre[0], centre[1], min(rim + cfg.rim_clearance + ctx.state.held_drop, REACHABLE_Z)])
         _, start = reach_first(ctx, [goal], side, None if side else finger_closing(ctx))
-        start = min(wrist_turns(start, side), key=lambda state: float(np.linalg.norm(self._place_mouth(
-            ctx, tipped(state, side, cfg.tilt), up, centre, rim + cfg.mouth_clearance)[1])))
+        start = min(wrist_turns(start, side),
+                    key=lambda state: float(np.linalg.norm(self._placed(ctx, state, up, centre, rim, 1.0)[1])))
         for _ in range(cfg.aim_rounds):
-            tipped_state, miss = self._place_mouth(ctx, tipped(start, side, cfg.tilt), up, centre,
-                                                   rim + cfg.mouth_clearance)
+            _, miss = self._placed(ctx, start, up, centre, rim, 1.0)
             heading = np.array([math.cos(start.base[2]), math.sin(start.base[2])])
             slide = float(miss[:2] @ heading)
             if np.linalg.norm(miss) < cfg.aim_tolerance or abs(slide) < 0.005:
@@ -159,19 +165,34 @@ class PourIntoSkill:
             x, y, yaw = start.base
             move_base_to(ctx, (x + slide * heading[0], y + slide * heading[1], yaw))
             start = replace(start, base=ctx.robot.proprioception().joints.base)
-        return self._over(ctx, start, up, centre, rim), tipped_state, float(np.linalg.norm(miss))
+        return self._path(ctx, start, up, centre, rim), float(np.linalg.norm(miss))
 
-    def _over(self, ctx: SkillContext, start: JointState, up: np.ndarray, centre: np.ndarray, rim: float
-              ) -> JointState:
-        """The least tipped of ``APPROACH_TILTS`` whose container clears the rim over the centre."""
-        cfg, side = self.config, ctx.state.held_side
-        for fraction in APPROACH_TILTS:
-            state = tipped(start, side, fraction * cfg.tilt)
-            below = self._mouth_above_lowest(ctx, state, up)
-            placed, miss = self._place_mouth(ctx, state, up, centre, rim + cfg.mouth_clearance + below)
+    def _path(self, ctx: SkillContext, start: JointState, up: np.ndarray, centre: np.ndarray, rim: float
+              ) -> list[JointState]:
+        """Joints from holding the container over the centre, tipped as little as lets it clear
+        the rim (a container held from above cannot rise above a high bowl's rim upright: tipping
+        lifts it), to fully tipped, in ``tip_steps`` steps; all along, its lowest point stays
+        ``rim_clearance`` above the rim (the lift makes up for the wrist's swing)."""
+        cfg = self.config
+        for first in APPROACH_TILTS:
+            _, miss = self._placed(ctx, start, up, centre, rim, first)
             if abs(miss[2]) < cfg.aim_tolerance and np.linalg.norm(miss[:2]) < cfg.over_tolerance:
-                return placed
-        raise SkillFailure("unreachable: the container cannot be held above the rim")
+                break
+        else:
+            raise SkillFailure("unreachable: the container cannot be held above the rim")
+        return [self._placed(ctx, start, up, centre, rim, float(f))[0]
+                for f in np.linspace(first, 1.0, cfg.tip_steps + 1)]
+
+    def _placed(self, ctx: SkillContext, start: JointState, up: np.ndarray, centre: np.ndarray, rim: float,
+                fraction: float) -> tuple[JointState, np.ndarray]:
+        """``start`` tipped by ``fraction`` of the tilt, its mouth over the centre with the
+        container's lowest point ``rim_clearance`` above the rim, and what is still missing (m)."""
+        state = tipped(start, ctx.state.held_side, fraction * self.config.tilt)
+        height = rim + self.config.rim_clearance + self._mouth_above_lowest(ctx, state, up)
+        axis = (ctx.ik.forward(state)[:3, :3] @ up)[:2]
+        lean = float(np.linalg.norm(axis))
+        aim = centre - self.config.lead * axis / lean if lean > 0.3 else centre
+        return self._place_mouth(ctx, state, up, aim, height)
 
     def _mouth_above_lowest(self, ctx: SkillContext, state: JointState, up: np.ndarray) -> float:
         """How far (m) the mouth's centre stands above the container's lowest point at ``state``."""

@@ -61,7 +61,8 @@ def _ring(body, name: str, radius: float, wall: float, z0: float, height: float,
         a = 2 * math.pi * i / segments
         r = radius + flare / 2
         quat_yaw = [math.cos(a / 2), 0.0, 0.0, math.sin(a / 2)]
-        quat_tilt = [math.cos(-tilt / 2), 0.0, math.sin(-tilt / 2), 0.0]
+        # Tilted about the segment's tangent so that its top leans outward (the rim is wider).
+        quat_tilt = [math.cos(tilt / 2), 0.0, math.sin(tilt / 2), 0.0]
         quat = _qmul(quat_yaw, quat_tilt)
         add_box(body, f"{name}/wall{i}", (wall / 2, half_len, height / (2 * math.cos(tilt))),
                 (r * math.cos(a), r * math.sin(a), z0 + height / 2), style, quat=quat, mass=seg_mass)
@@ -192,8 +193,15 @@ def candy_offsets() -> list[tuple[float, float, float]]:
     return out
 
 
+# Contact time constant (s) of a candy: two physics steps. With MuJoCo's default (0.02 s) a 3 g
+# sphere falling 10 cm (1.4 m/s) sinks centimetres into what it lands on, through a bowl's
+# 1 cm base to the table below.
+CANDY_SOLREF = (0.004, 1.0)
+
+
 def build_candy(body, name, rgba) -> Shape:
-    add_sphere(body, f"{name}/ball", CANDY_RADIUS, (0, 0, 0), object_style(rgba), mass=0.003)
+    ball = add_sphere(body, f"{name}/ball", CANDY_RADIUS, (0, 0, 0), object_style(rgba), mass=0.003)
+    ball.solref = list(CANDY_SOLREF)
     return Shape(CANDY_RADIUS, 2 * CANDY_RADIUS, 0.003)
 
 
