@@ -193,15 +193,8 @@ def candy_offsets() -> list[tuple[float, float, float]]:
     return out
 
 
-# Contact time constant (s) of a candy: two physics steps. With MuJoCo's default (0.02 s) a 3 g
-# sphere falling 10 cm (1.4 m/s) sinks centimetres into what it lands on, through a bowl's
-# 1 cm base to the table below.
-CANDY_SOLREF = (0.004, 1.0)
-
-
 def build_candy(body, name, rgba) -> Shape:
-    ball = add_sphere(body, f"{name}/ball", CANDY_RADIUS, (0, 0, 0), object_style(rgba), mass=0.003)
-    ball.solref = list(CANDY_SOLREF)
+    add_sphere(body, f"{name}/ball", CANDY_RADIUS, (0, 0, 0), object_style(rgba), mass=0.003)
     return Shape(CANDY_RADIUS, 2 * CANDY_RADIUS, 0.003)
 
 
