@@ -42,13 +42,13 @@ def test_round_objects_are_grasped_at_their_centre_not_their_visible_side():
     assert not plan.rim and not plan.side
 
 
-def test_side_grasp_plan_is_level_on_the_axis_and_low():
+def test_side_grasp_plan_is_level_just_past_the_axis_and_low():
     centre, robot = np.array([0.3, -0.7]), np.array([0.0, 0.0])
     pts = visible_cylinder(centre, 0.03, 0.9, 1.14, robot)
     plan = plan_side(pts, robot)
-    assert plan.side and plan.position[:2] == pytest.approx(centre, abs=0.006)
-    assert plan.position[2] == pytest.approx(0.9 + 0.08, abs=0.01)
     toward = (centre - robot) / np.linalg.norm(centre - robot)
+    assert plan.side and plan.position[:2] == pytest.approx(centre + 0.02 * toward, abs=0.006)
+    assert plan.position[2] == pytest.approx(0.9 + 0.08, abs=0.01)
     assert abs(plan.closing @ toward) < 0.01, "fingers close across the line from the robot"
     with pytest.raises(ValueError, match="too short"):
         plan_side(visible_cylinder(centre, 0.03, 0.9, 0.95, robot), robot)

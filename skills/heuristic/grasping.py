@@ -48,7 +48,11 @@ class GraspConfig:
     Side grasps: side_height: height (m) above the object's bottom where the fingers close (at
     most 3 cm below its top, at least ``SIDE_MIN_HEIGHT`` so the gripper clears the support);
     side_first_height: objects at least this tall (m) are taken from the side first;
-    side_max_width: widest object (m) taken from the side."""
+    side_max_width: widest object (m) taken from the side; side_depth: how far (m) past the
+    object's axis the grasp centre goes. The model's grasp centre lies 1.5 cm beyond the
+    fingertip frames, so a grasp centred on the axis closes the pads on the near half of a
+    round object, and their squeeze then pushes it out of the hand: it slipped out on the way
+    while the gap shrank. Past the axis, the pads close on its widest part or just beyond it."""
 
     max_width: float = 0.13
     pinch_depth: float = 0.03
@@ -57,12 +61,15 @@ class GraspConfig:
     side_height: float = 0.08
     side_first_height: float = 0.16
     side_max_width: float = 0.1
+    side_depth: float = 0.02
 
     def __post_init__(self) -> None:
         if self.max_width <= 0 or self.pinch_depth <= 0 or self.approach_height <= 0:
             raise ValueError("grasp sizes must be positive")
         if self.side_height <= 0 or self.side_first_height <= 0 or self.side_max_width <= 0:
             raise ValueError("side-grasp sizes must be positive")
+        if self.side_depth < 0:
+            raise ValueError("side_depth must be >= 0")
 
 
 @dataclass(frozen=True)
@@ -167,9 +174,9 @@ def plan_top_down(points: np.ndarray, robot_xy: np.ndarray, config: GraspConfig 
 
 
 def plan_side(points: np.ndarray, robot_xy: np.ndarray, config: GraspConfig | None = None) -> GraspPlan:
-    """A side grasp for an object seen as ``points`` (N x 3): the grasp centre on the object's
-    vertical axis (its silhouette centre seen from ``robot_xy``), ``side_height`` above its bottom
-    (see `GraspConfig`); the fingers close horizontally across the line from the robot.
+    """A side grasp for an object seen as ``points`` (N x 3): the grasp centre ``side_depth`` past
+    the object's vertical axis (its silhouette centre seen from ``robot_xy``), ``side_height`` above
+    its bottom (see `GraspConfig`); the fingers close horizontally across the line from the robot.
     Raises ValueError when the object is too wide or too short for it."""
     config = config or GraspConfig()
     if len(points) < 10:
@@ -189,7 +196,8 @@ def plan_side(points: np.ndarray, robot_xy: np.ndarray, config: GraspConfig | No
     toward = centre - np.asarray(robot_xy, dtype=float)[:2]
     toward /= max(np.linalg.norm(toward), 1e-9)
     closing = np.array([-toward[1], toward[0]])
-    return GraspPlan(np.array([*centre, z]), closing, top, bottom, False, side=True, width=diameter)
+    position = np.array([*(centre + config.side_depth * toward), z])
+    return GraspPlan(position, closing, top, bottom, False, side=True, width=diameter)
 
 
 def _rotation_z(angle: float) -> np.ndarray:

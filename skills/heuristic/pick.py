@@ -191,17 +191,19 @@ def solve_grasp(ctx: SkillContext, grasp: GraspPlan, start: JointState, config: 
 
 def plan_grasps(points: np.ndarray, joints: JointState, config: GraspConfig) -> list[GraspPlan]:
     """Grasps for an object's points in order of preference: top-down first, side first for
-    objects at least ``side_first_height`` tall."""
+    objects at least ``side_first_height`` tall. A side grasp comes twice: ``side_depth`` past the
+    axis (the firmer hold), then on the axis, which the fingers may reach past a close
+    neighbour when the deeper one would strike it."""
     heading = np.array([math.cos(joints.base[2]), math.sin(joints.base[2])])
     robot_xy = np.array(joints.base[:2])
     plans = [plan_top_down(points, robot_xy, config, round_closing=heading)]
     try:
-        side = plan_side(points, robot_xy, config)
+        sides = [plan_side(points, robot_xy, config), plan_side(points, robot_xy, replace(config, side_depth=0.0))]
     except ValueError:
         return plans
     if plans[0].top - plans[0].bottom >= config.side_first_height:
-        return [side, *plans]
-    return [*plans, side]
+        return [*sides, *plans]
+    return [*plans, *sides]
 
 
 def choose_grasp(ctx: SkillContext, plans: list[GraspPlan],
