@@ -133,4 +133,4 @@ def test_apartment_fetch_mug_to_the_table():
 def test_heuristic_registry_covers_its_verbs():
     from skills.heuristic import heuristic_registry
 
-    assert heuristic_registry().verbs == ("goto", "hand_over", "pick_up", "place_on", "take_from_human")
+    assert heuristic_registry().verbs == ("goto", "hand_over", "pick_up", "place_on", "pour_into", "take_from_human")
