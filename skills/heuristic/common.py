@@ -115,6 +115,17 @@ def look_at(ctx: SkillContext, point: np.ndarray, queries: Sequence[str]):
     return obs, ctx.world_model.update(obs, queries)
 
 
+def believed_position(ctx: SkillContext, name: str) -> np.ndarray:
+    """Where ``name`` is believed to be: the position the last goto refined, if it went there,
+    else the mapped instance most likely real; SkillFailure when it was never seen."""
+    if ctx.state.target == name and ctx.state.target_position is not None:
+        return np.asarray(ctx.state.target_position, dtype=float)
+    mapped = ctx.world_model.best_instance(name, np.array(ctx.robot.proprioception().base_pose[:2]))
+    if mapped is None:
+        raise SkillFailure(f"not found: {name!r} has not been seen; goto it first")
+    return mapped.position
+
+
 def find_in_view(ctx: SkillContext, name: str, guess: np.ndarray, radius: float = 0.5, tries: int = 3):
     """Look toward ``guess`` (a little lower and higher on retries) until ``name`` is detected within
     ``radius`` of it; returns the observation and those detections (empty if never seen)."""

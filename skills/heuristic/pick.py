@@ -23,7 +23,7 @@ import numpy as np
 from perception.pointcloud import deproject, voxelize
 from planner.vocabulary import VOCABULARY
 from skills.base import SkillContext, SkillFailure, SkillResult, timed_run
-from skills.heuristic.common import base_planner, find_in_view, stow_arm
+from skills.heuristic.common import base_planner, believed_position, find_in_view, stow_arm
 from skills.heuristic.grasping import (
     SIDE_MIN_HEIGHT,
     GraspConfig,
@@ -282,12 +282,7 @@ class PickConfig:
 
 def locate(ctx: SkillContext, name: str):
     """Look at the object's believed position; return (its points, the scene's other points)."""
-    guess = ctx.state.target_position if ctx.state.target == name else None
-    if guess is None:
-        mapped = ctx.world_model.best_instance(name, np.array(ctx.robot.proprioception().base_pose[:2]))
-        if mapped is None:
-            raise SkillFailure(f"not found: {name!r} has not been seen; goto it first")
-        guess = mapped.position
+    guess = believed_position(ctx, name)
     obs, near = find_in_view(ctx, name, guess)
     if not near:
         raise SkillFailure(f"not found: {name!r} is not visible from here")

@@ -20,7 +20,7 @@ from scipy import ndimage
 
 from perception.pointcloud import PointCloud, deproject, voxelize
 from skills.base import SkillContext, SkillFailure, SkillResult, timed_run
-from skills.heuristic.common import find_in_view, stow_arm
+from skills.heuristic.common import believed_position, find_in_view, stow_arm
 from skills.heuristic.grasping import GraspConfig
 from skills.heuristic.pick import PickConfig, pre_grasp, reach_first
 from skills.motion.arm import Payload
@@ -167,12 +167,7 @@ class PlaceOnSkill:
     def _surface_points(self, ctx: SkillContext, surface: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """The surface's points and the rest of the scene (odometry frame) from a look toward it,
         and the base pose they were seen from."""
-        guess = ctx.state.target_position if ctx.state.target == surface else None
-        if guess is None:
-            mapped = ctx.world_model.best_instance(surface, np.array(ctx.robot.proprioception().base_pose[:2]))
-            if mapped is None:
-                raise SkillFailure(f"not found: {surface!r} has not been seen; goto it first")
-            guess = mapped.position
+        guess = believed_position(ctx, surface)
         obs, detections = find_in_view(ctx, surface, guess, radius=1.0)
         if not detections:
             raise SkillFailure(f"not found: {surface!r} is not visible from here")

@@ -30,7 +30,7 @@ import numpy as np
 
 from perception.pointcloud import deproject
 from skills.base import SkillContext, SkillFailure, SkillResult, timed_run
-from skills.heuristic.common import find_in_view, stow_arm
+from skills.heuristic.common import believed_position, find_in_view, stow_arm
 from skills.heuristic.pick import move_base_to, reach_first
 from skills.heuristic.place import approach_obstacles, check_still_held, finger_closing
 from skills.motion.arm import Payload
@@ -56,9 +56,8 @@ class PourConfig:
     container's lowest point above the rim all along the path; tip_steps: steps of the path;
     aim_tolerance: how near (m) the fully tipped mouth must come to over the centre; aim_rounds:
     base slides toward that; over_tolerance: how far (m) from over the centre the path may start;
-    pour_seconds: time the contents get to fall; lead: how far (m) short of the centre the mouth
-    of a container leaning over is held (what pours leaves it moving the way it leans);
-    step_pause: time (s) held at each step of the path, so the contents trickle out."""
+    pour_seconds: time the contents get to fall; step_pause: time (s) held at each step of the
+    path, so the contents trickle out."""
 
     tilt: float = 2.0
     rim_clearance: float = 0.03
@@ -67,7 +66,6 @@ class PourConfig:
     aim_rounds: int = 3
     over_tolerance: float = 0.06
     pour_seconds: float = 2.0
-    lead: float = 0.0
     step_pause: float = 0.5
 
     def __post_init__(self) -> None:
@@ -189,10 +187,7 @@ class PourIntoSkill:
         container's lowest point ``rim_clearance`` above the rim, and what is still missing (m)."""
         state = tipped(start, ctx.state.held_side, fraction * self.config.tilt)
         height = rim + self.config.rim_clearance + self._mouth_above_lowest(ctx, state, up)
-        axis = (ctx.ik.forward(state)[:3, :3] @ up)[:2]
-        lean = float(np.linalg.norm(axis))
-        aim = centre - self.config.lead * axis / lean if lean > 0.3 else centre
-        return self._place_mouth(ctx, state, up, aim, height)
+        return self._place_mouth(ctx, state, up, centre, height)
 
     def _mouth_above_lowest(self, ctx: SkillContext, state: JointState, up: np.ndarray) -> float:
         """How far (m) the mouth's centre stands above the container's lowest point at ``state``."""
@@ -217,12 +212,9 @@ class PourIntoSkill:
         return state, wanted - mouth_at(ctx.ik, state, up, ctx.state.held_top)
 
     def _locate(self, ctx: SkillContext, container: str) -> tuple[np.ndarray, float, np.ndarray]:
-        guess = ctx.state.target_position if ctx.state.target == container else None
-        if guess is None:
-            mapped = ctx.world_model.best_instance(container, np.array(ctx.robot.proprioception().base_pose[:2]))
-            if mapped is None:
-                raise SkillFailure(f"not found: {container!r} has not been seen; goto it first")
-            guess = mapped.position
+        """The container's centre and rim (`container_opening`) from a look toward it, and the
+        rest of the scene's points."""
+        guess = believed_position(ctx, container)
         obs, detections = find_in_view(ctx, container, guess)
         if not detections:
             raise SkillFailure(f"not found: {container!r} is not visible from here")
