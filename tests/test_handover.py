@@ -6,7 +6,7 @@ import pytest
 
 from perception.detector import DetectorConfig
 from skills.context import context_for
-from skills.heuristic.goto import GotoSkill
+from skills.heuristic.goto import GotoSkill, look_poses_around
 from skills.heuristic.handover import HandOverConfig, HandOverSkill, hand_spots
 from skills.heuristic.pick import PickUpSkill
 from worlds import make
@@ -56,6 +56,17 @@ def test_no_hand_no_spots():
     points = mannequin()
     body = points[np.linalg.norm(points[:, :2], axis=1) < 0.2]
     assert hand_spots(body, body, HandOverConfig()) is None
+
+
+def test_looks_for_a_hidden_hand_go_round_the_person_not_back():
+    body, first = np.array([2.0, 1.0]), 0.0  # the first look was from +x
+    firsts = [look_poses_around(body, first, look, 1.1)[0] for look in range(3)]
+    expected = [(2.0, 2.1), (2.0, -0.1), (0.9, 1.0)]  # +90, -90 and 180 degrees around
+    for (x, y, yaw), (ex, ey) in zip(firsts, expected, strict=True):
+        assert (x, y) == pytest.approx((ex, ey), abs=1e-9)
+        arm = np.array([np.cos(yaw - np.pi / 2), np.sin(yaw - np.pi / 2)])
+        assert arm @ (body - [x, y]) == pytest.approx(1.1), "the arm side faces the person"
+    assert len(look_poses_around(body, first, 0, 1.1)) == 3
 
 
 def test_hand_over_refuses_an_object_it_does_not_hold():

@@ -163,6 +163,8 @@ class GotoSkill:
         in reach (see the module docstring)."""
         cfg = self.config
         body = np.array(ctx.state.target_position[:2], dtype=float)
+        here = ctx.robot.proprioception().base_pose
+        first_side = math.atan2(here[1] - body[1], here[0] - body[0])
         looked: list[list[float]] = []
         for look in range(cfg.hand_looks + 1):
             xyz, cloud = masked_scan(ctx, target, cfg.scan)
@@ -174,22 +176,14 @@ class GotoSkill:
                 return {"found": True, "palm": [float(v) for v in palm], "moved": moved, "looked_from": looked}
             if look == cfg.hand_looks:
                 break
-            pose = self._look_pose_around(ctx, body, look)
+            pose = self._look_pose_around(ctx, body, first_side, look)
             if pose is not None:
                 looked.append(list(pose))
         return {"found": False, "reason": "the person's open hand was not seen from any side", "looked_from": looked}
 
-    def _look_pose_around(self, ctx: SkillContext, body: np.ndarray, look: int):
-        """Drive to a pose ``hand_look_distance`` from the person on another side (a quarter turn
-        around them, then the other quarter, then behind); the pose, or None if none was reached."""
-        here = ctx.robot.proprioception().base_pose
-        start = math.atan2(here[1] - body[1], here[0] - body[0])
-        turns = (math.pi / 2, -math.pi / 2, math.pi)
-        d = self.config.hand_look_distance
-        poses = []
-        for turn in turns[look % len(turns):] + turns[:look % len(turns)]:
-            normal = (math.cos(start + turn), math.sin(start + turn))
-            poses.append((float(body[0] + d * normal[0]), float(body[1] + d * normal[1]), facing_yaw(normal)))
+    def _look_pose_around(self, ctx: SkillContext, body: np.ndarray, first_side: float, look: int):
+        """Drive to the first reachable of `look_poses_around`; the pose, or None."""
+        poses = look_poses_around(body, first_side, look, self.config.hand_look_distance)
         return self._drive_to_first(ctx, base_planner(ctx, self.config.navigation.planner), poses,
                                     self.config.person_target)
 
@@ -313,6 +307,22 @@ class GotoSkill:
         ctx.state.target = target
         ctx.state.target_position = np.array(final, dtype=float)
         return {"standoff": pose, "direction": direction, "target_position": [float(v) for v in final]}
+
+
+def look_poses_around(body: np.ndarray, first_side: float, look: int, distance: float
+                      ) -> list[tuple[float, float, float]]:
+    """Poses ``distance`` from ``body`` (x, y) with the arm toward it, on other sides than
+    ``first_side`` (the direction, from the body, of the first look): a quarter turn around for
+    look 0, the other quarter for look 1, behind for look 2, then the remaining ones in turn
+    (to try when the first cannot be reached)."""
+    turns = (math.pi / 2, -math.pi / 2, math.pi)
+    k = look % len(turns)
+    poses = []
+    for turn in turns[k:] + turns[:k]:
+        normal = (math.cos(first_side + turn), math.sin(first_side + turn))
+        poses.append((float(body[0] + distance * normal[0]), float(body[1] + distance * normal[1]),
+                      facing_yaw(normal)))
+    return poses
 
 
 def _spread(candidates: list, n: int) -> list:
