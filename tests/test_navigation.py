@@ -96,3 +96,28 @@ def test_a_carried_object_is_kept_off_tall_furniture_and_passes_over_low():
 def test_a_payload_needs_a_positive_radius():
     with pytest.raises(ValueError, match="radius"):
         Footprint(payload=(0.0, -0.4, 0.0))
+
+
+def test_a_start_within_the_margin_of_a_table_is_stepped_off_before_planning():
+    from perception.detector import DetectorConfig
+    from skills.context import context_for
+    from skills.heuristic.common import NavigationConfig, base_planner, drive_to, look_around
+    from worlds import World, WorldConfig
+    from worlds.testbeds import tabletop
+
+    with World(WorldConfig(render_gripper_camera=False), scene=tabletop("apple", (0.2, -0.7))) as world:
+        # The table is mapped from 1.3 m away; then the robot stands facing +y with the base's
+        # back 4 cm from its near edge (y = -0.45): nothing touches, but the planner keeps 5 cm,
+        # so a plan from here would start "in collision".
+        world.place_robot(0.0, 0.85, -math.pi / 2)
+        world.step(duration=0.5)
+        ctx = context_for(world, DetectorConfig(seed=0))
+        look_around(ctx, [])
+        world.place_robot(0.0, -0.12, math.pi / 2)
+        world.step(duration=0.5)
+        config = NavigationConfig()
+        assert not base_planner(ctx, config.planner).valid(*world.proprioception().base_pose)
+        drive_to(ctx, (-1.0, 0.85, 0.0), config)
+        x, y, yaw = world.proprioception().base_pose
+        assert math.hypot(x + 1.0, y - 0.85) < 0.1
+        assert world.collision_steps == 0

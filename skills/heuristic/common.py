@@ -173,6 +173,8 @@ def drive_to(ctx: SkillContext, goal: tuple[float, float, float], config: Naviga
     for _ in range(config.replans + 1):
         planner = base_planner(ctx, config.planner)
         start = ctx.robot.proprioception().base_pose
+        if not planner.valid(*start) and _step_clear(ctx, planner):
+            start = ctx.robot.proprioception().base_pose
         path = planner.plan(start, goal)
         if not path.ok:
             raise SkillFailure(f"unreachable: {path.reason}")
@@ -184,6 +186,27 @@ def drive_to(ctx: SkillContext, goal: tuple[float, float, float], config: Naviga
             raise SkillFailure(f"physics fault: {reason}")
         look_around(ctx, queries)
     raise SkillFailure(f"blocked: {reason} (after {config.replans} re-plans)")
+
+
+# Straight moves (m along the heading, backwards first) tried to step off a start pose that the
+# map, seen closer since, puts within the planner's margin of an obstacle.
+CLEARING_STEPS = (-0.1, 0.1, -0.2, 0.2, -0.3, 0.3)
+
+
+def _step_clear(ctx: SkillContext, planner: BasePlanner) -> bool:
+    """Drive straight (along the heading) to the nearest pose the planner's margin accepts, on a
+    move that only ever gains clearance: the robot stands where it is without touching
+    anything, but the map, seen closer since, may put an obstacle within the margin (or in
+    its 5 cm cells, under the base's edge), and a plan cannot start in collision. Whether it
+    moved."""
+    here = ctx.robot.proprioception().base_pose
+    c, s = math.cos(here[2]), math.sin(here[2])
+    for d in CLEARING_STEPS:
+        t = np.linspace(0.0, 1.0, max(2, int(abs(d) / planner.config.check_step) + 1))
+        poses = np.column_stack([here[0] + t * d * c, here[1] + t * d * s, np.full(len(t), here[2])])
+        if planner.valid(*poses[-1]) and np.all(np.diff(planner.clearance_many(poses)) >= -1e-9):
+            return PathFollower(ctx.robot).follow(BasePath((here, tuple(poses[-1])))).reached
+    return False
 
 
 def masked_scan(ctx: SkillContext, target: str, scan: HeadScanConfig) -> tuple[np.ndarray, PointCloud]:

@@ -173,14 +173,20 @@ class BasePlanner:
 
     def valid_many(self, poses: np.ndarray) -> np.ndarray:
         """`valid` for each of (N, 3) poses, in one vectorized look-up per outline."""
-        ok = self._clear(self.clearance, self.footprint.points_many(poses))
-        if self.footprint.payload is not None:
-            ok &= self._clear(self.payload_clearance, self.footprint.points_many(poses, self.footprint.payload_outline))
-        return ok
+        return self.clearance_many(poses) > self.config.margin
 
-    def _clear(self, field: ClearanceField, pts: np.ndarray) -> np.ndarray:
+    def clearance_many(self, poses: np.ndarray) -> np.ndarray:
+        """For each of (N, 3) poses, the least distance (m) from the footprint's outline (and its
+        payload's, against the payload's obstacles) to an obstacle."""
+        least = self._least(self.clearance, self.footprint.points_many(poses))
+        if self.footprint.payload is not None:
+            outline = self.footprint.payload_outline
+            least = np.minimum(least, self._least(self.payload_clearance, self.footprint.points_many(poses, outline)))
+        return least
+
+    def _least(self, field: ClearanceField, pts: np.ndarray) -> np.ndarray:
         n, m, _ = pts.shape
-        return np.all(field.at(pts.reshape(-1, 2)).reshape(n, m) > self.config.margin, axis=1)
+        return field.at(pts.reshape(-1, 2)).reshape(n, m).min(axis=1)
 
     def body_heading(self, x0: float, y0: float, yaw0: float, x1: float, y1: float) -> float:
         """Heading to hold while driving from (x0, y0) to (x1, y1): facing the way, or facing away
