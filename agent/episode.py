@@ -25,6 +25,7 @@ from agent.executor import (
     ExecutorConfig,
     PlannerReplanner,
     PlanRejected,
+    ResumeReplanner,
     StepOutcome,
     load_plan,
 )
@@ -205,7 +206,8 @@ def _run_in(world: World, plan: Plan, planning_seconds: float, wall0: float, con
         registry = registry or build_registry(config.skills)
     except ValueError as err:
         raise BadTaskInput(str(err)) from None
-    replanner = PlannerReplanner(planner) if planner is not None and config.plan_text is None else None
+    replanner = (ResumeReplanner(plan) if config.plan_text is not None
+                 else PlannerReplanner(planner) if planner is not None else None)
     executor = Executor(registry, config.executor, replanner=replanner)
     try:
         executor.check(plan, nouns.all())

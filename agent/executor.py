@@ -11,7 +11,8 @@ is done before the fetch instead; ``ExecutionReport.planned`` keeps the plans as
 Failure handling, in order: a failed step is retried after re-observing (a head sweep that
 refreshes the maps, looking for the step's argument); if it fails again and a replanner is
 given, the replanner is asked for a new plan from the current state with the failure reason,
-at most ``max_replans`` times; otherwise the run stops with the reason. A physics fault stops the
+at most ``max_replans`` times (a planner's `PlannerReplanner`, or for a given plan
+`ResumeReplanner`, the same plan resumed); otherwise the run stops with the reason. A physics fault stops the
 run at once: the world cannot be trusted after it.
 """
 
@@ -236,6 +237,20 @@ def resume_plan(plan: Plan, state: ExecutionState) -> Plan:
             opened.discard(c.arg)
         kept.append(c)
     return Plan(tuple(kept))
+
+
+class ResumeReplanner:
+    """Replanning without a planner, for a given plan (a plan file, the end-to-end evaluation's
+    ground-truth plans): the same plan again, cut to what is left from the current state
+    (`resume_plan`): a failed fetch is fetched again from a fresh search, a receptacle already
+    opened is not opened again."""
+
+    def __init__(self, plan: Plan) -> None:
+        self.plan = plan
+
+    def replan(self, instruction: str, done: list[SkillCall], failed: SkillCall, reason: str,
+               state: ExecutionState) -> Plan:
+        return resume_plan(self.plan, state)
 
 
 class PlannerReplanner:

@@ -8,7 +8,7 @@ from dataclasses import dataclass, field
 
 import pytest
 
-from agent.executor import Executor, ExecutorConfig, PlanRejected, load_plan, resume_plan
+from agent.executor import Executor, ExecutorConfig, PlanRejected, ResumeReplanner, load_plan, resume_plan
 from planner.grammar import Plan, SkillCodeError, parse_plan
 from skills.base import ExecutionState, SkillRegistry, SkillResult
 from skills.context import context_for
@@ -85,6 +85,26 @@ def test_after_the_retry_the_planner_is_asked_with_the_reason_and_the_state():
     assert replanner.asked == [("move the mug to the desk", PLAN.lines()[:3], 'place_on("desk")', "place_on failed",
                                 "mug")]
     assert report.plans[1].lines() == ['goto("desk")', 'place_on("desk")']
+
+
+def test_a_given_plan_is_resumed_from_the_current_state_when_a_step_fails_twice():
+    # The mug slips out on the way: place_on fails twice and the state no longer holds it, so the
+    # resumed plan fetches it again from a fresh search.
+    ex, skills, _ = executor_with({"place_on": [False, False, True]}, ResumeReplanner(PLAN))
+    ctx = Ctx()
+    original = skills["place_on"].run
+
+    def place(c, argument):
+        result = original(c, argument)
+        if not result.success:
+            c.state.held = None
+        return result
+
+    skills["place_on"].run = place
+    report = ex.run(PLAN, ctx)
+    assert report.completed and len(report.plans) == 2
+    assert report.plans[1].lines() == PLAN.lines(), "nothing held: the whole plan again"
+    assert skills["pick_up"].calls == 2, "picked up again"
 
 
 def test_the_run_stops_with_the_reason_when_replans_are_used_up():
