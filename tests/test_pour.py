@@ -98,12 +98,15 @@ def test_the_cup_of_candies_is_poured_into_the_bowl():
     with make(seed=1, render_gripper_camera=False) as world:
         ctx = context_for(world, DetectorConfig(seed=1))
         cup = "cup of candies"
+        results = {}
         for skill, arg in ((GotoSkill(), cup), (PickUpSkill(), cup), (GotoSkill(), "bowl"), (PourIntoSkill(), "bowl")):
-            result = skill.run(ctx, arg)
+            result = results[skill.verb] = skill.run(ctx, arg)
             assert result.success, (skill.verb, result.reason)
             if skill.verb == "pick_up":
                 assert result.details["side"], "a container of something is taken from the side"
         world.step(duration=2.0)
         truth = world.ground_truth()
-        assert S.candies_in(truth, "bowl")
+        bowl = truth.object_position("bowl")
+        offsets = [np.round(truth.object_com(c) - bowl, 3).tolist() for c in truth.object_names(role="candy")]
+        assert S.candies_in(truth, "bowl"), (results["pour_into"].details, results["goto"].details, offsets)
         assert S.object_held(truth, cup), "still held after pouring"
