@@ -28,10 +28,9 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from perception.pointcloud import deproject
 from skills.base import SkillContext, SkillFailure, SkillResult, timed_run
-from skills.heuristic.common import believed_position, find_in_view, stow_arm
-from skills.heuristic.pick import move_base_to, reach_first
+from skills.heuristic.common import stow_arm
+from skills.heuristic.pick import locate, move_base_to, reach_first
 from skills.heuristic.place import approach_obstacles, check_still_held, finger_closing
 from skills.motion.arm import Payload
 from skills.motion.ik import StretchIK
@@ -212,15 +211,9 @@ class PourIntoSkill:
         return state, wanted - mouth_at(ctx.ik, state, up, ctx.state.held_top)
 
     def _locate(self, ctx: SkillContext, container: str) -> tuple[np.ndarray, float, np.ndarray]:
-        """The container's centre and rim (`container_opening`) from a look toward it, and the
-        rest of the scene's points."""
-        guess = believed_position(ctx, container)
-        obs, detections = find_in_view(ctx, container, guess)
-        if not detections:
-            raise SkillFailure(f"not found: {container!r} is not visible from here")
-        best = min(detections, key=lambda d: float(np.linalg.norm(d.centroid - guess)))
-        points = deproject(obs.head, mask=best.mask, max_range=3.0).xyz.astype(float)
-        scene = deproject(obs.head, mask=~best.mask, max_range=3.0).xyz.astype(float)
+        """The container's centre and rim (`container_opening`) from a look toward it (`locate`,
+        as pick_up looks at what it takes), and the rest of the scene's points."""
+        points, scene = locate(ctx, container)
         centre, rim = container_opening(points)
         return centre, rim, scene
 
