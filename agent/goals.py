@@ -152,7 +152,12 @@ def _check(truth: GroundTruth, nouns: ApartmentNouns, c: Condition) -> tuple[boo
         return success.object_in_hand(truth, obj), ""
     if c.kind == "held":
         return success.object_held(truth, obj), ""
-    return False, "the world has no success check for wiping yet"
+    if c.kind == "wiped":
+        names = [n for n in nouns.surfaces.get(c.subject, []) if truth.stains_on(n)]
+        if not names:
+            return False, f"no stain on any {c.subject}"
+        return any(success.surface_wiped(truth, n) for n in names), ""
+    return False, f"unknown condition kind {c.kind!r}"
 
 
 def judge(truth: GroundTruth, conditions: Iterable[Condition]) -> Verdict:

@@ -11,8 +11,10 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
-from worlds.apartment.parts import Articulation, FurnitureInfo, ObjectInfo, Surface, Volume
+from worlds.apartment.parts import Articulation, FurnitureInfo, ObjectInfo, Stain, Surface, Volume
+from worlds.apartment.stains import WIPE_TOOLS
 from worlds.scene import Scene
+from worlds.wiping import wiped_tiles
 
 AT_REST_LINEAR = 0.02
 AT_REST_ANGULAR = 0.5
@@ -62,6 +64,9 @@ class SceneIndex:
                     body_instance[b] = pid
         for o in apt.objects:
             body_instance[self.body_id[o.body]] = self._new_instance(o.name, o.category, "object")
+        self.stains: dict[str, Stain] = {s.name: s for s in apt.stains}
+        for s in apt.stains:
+            body_instance[self.body_id[s.body]] = self._new_instance(s.name, "stain", "mark")
         geom_instance = body_instance[model.geom_bodyid].copy()
         floor = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, apt.floor_geom)
         geom_instance[floor] = self._new_instance("floor", "floor", "structure")
@@ -77,6 +82,11 @@ class SceneIndex:
             g for f in apt.furniture if f.category == "human" for s in f.surfaces for g in s.geoms))
         left, right = (self._subtree_geoms(n) for n in ("link_gripper_finger_left", "link_gripper_finger_right"))
         self.finger_geoms = (left, right)
+        surfaces = {s.name: s for s in self.surfaces}
+        self.stain_tiles = {s.name: np.array(sorted(self.geom_ids(s.geoms)), dtype=int) for s in apt.stains}
+        self.stain_surface_geoms = {s.name: self.geom_ids(surfaces[s.surface].geoms) for s in apt.stains}
+        tool_bodies = [self.body_id[o.body] for o in apt.objects if o.category in WIPE_TOOLS]
+        self.wipe_tool_geom = np.isin(model.geom_bodyid, tool_bodies) & (model.geom_contype != 0)
 
     def _new_instance(self, name: str, category: str, kind: str) -> int:
         self.instances.append(Instance(len(self.instances), name, category, kind))
@@ -199,6 +209,19 @@ class GroundTruth:
         """Surfaces matching a furniture instance name, a surface name or a category."""
         return [s for s in self.index.surfaces
                 if target in (s.name, s.category, s.body) or s.name.startswith(f"{target}/")]
+
+    def stains_on(self, target: str) -> list[Stain]:
+        """The stains on the surfaces ``target`` names (as `surfaces` reads it)."""
+        names = {s.name for s in self.surfaces(target)}
+        return [s for s in self.index.stains.values() if s.surface in names]
+
+    def wiped_fraction(self, stain: str) -> float:
+        """The share of a stain's tiles wiped so far (0 at reset)."""
+        try:
+            info = self.index.stains[stain]
+        except KeyError:
+            raise KeyError(f"unknown stain {stain!r}; known: {', '.join(self.index.stains) or 'none'}") from None
+        return float(wiped_tiles(self.model, self.index.stain_tiles[stain], info).mean())
 
     def surface_local(self, point: np.ndarray, surface: Surface) -> np.ndarray:
         pose = self.body_pose(surface.body)

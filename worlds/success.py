@@ -11,6 +11,7 @@ from worlds.ground_truth import GroundTruth
 
 FULLY_OPEN = 0.95
 CLOSED = 0.10
+WIPED = 0.7
 
 
 def object_on_surface(truth: GroundTruth, obj: str, target: str) -> bool:
@@ -116,6 +117,20 @@ def object_in_hand(truth: GroundTruth, obj: str) -> bool:
     robot = truth.index.robot_geom
     return (truth.at_rest(obj) and bool(touching & truth.index.person_geoms)
             and not any(robot[g] for g in touching))
+
+
+def surface_wiped(truth: GroundTruth, target: str, fraction: float = WIPED) -> bool:
+    """True when a stain on ``target`` (a furniture name, surface name or category) is wiped.
+
+    Condition: at least ``fraction`` of one of its stains' tiles were passed over by a wipe tool
+    pressed on the surface (`worlds.wiping`); the issue's threshold is 70%.
+    """
+    if not 0.0 < fraction <= 1.0:
+        raise ValueError(f"fraction must be in (0, 1], got {fraction}")
+    stains = truth.stains_on(target)
+    if not stains:
+        raise KeyError(f"no stain on {target!r}; stained: {', '.join(truth.index.stains) or 'nothing'}")
+    return any(truth.wiped_fraction(s.name) >= fraction for s in stains)
 
 
 def robot_collided_with_furniture(truth: GroundTruth, min_force: float = 1.0) -> bool:

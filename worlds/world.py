@@ -32,6 +32,7 @@ from worlds.stretch import (
     HEAD_CAMERA,
     StretchConfig,
 )
+from worlds.wiping import WipeTracker
 
 START_POSES = ("stow", "home")
 # Speeds beyond these mean the physics blew up: m/s for sliding and free-body translation,
@@ -99,6 +100,7 @@ class World:
         self.data = mujoco.MjData(self.model)
         self._index = SceneIndex(self.scene)
         self._truth = GroundTruth(self._index, self.data)
+        self._wiping = WipeTracker(self.model, self._index)
         self._kinematics = StretchKinematics()
         self._renderers: dict[str, CameraRenderer] = {}
         self._act = self.scene.actuators
@@ -137,6 +139,7 @@ class World:
         """Back to the seeded start: robot at its start pose, everything where the seed put it."""
         key = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_KEY, self.config.start_pose)
         mujoco.mj_resetDataKeyframe(self.model, self.data, key)
+        self._wiping.reset(self.data)
         mujoco.mj_forward(self.model, self.data)
         self._controller.hold(self.data.ctrl[self._joint_act])
         self._fault = None
@@ -174,6 +177,7 @@ class World:
             mujoco.mj_step(self.model, self.data)
             if self.data.ncon and self._robot_hits_furniture():
                 collisions += 1
+            self._wiping.update(self.data)
         fault = self._check_physics()
         if fault is not None:
             self._fault = fault

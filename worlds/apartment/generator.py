@@ -10,6 +10,8 @@ Randomizations (one `numpy.random.Generator` seeded by ``seed``):
   - objects: every task object (bottle, cup, mug, bowl, basket with a lemon in it,
     apple, sponge, plate, spoon, pot, a cup of candies) on a surface its kind allows,
     sometimes one of them in the person's hand, plus 4-6 distractors;
+  - stains: one on a surface of each wipe-target category, clear of the objects
+    (`stains`, from a stream of its own);
   - the robot's start: a free, reachable floor pose in any room, any heading.
 
 Splits (as the SLAP paper's two test conditions; `SplitRanges` holds the numbers):
@@ -46,7 +48,8 @@ from worlds.apartment.objects import (
     build_candy,
     candy_offsets,
 )
-from worlds.apartment.parts import FurnitureInfo, GeomStyle, ObjectInfo, Surface, Volume, add_box
+from worlds.apartment.parts import FurnitureInfo, GeomStyle, ObjectInfo, Stain, Surface, Volume, add_box
+from worlds.apartment.stains import STAIN_STREAM, add_stains, plan_stains
 
 SPLITS = ("seen", "unseen")
 # Clearance kept around the robot's start and along corridors: enough for it to turn in place.
@@ -83,6 +86,7 @@ class ApartmentInfo:
     robot_start: Pose2D
     floor_geom: str = "floor"
     wall_geoms: tuple[str, ...] = ()
+    stains: tuple[Stain, ...] = ()
 
 
 def _sample_band(rng: np.random.Generator, band: tuple[float, float], inside: bool) -> float:
@@ -557,6 +561,10 @@ def generate_apartment(spec: mujoco.MjSpec, seed: int, split: str,
             continue
         wall_geoms = add_floor_walls_lights(spec, layout)
         _add_furniture(spec, placed)
+        standing = [(*o.pos, _probe_shape(o.kind)[0]) for o in objects]
+        stains = plan_stains(np.random.default_rng([int(seed), SPLITS.index(split), STAIN_STREAM]), furniture,
+                             standing)
+        add_stains(spec, furniture, stains)
         return ApartmentInfo(int(seed), split, layout, furniture, _add_objects(spec, objects), start, "floor",
-                             wall_geoms)
+                             wall_geoms, stains)
     raise RuntimeError(f"could not draw a valid apartment for seed {seed} in {max_draws} tries")

@@ -48,6 +48,23 @@ class Volume:
 
 
 @dataclass(frozen=True)
+class Stain:
+    """A marked area on a surface to be wiped: square tiles of side ``2 * half`` lying on the
+    surface, centred at ``tiles`` (x, y in the frame of ``body``) and ``z`` (their centre height).
+    A tile is wiped once a wipe tool pressed on the surface has passed over its centre; it then
+    sinks out of sight into the surface (`worlds.wiping`), so what is left can be seen."""
+
+    name: str
+    surface: str
+    category: str
+    body: str
+    tiles: tuple[tuple[float, float], ...]
+    half: float
+    z: float
+    geoms: tuple[str, ...]
+
+
+@dataclass(frozen=True)
 class Articulation:
     """A drawer (slide) or door (hinge): its joint, how far it opens, and its handle site.
 
