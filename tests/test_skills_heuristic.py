@@ -34,6 +34,53 @@ def test_grasp_closes_across_the_narrow_side_at_the_top():
     assert not plan.rim
 
 
+def sponge_seen_from(viewer, yaw=0.3, spacing=0.003):
+    """A 10 x 6.6 x 3.8 cm box on a surface at z = 0.9, its top face and the side faces that look
+    toward ``viewer`` (x, y) sampled densely: what the head camera sees of a sponge."""
+    c, s = np.cos(yaw), np.sin(yaw)
+    rot = np.array([[c, -s], [s, c]])
+    u, v = np.meshgrid(np.arange(-0.05, 0.05, spacing), np.arange(-0.033, 0.033, spacing))
+    top = np.column_stack([u.ravel(), v.ravel(), np.full(u.size, 0.038)])
+    faces = [top]
+    for axis, half, other in ((0, 0.05, 0.033), (1, 0.033, 0.05)):
+        for sign in (-1, 1):
+            normal = rot[:, axis] * sign
+            if normal @ (np.asarray(viewer) - [1.0, 2.0]) <= 0:
+                continue
+            a, z = np.meshgrid(np.arange(-other, other, spacing), np.arange(0.0, 0.038, spacing))
+            face = np.zeros((a.size, 3))
+            face[:, axis], face[:, 1 - axis], face[:, 2] = sign * half, a.ravel(), z.ravel()
+            faces.append(face)
+    local = np.concatenate(faces)
+    return np.column_stack([local[:, :2] @ rot.T + [1.0, 2.0], local[:, 2] + 0.9])
+
+
+def test_a_sponge_seen_from_the_side_is_pinched_across_its_narrow_side_at_its_middle():
+    viewer = np.array([0.4, 2.1])
+    pts = sponge_seen_from(viewer)
+    plan = plan_top_down(pts, viewer, round_closing=np.array([0.0, 1.0]))
+    narrow = np.array([-np.sin(0.3), np.cos(0.3)])
+    assert abs(plan.closing @ narrow) > 0.99, "not the base heading: the box has a flat top, it is not round"
+    assert plan.position[:2] == pytest.approx([1.0, 2.0], abs=0.005), "the top face's middle, not toward the viewer"
+    assert plan.width == pytest.approx(0.066, abs=0.01)
+
+
+def test_a_ball_seen_from_one_side_is_still_round():
+    # What a camera 1.3 m high, 0.6 m away, sees of a 7 cm apple: the half facing it, so its
+    # footprint is a crescent; few of its points lie near its top.
+    rng = np.random.default_rng(0)
+    d = rng.normal(size=(4000, 3))
+    d /= np.linalg.norm(d, axis=1, keepdims=True)
+    viewer = np.array([0.4, 2.0])
+    centre = np.array([1.0, 2.0, 0.935])
+    d = d[d @ (np.array([*viewer, 1.3]) - centre) > 0]
+    pts = centre + 0.035 * d
+    heading = np.array([0.0, 1.0])
+    plan = plan_top_down(pts, viewer, round_closing=heading)
+    assert abs(plan.closing @ heading) > 0.99, "round: the fingers close along the base's heading"
+    assert plan.position[:2] == pytest.approx([1.0, 2.0], abs=0.01)
+
+
 def test_wide_objects_are_taken_by_the_rim_nearest_the_robot():
     pts = box_points((0.0, 0.0, 0.5), (0.2, 0.2, 0.06))
     plan = plan_top_down(pts, np.array([0.0, -1.0]))
@@ -133,4 +180,5 @@ def test_apartment_fetch_mug_to_the_table():
 def test_heuristic_registry_covers_its_verbs():
     from skills.heuristic import heuristic_registry
 
-    assert heuristic_registry().verbs == ("goto", "hand_over", "pick_up", "place_on", "pour_into", "take_from_human")
+    assert heuristic_registry().verbs == ("goto", "hand_over", "pick_up", "place_on", "pour_into", "take_from_human",
+                                          "wipe")

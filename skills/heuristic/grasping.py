@@ -88,12 +88,48 @@ class GraspPlan:
     width: float = 0.0
 
 
+# Footprints whose principal axes (standard deviations) are within this factor of each other are
+# round (a fruit seen from one side shows a crescent of up to about 1.5).
+ROUND_AXES = 1.5
+# A flat top: at least this share of an object's points within this height (m) of its top. Such
+# an object is a box or a can, never treated as round: a sponge (10 x 6.6 cm, seen from the side
+# within the round factor) was pinched along its length, nearly at the fingers' widest, and
+# shaken loose by the first turn; an apple has about a fifth of its points so near its top, a
+# sponge more than half.
+FLAT_TOP_BAND = 0.004
+FLAT_TOP_SHARE = 0.4
+
+
+def flat_topped(points: np.ndarray, top: float) -> bool:
+    """Whether an object's points (N x 3) show a flat top at height ``top`` (`FLAT_TOP_SHARE`)."""
+    return bool(np.mean(points[:, 2] > top - FLAT_TOP_BAND) >= FLAT_TOP_SHARE)
+
+
 def is_round(xy: np.ndarray) -> bool:
-    """Whether a footprint's principal axes are within a factor 1.5 of each other."""
+    """Whether a footprint's principal axes are within a factor ``ROUND_AXES`` of each other."""
     if len(xy) < 3:
         return True
     evals = np.linalg.eigvalsh(np.cov((xy - xy.mean(axis=0)).T))
-    return bool(evals[1] < 1.5 ** 2 * max(evals[0], 1e-12))
+    return bool(evals[1] < ROUND_AXES ** 2 * max(evals[0], 1e-12))
+
+
+# Points this close (m) below an object's top are its top face.
+TOP_FACE_BAND = 0.012
+
+
+def face_centre(points: np.ndarray, top: float, minor: np.ndarray, major: np.ndarray, fallback: np.ndarray
+                ) -> np.ndarray:
+    """The middle of an elongated object's top face: the midpoint of its extent along both axes.
+    The median of the upper points is not: the near side face shows up in them and the nearer
+    part of the top is seen more densely, which put a sponge's grasp 2 cm toward the robot and
+    its far finger on the sponge's top. ``fallback`` when the top face shows too few points."""
+    face = points[points[:, 2] > top - TOP_FACE_BAND][:, :2]
+    if len(face) < 10:
+        return fallback
+    middle = np.median(face, axis=0)
+    along_minor = np.percentile((face - middle) @ minor, [3, 97]).mean()
+    along_major = np.percentile((face - middle) @ major, [3, 97]).mean()
+    return middle + along_minor * minor + along_major * major
 
 
 def silhouette_centre(xy: np.ndarray, viewpoint: np.ndarray, pad: float = 0.0) -> tuple[np.ndarray, float]:
@@ -130,8 +166,9 @@ def plan_top_down(points: np.ndarray, robot_xy: np.ndarray, config: GraspConfig 
                   round_closing: np.ndarray | None = None) -> GraspPlan:
     """A top-down grasp for an object seen as ``points`` (N x 3, odometry frame).
 
-    Elongated objects are pinched across their narrow side; round ones (footprint axes within
-    a factor 1.5) along ``round_closing`` when given (the base's heading, so the open fingers
+    Elongated objects are pinched across their narrow side at the middle of their top face
+    (`face_centre`); round ones (footprint axes within a factor ``ROUND_AXES``, and no flat top:
+    `flat_topped`) along ``round_closing`` when given (the base's heading, so the open fingers
     can also slide in sideways, across the arm), around their silhouette centre as seen from
     ``robot_xy`` (the camera stands above the base).
     """
@@ -149,12 +186,15 @@ def plan_top_down(points: np.ndarray, robot_xy: np.ndarray, config: GraspConfig 
     diameter = 0.0
     # Roundness from all the points: the upper ones alone (a bowl's rim and far inner wall) can
     # form a crescent.
-    if round_closing is not None and (evals[1] < 1.5 ** 2 * max(evals[0], 1e-12) or is_round(points[:, :2])):
+    roundish = evals[1] < ROUND_AXES ** 2 * max(evals[0], 1e-12) or is_round(points[:, :2])
+    if round_closing is not None and roundish and not flat_topped(points, top):
         minor = np.asarray(round_closing, dtype=float) / np.linalg.norm(round_closing)
         centre, diameter = silhouette_centre(points[:, :2], robot_xy, MASK_SHORTFALL_PX * point_spacing(points))
         if diameter <= config.max_width:
             # A ball's lower half is hidden from the head camera: its bottom is a diameter below its top.
             bottom = min(bottom, max(top - diameter, bottom - HIDDEN_BOTTOM_MAX))
+    else:
+        centre = face_centre(points, top, minor, evecs[:, 1], centre)
     extent = np.percentile((xy - centre) @ minor, [3, 97])
     width = max(float(extent[1] - extent[0]), diameter)
     pinch = max(bottom + config.min_height, top - config.pinch_depth)

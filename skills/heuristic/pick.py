@@ -334,7 +334,8 @@ def _approach(ctx: SkillContext, grasp: GraspPlan, target: JointState, clutter: 
               ) -> tuple[JointState, JointState | None, np.ndarray]:
     """The pre-grasp, the high unfolding pose of a side grasp (else None) and the clutter the
     approach must miss (without the final move's corridor)."""
-    pre = side_pre_grasp(target, config) if grasp.side else pre_grasp(target, config)
+    pre = side_pre_grasp(target, config) if grasp.side else pre_grasp(
+        target, config, needed=grasp.top - grasp.position[2] + TOP_CLEARANCE)
     clutter = clutter[~_in_corridor(ctx, clutter, pre, target)]
     # A level gripper unfolding next to the support would sweep its fingertips over it (and over
     # whatever the camera has not seen): turn the wrist out retracted and high, then come down.
@@ -453,21 +454,26 @@ def _in_corridor(ctx: SkillContext, points: np.ndarray, pre: JointState, target:
     return np.linalg.norm(points - (a + t[:, None] * ab), axis=1) < CORRIDOR_RADIUS
 
 
-def pre_grasp(target: JointState, config: PickConfig) -> JointState:
+def pre_grasp(target: JointState, config: PickConfig, needed: float | None = None) -> JointState:
     """Where the gripper waits before the final move: above the grasp if the lift reaches that
-    high, else level with it and pulled back along the arm (near the lift's top, e.g. on a
-    kitchen counter, there is no room above)."""
-    # The lift moves the gripper straight up, so "above" is the grasp with the lift raised; near
-    # the top, as high as the lift goes if that clears the object by a few centimetres.
+    high, else as high as the lift goes if that leaves ``needed`` (m) above the grasp (default
+    `MIN_ABOVE`), else level with it and pulled back along the arm (near the lift's top, e.g. on
+    a kitchen counter, there is no room above)."""
+    # The lift moves the gripper straight up, so "above" is the grasp with the lift raised.
     if target.lift + config.grasp.approach_height <= LIFT_TOP:
         return replace(target, lift=target.lift + config.grasp.approach_height)
-    if LIFT_TOP - target.lift >= MIN_ABOVE:
+    if LIFT_TOP - target.lift >= (MIN_ABOVE if needed is None else needed):
         return replace(target, lift=LIFT_TOP)
     return replace(target, arm=max(0.0, target.arm - config.grasp.approach_height))
 
 
-# Least room (m) above a grasp worth approaching from (the fingertips then clear a rim).
+# Least room (m) above a grasp worth approaching from when the object's top is not known (the
+# fingertips then clear a rim).
 MIN_ABOVE = 0.045
+# How far (m) the fingertips must clear an object's top when they come down onto it: the
+# approach along the arm at grasp height, the alternative, pushes a low object away (a sponge
+# on a kitchen counter, 3.7 cm under the lift's reach, slid 3 cm off its grasp).
+TOP_CLEARANCE = 0.008
 
 
 def side_pre_grasp(target: JointState, config: PickConfig) -> JointState:

@@ -25,9 +25,13 @@ from worlds.kinematics import JointState, StretchKinematics
 ARM_JOINTS = ("lift", "arm", "wrist_yaw", "wrist_pitch", "wrist_roll")
 LIFT_TOP = 1.09
 
-# Spheres (frame, offset in that frame, radius) approximating the moving parts.
+# Spheres (frame, offset in that frame, radius) approximating the moving parts. The fingertips'
+# ends lie 4.5 mm past the grasp centre (measured on the model; the grasp frame's -x points
+# back to the wrist); the first sphere reaches 4 mm past them, no more: one centred on the grasp
+# centre kept a closed gripper from passing 1 cm over a sponge's top at the lift's highest (a
+# kitchen counter's pick). It keeps its 1.5 cm radius, so that samples 2 cm apart leave no gap.
 _SPHERES = (
-    ("link_grasp_center", (0.0, 0.0, 0.0), 0.015),
+    ("link_grasp_center", (-0.0065, 0.0, 0.0), 0.015),
     ("link_gripper_fingertip_left", (0.0, 0.0, 0.0), 0.018),
     ("link_gripper_fingertip_right", (0.0, 0.0, 0.0), 0.018),
     ("link_gripper_s3_body", (0.0, 0.0, 0.05), 0.045),
