@@ -8,9 +8,9 @@ place_in on a hinged-door receptacle (fridge, cabinet) run heuristic skills
 opened no door in the unseen evaluation (BENCHMARKS.md), the learned closing needs a face fit
 that an open door in front of the robot often spoils, and the learned placing was demonstrated
 with objects held from above while the heuristic pick takes tall ones from the side;
-`open_object=slap` (or `open_object(fridge)=slap`) brings the learned one back. hand_over and
-pour_into, learned in the SKILLS.md table, have heuristic skills (`skills.heuristic.handover`,
-`skills.heuristic.pour`) and no learned ones yet, so they run heuristic. A choice for a
+`open_object=slap` (or `open_object(fridge)=slap`) brings the learned one back. hand_over,
+pour_into and wipe, learned in the SKILLS.md table, have heuristic skills (`skills.heuristic.handover`,
+`skills.heuristic.pour`, `skills.heuristic.wipe`) and no learned ones yet, so they run heuristic. A choice for a
 whole verb overrides the per-call defaults of that verb. A learned skill is available only when
 its trained checkpoint is; asking for one that is not is an error naming the command that
 trains it.

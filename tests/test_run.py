@@ -37,7 +37,6 @@ def write_plan(tmp_path: Path, text: str) -> Path:
     ('fly_to("moon")', "unknown verb"),
     ('goto("bottle"\n', "plan is not valid skill code"),
     ('goto("teapot")\npick_up("teapot")', "this apartment has no 'teapot'"),
-    ('goto("sponge")\npick_up("sponge")\ngoto("table")\nwipe("table")', "no skill is registered"),
     ('goto("drawer")\nopen_object("drawer")', "not trained for 'drawer'"),
     ('pick_up("fridge")', "fridge"),
 ])

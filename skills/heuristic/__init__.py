@@ -1,5 +1,5 @@
 """Heuristic skills: search and goto, top-down pick, place on a surface, take from the person, hand
-over to the person, pour into a container, and
+over to the person, pour into a container, wipe a surface's stain, and
 opening, closing and filling hinged-door receptacles (for some arguments of a verb that is otherwise learned)."""
 
 from skills.base import SkillRegistry
@@ -12,9 +12,10 @@ def heuristic_registry() -> SkillRegistry:
     from skills.heuristic.pick import PickUpSkill, TakeFromHumanSkill
     from skills.heuristic.place import PlaceOnSkill
     from skills.heuristic.pour import PourIntoSkill
+    from skills.heuristic.wipe import WipeSkill
 
     return SkillRegistry([GotoSkill(), PickUpSkill(), PlaceOnSkill(), TakeFromHumanSkill(), HandOverSkill(),
-                          PourIntoSkill()])
+                          PourIntoSkill(), WipeSkill()])
 
 
 def argument_heuristics() -> dict:
