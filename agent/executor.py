@@ -172,11 +172,13 @@ class Executor:
                     report.stop_reason = f"stopped after {self.config.max_steps} skill calls"
                     return report
                 call = pending[0]
+                held = ctx.state.held
                 outcome = self._attempt(call, ctx, len(report.plans) - 1, index, report, on_outcome)
                 if outcome.physics_fault:
                     report.stop_reason = f"step {call} ended the episode: {outcome.result.reason}"
                     return report
                 if outcome.result.success:
+                    note_delivery(ctx.state, call, held)
                     done.append(pending.pop(0))
                     index += 1
                     continue
@@ -219,10 +221,45 @@ class Executor:
         return outcome
 
 
+DELIVERING = ("place_on", "place_in", "hand_over")
+FETCHING = ("pick_up", "take_from_human")
+
+
+def note_delivery(state: ExecutionState, call: SkillCall, held_before: str | None) -> None:
+    """Record in ``state`` what a successful ``call`` delivered (the object held before it, put
+    down by a place or hand-over) or took back (a fetch clears the object's delivery)."""
+    verb = str(call.verb)
+    if verb in DELIVERING and held_before is not None:
+        state.delivered[held_before] = (verb, call.arg)
+    elif verb in FETCHING:
+        state.delivered.pop(call.arg, None)
+
+
+def _skip_deliveries(calls: list[SkillCall], state: ExecutionState) -> list[SkillCall]:
+    """``calls`` without the fetches of objects already delivered where they go: for such an
+    object, its goto and fetch and the call that puts it down (the same verb and place) are
+    dropped; what comes between (a goto to the place, closing it afterwards) stays."""
+    out = list(calls)
+    for obj, (verb, place) in state.delivered.items():
+        fetch = next((i for i, c in enumerate(out) if str(c.verb) in FETCHING and c.arg == obj), None)
+        if fetch is None:
+            continue
+        put = next((j for j in range(fetch + 1, len(out))
+                    if str(out[j].verb) == verb and out[j].arg == place), None)
+        if put is None:
+            continue
+        drop = {fetch, put}
+        if fetch > 0 and str(out[fetch - 1].verb) == "goto" and out[fetch - 1].arg == obj:
+            drop.add(fetch - 1)
+        out = [c for k, c in enumerate(out) if k not in drop]
+    return out
+
+
 def resume_plan(plan: Plan, state: ExecutionState) -> Plan:
     """The part of a fresh plan still to do from ``state``: what is already held need not be
-    fetched again, and a receptacle already open need not be opened again."""
-    calls = list(plan)
+    fetched again, what was already put where the plan puts it need not be fetched and put
+    there again, and a receptacle already open need not be opened again."""
+    calls = _skip_deliveries(list(plan), state)
     if state.held is not None:
         grasps = [i for i, c in enumerate(calls)
                   if c.arg == state.held and str(c.verb) in ("pick_up", "take_from_human")]

@@ -44,7 +44,9 @@ class ExecutionState:
     target (name and estimated position), which receptacles it opened and, per receptacle, the
     front goto found (face centre x, y and outward normal, odometry frame) for skills that stand
     before it again once a door hides the handle it was found by, and, per hinged door it opened,
-    the door model it perceived (`skills.heuristic.doors.PerceivedDoor`) for closing it again."""
+    the door model it perceived (`skills.heuristic.doors.PerceivedDoor`) for closing it again,
+    and, per object put down since it was last taken, the call that put it down (verb, argument:
+    the executor records it, so that a replanned fetch of an object already delivered is skipped)."""
 
     held: str | None = None
     held_drop: float = 0.0
@@ -56,6 +58,7 @@ class ExecutionState:
     held_side: bool = False
     fronts: dict[str, tuple[tuple[float, float], tuple[float, float]]] = field(default_factory=dict)
     doors: dict[str, object] = field(default_factory=dict)
+    delivered: dict[str, tuple[str, str]] = field(default_factory=dict)
 
 
 @dataclass

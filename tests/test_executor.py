@@ -8,7 +8,15 @@ from dataclasses import dataclass, field
 
 import pytest
 
-from agent.executor import Executor, ExecutorConfig, PlanRejected, ResumeReplanner, load_plan, resume_plan
+from agent.executor import (
+    Executor,
+    ExecutorConfig,
+    PlanRejected,
+    ResumeReplanner,
+    load_plan,
+    note_delivery,
+    resume_plan,
+)
 from planner.grammar import Plan, SkillCodeError, parse_plan
 from skills.base import ExecutionState, SkillRegistry, SkillResult
 from skills.context import context_for
@@ -155,6 +163,28 @@ def test_resume_skips_what_the_state_already_has():
     assert resume_plan(plan, state).lines() == ['close_object("fridge")', 'goto("table")', 'place_on("table")']
     state = ExecutionState(opened={"fridge"})
     assert resume_plan(plan, state).lines() == [line for line in plan.lines() if "open_object" not in line]
+
+
+def test_resume_skips_an_object_already_delivered_but_not_what_follows_it():
+    # The bottle is in the fridge and closing it failed twice: the plan again is only the closing
+    # (and the goto before the fridge), not a search for a bottle no longer to be seen.
+    plan = parse_plan('goto("bottle")\npick_up("bottle")\ngoto("fridge")\nopen_object("fridge")\n'
+                      'place_in("fridge")\nclose_object("fridge")')
+    state = ExecutionState(opened={"fridge"}, delivered={"bottle": ("place_in", "fridge")})
+    assert resume_plan(plan, state).lines() == ['goto("fridge")', 'close_object("fridge")']
+    # Put somewhere else than the plan says, it is fetched again.
+    state = ExecutionState(delivered={"bottle": ("place_on", "table")})
+    assert resume_plan(plan, state).lines() == plan.lines()
+
+
+def test_the_executor_records_deliveries_and_a_fetch_takes_them_back():
+    state = ExecutionState()
+    note_delivery(state, parse_plan('place_in("fridge")')[0], "bottle")
+    assert state.delivered == {"bottle": ("place_in", "fridge")}
+    note_delivery(state, parse_plan('place_on("table")')[0], None)
+    assert state.delivered == {"bottle": ("place_in", "fridge")}, "nothing was held: nothing delivered"
+    note_delivery(state, parse_plan('pick_up("bottle")')[0], None)
+    assert state.delivered == {}
 
 
 def test_plan_files_allow_comments_and_reject_garbage():
