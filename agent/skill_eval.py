@@ -19,6 +19,9 @@ Episodes, per skill (X is drawn from the seed among the apartment's task objects
                    skill). Success: the door open at least half its travel.
   close_object:    as open_object, then close_object(Y); judged only when the opening
                    succeeded. Success: the door closed (within 10% of its travel).
+  wipe:            X the sponge (apartments where the person holds it are skipped), as
+                   place_on but wipe(Y) for a wipe target Y with a stain. Success: Y wiped (70%
+                   of its stain) and the sponge still held.
 """
 
 from __future__ import annotations
@@ -38,13 +41,16 @@ from skills.heuristic.doors import CloseHingedDoorSkill, OpenHingedDoorSkill
 from skills.heuristic.goto import GotoSkill
 from skills.heuristic.pick import PickUpSkill, TakeFromHumanSkill
 from skills.heuristic.place import PlaceOnSkill
+from skills.heuristic.wipe import WipeSkill
 from skills.motion.base_planner import BasePlanner, GridMap, PlannerConfig
 from skills.motion.standoff import StandoffConfig, choose_standoff
 from worlds import success as S
 from worlds.apartment.generator import GRID_CELL, furniture_occupancy
 from worlds.world import PhysicsFault, World, make
 
-SKILLS = ("goto", "pick_up", "place_on", "take_from_human", "open_object", "close_object")
+SKILLS = ("goto", "pick_up", "place_on", "take_from_human", "open_object", "close_object", "wipe")
+# Placing and wiping need the object fetched first: a failed fetch makes the episode invalid.
+FETCH_FIRST = ("place_on", "wipe")
 DOOR_SKILLS = ("open_object", "close_object")
 HINGED = ("fridge", "cabinet")
 PICKABLE = ("bottle", "cup", "mug", "apple", "sponge", "lemon", "bowl", "cup of candies")
@@ -157,6 +163,10 @@ def run_episode(config: SkillEvalConfig, seed: int) -> EpisodeRecord:
                 if not held:
                     continue
                 target = held[0]
+            elif config.skill == "wipe":
+                if "sponge" not in truth.index.objects or S.object_in_hand(truth, "sponge"):
+                    continue
+                target = "sponge"
             else:
                 choices = [o for o in PICKABLE if o in truth.index.objects and not S.object_in_hand(truth, o)]
                 target = str(rng.choice(choices))
@@ -181,8 +191,8 @@ def _run_skill(config: SkillEvalConfig, seed: int, target: str, world: World, ct
         return _record(config, seed, target, world, goto, goto.success and within_reach(world, target)
                        and world.collision_steps == 0)
     if not goto.success:
-        # For place_on, reaching and picking X are preconditions, not the skill under test.
-        return _record(config, seed, target, world, goto, False, valid=config.skill != "place_on",
+        # For place_on and wipe, reaching and picking X are preconditions, not the skill under test.
+        return _record(config, seed, target, world, goto, False, valid=config.skill not in FETCH_FIRST,
                        reason=f"goto failed: {goto.reason}")
     if config.skill in ("pick_up", "take_from_human"):
         skill = PickUpSkill() if config.skill == "pick_up" else TakeFromHumanSkill()
@@ -192,15 +202,17 @@ def _run_skill(config: SkillEvalConfig, seed: int, target: str, world: World, ct
     pick = PickUpSkill().run(ctx, target)
     if not (pick.success and S.object_held(truth, target)):
         return _record(config, seed, target, world, pick, False, valid=False, reason=f"pick failed: {pick.reason}")
-    surface = str(rng.choice([s for s in PLACE_SURFACES if truth.surfaces(s)]))
+    wiping = config.skill == "wipe"
+    surface = str(rng.choice([s for s in PLACE_SURFACES if (truth.stains_on(s) if wiping else truth.surfaces(s))]))
     to_surface = GotoSkill().run(ctx, surface)
     if not to_surface.success:
         return _record(config, seed, f"{target} -> {surface}", world, to_surface, False,
                        reason=f"goto surface failed: {to_surface.reason}")
-    result = PlaceOnSkill().run(ctx, surface)
+    result = (WipeSkill() if wiping else PlaceOnSkill()).run(ctx, surface)
     world.step(duration=1.0)
-    return _record(config, seed, f"{target} -> {surface}", world, result,
-                   S.object_on_surface(truth, target, surface))
+    done = (S.surface_wiped(truth, surface) and S.object_held(truth, target) if wiping
+            else S.object_on_surface(truth, target, surface))
+    return _record(config, seed, f"{target} -> {surface}", world, result, done)
 
 
 def _run_door(config: SkillEvalConfig, seed: int, target: str, world: World, ctx: SkillContext,

@@ -177,11 +177,15 @@ class WipeSkill:
         """The stain points lying on the surface seen as ``top``: over its extent, near its height."""
         if not len(stain) or not len(top):
             return np.zeros((0, 3))
-        lo, hi = top[:, :2].min(axis=0) - 0.05, top[:, :2].max(axis=0) + 0.05
-        height = float(np.median(top[:, 2]))
-        keep = (np.all((stain[:, :2] >= lo) & (stain[:, :2] <= hi), axis=1)
-                & (np.abs(stain[:, 2] - height) < self.config.level_band))
-        return stain[keep]
+        return self._within(stain, top, float(np.median(top[:, 2])))
+
+    def _within(self, points: np.ndarray, region: np.ndarray, height: float) -> np.ndarray:
+        """``points`` over the horizontal extent of ``region`` (5 cm around it) and within
+        ``level_band`` of ``height``."""
+        lo, hi = region[:, :2].min(axis=0) - 0.05, region[:, :2].max(axis=0) + 0.05
+        keep = (np.all((points[:, :2] >= lo) & (points[:, :2] <= hi), axis=1)
+                & (np.abs(points[:, 2] - height) < self.config.level_band))
+        return points[keep]
 
     def _stain_left(self, ctx: SkillContext, stain: np.ndarray, level: float) -> np.ndarray:
         """The stain still seen, from a look at where it was: its points within a lane of the
@@ -192,12 +196,7 @@ class WipeSkill:
             seen = self._stain_points(obs, detections)
             if len(seen):
                 break
-        if not len(seen):
-            return seen
-        lo, hi = stain[:, :2].min(axis=0) - 0.05, stain[:, :2].max(axis=0) + 0.05
-        keep = (np.all((seen[:, :2] >= lo) & (seen[:, :2] <= hi), axis=1)
-                & (np.abs(seen[:, 2] - level) < self.config.level_band))
-        return seen[keep]
+        return self._within(seen, stain, level) if len(seen) else seen
 
     # ---- motion --------------------------------------------------------------------------------
     def _wipe_pass(self, ctx: SkillContext, stain: np.ndarray, level: float, scene: np.ndarray | None

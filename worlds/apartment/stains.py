@@ -48,10 +48,10 @@ def _local(furn: FurnitureInfo, x: float, y: float) -> tuple[float, float]:
 def _draw_rect(rng: np.random.Generator, surface: Surface, nx: int, ny: int,
                occupied: list[tuple[float, float, float]]) -> Rect | None:
     """A tile rectangle on ``surface`` clear of the ``occupied`` discs (local x, y, radius), or None."""
-    free = surface.rect.expanded(-EDGE_MARGIN)
     w, d = nx * TILE, ny * TILE
-    if free.width < w or free.depth < d:
+    if surface.rect.width < w + 2 * EDGE_MARGIN or surface.rect.depth < d + 2 * EDGE_MARGIN:
         return None
+    free = surface.rect.expanded(-EDGE_MARGIN)
     for _ in range(60):
         x0 = free.x0 + float(rng.uniform(0.0, free.width - w))
         y0 = free.y0 + float(rng.uniform(0.0, free.depth - d))
