@@ -243,7 +243,8 @@ class InstanceMapConfig:
 @dataclass(eq=False)
 class MappedInstance:
     """An object the robot has seen: map id, category, mean position (odometry, m), how many
-    detections support it, its best score and when it was last seen (sim time, s)."""
+    detections support it, its best score and when it was last seen (sim time, s); ``retired``
+    once the object is known to have left that place (`InstanceMap.retire`)."""
 
     id: int
     category: str
@@ -251,6 +252,7 @@ class MappedInstance:
     observations: int
     score: float
     last_seen: float
+    retired: bool = False
 
 
 @dataclass
@@ -273,7 +275,7 @@ class InstanceMap:
         pairs = []
         for di, d in enumerate(usable):
             for inst in self._instances:
-                if inst.category == d.category:
+                if inst.category == d.category and not inst.retired:
                     dist = float(np.linalg.norm(inst.position - d.centroid))
                     if dist <= self.config.merge_distance:
                         pairs.append((dist, di, inst.id))
@@ -302,9 +304,16 @@ class InstanceMap:
     def instances(self, category: str | None = None, min_observations: int = 1) -> list[MappedInstance]:
         """Instances (of one category, if given) seen at least ``min_observations`` times,
         best supported first."""
-        found = [i for i in self._instances
-                 if (category is None or i.category == category) and i.observations >= min_observations]
+        found = [i for i in self._instances if not i.retired
+                 and (category is None or i.category == category) and i.observations >= min_observations]
         return sorted(found, key=lambda i: (-i.observations, -i.score, i.id))
+
+    def retire(self, category: str) -> None:
+        """Forget where ``category`` was seen (it has moved: it was in the gripper): its
+        instances are no longer listed, and new detections start new ones."""
+        for inst in self._instances:
+            if inst.category == category:
+                inst.retired = True
 
     def nearest(self, category: str, position: np.ndarray, min_observations: int = 1) -> MappedInstance | None:
         """The instance of ``category`` closest (in the plane) to ``position``, if any."""

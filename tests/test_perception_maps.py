@@ -164,3 +164,17 @@ def test_instance_map_fuses_by_category_and_distance():
     assert sorted(ids) == [0, 1] and all(i.observations == 2 for i in pair.instances())
     none = Detection("bottle", 0.9, np.zeros((2, 2), bool), None, 0, 0, "head_camera")
     assert InstanceMap().update([none], time=0.0) == []
+
+
+def test_a_retired_category_is_forgotten_and_seen_afresh():
+    """An object that was in the gripper is no longer where it was mapped: a sighting where it
+    fell, even next to the old place, starts a new instance, and only that one is listed."""
+    imap = InstanceMap()
+    for t in range(5):
+        imap.update([detection("bottle", [1.0, 2.0, 0.9]), detection("cup", [3.0, 0.0, 0.8])], time=float(t))
+    imap.retire("bottle")
+    assert imap.instances("bottle") == [] and imap.nearest("bottle", np.zeros(2)) is None
+    assert len(imap.instances("cup")) == 1, "other categories stay"
+    (new,) = imap.update([detection("bottle", [1.05, 2.0, 0.05])], time=6.0)
+    (listed,) = imap.instances("bottle")
+    assert listed.id == new and listed.observations == 1 and listed.position[2] == 0.05

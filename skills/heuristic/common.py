@@ -19,6 +19,9 @@ from worlds.control import RobotCommand
 HEAD_HEIGHT = 1.3
 # All around at two tilts: far (furniture, the person) and near (table tops, the floor).
 SEARCH_POSES = tuple((pan, tilt) for tilt in (-0.3, -0.7) for pan in np.linspace(1.4, -3.8, 8))
+# Steeply down, all around: the floor within a metre of the base, which the search poses miss
+# (where an object the gripper lost lies).
+NEAR_FLOOR_POSES = tuple((pan, -1.1) for pan in np.linspace(1.4, -3.8, 8))
 STOW_ARM = {"arm": 0.0, "wrist_yaw": 3.0, "wrist_pitch": -0.5, "wrist_roll": 0.0}
 # Slack (m) added to a held object's measured radius, and the height below its bottom down to which
 # furniture counts as in its way, when the base plans with it.

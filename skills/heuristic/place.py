@@ -20,7 +20,7 @@ from scipy import ndimage
 
 from perception.pointcloud import PointCloud, deproject, voxelize
 from skills.base import SkillContext, SkillFailure, SkillResult, timed_run
-from skills.heuristic.common import believed_position, find_in_view, stow_arm
+from skills.heuristic.common import NEAR_FLOOR_POSES, believed_position, find_in_view, observe_views, stow_arm
 from skills.heuristic.grasping import GraspConfig
 from skills.heuristic.pick import PickConfig, pre_grasp, reach_first
 from skills.motion.arm import Payload
@@ -125,6 +125,9 @@ class PlaceOnSkill:
         approach = ctx.arm.move_to(above, approach_obstacles(ctx, scene, spot), gripper=GRIPPER_CLOSED, payload=payload)
         if not approach.success:
             raise SkillFailure(f"unreachable: {approach.reason}")
+        # A side grasp can give way while the arm swings the object over (a bottle slid out of the
+        # pads on the way into a fridge): releasing nothing is no placing.
+        check_still_held(ctx, "on the way over the spot")
         if not ctx.arm.move_to(target, None, gripper=GRIPPER_CLOSED).success:
             # Lowering stops early when the object lands on the surface sooner than its estimated
             # height said (the camera sees only its top): that is contact, not failure.
@@ -203,12 +206,18 @@ def finger_closing(ctx: SkillContext) -> np.ndarray:
 
 def check_still_held(ctx: SkillContext, when: str) -> None:
     """Fail (and forget the object) when the fingers have closed on nothing: the object was lost
-    on the way, and what the plan does next must start from picking it up again."""
+    on the way, and what the plan does next must start from picking it up again. Wherever the
+    map saw it before, it is not there now (it was in the gripper): those sightings are dropped,
+    and the floor around the base is looked at, where it most likely fell, so that a new search
+    starts from there."""
     width = ctx.robot.proprioception().gripper_width
     if width < PickConfig().held_width:
         lost = ctx.state.held
         ctx.state.held = None
         ctx.state.held_side = False
+        if lost is not None:
+            ctx.world_model.instances.retire(lost)
+            observe_views(ctx, NEAR_FLOOR_POSES, [lost])
         raise SkillFailure(f"grasp lost: the {lost} slipped out of the gripper {when} "
                            f"(finger gap {width * 1000:.0f} mm)")
 
