@@ -77,7 +77,8 @@ class GraspPlan:
     """Where the grasp centre goes (odometry frame), the horizontal closing direction of the
     fingers, the object's top and bottom heights, whether it is a rim grasp, and whether the
     gripper comes from the side (pointing along ``-closing`` turned by 90 degrees, level), and the
-    object's width (m) across the fingers where they close (0 if unknown; a rim grasp: the wall)."""
+    object's width (m) across the fingers where they close (0 if unknown; a rim grasp: the wall),
+    and for a side grasp how far (m) past the object's axis its centre lies."""
 
     position: np.ndarray
     closing: np.ndarray
@@ -86,6 +87,7 @@ class GraspPlan:
     rim: bool
     side: bool = False
     width: float = 0.0
+    depth: float = 0.0
 
 
 # Footprints whose principal axes (standard deviations) are within this factor of each other are
@@ -237,7 +239,7 @@ def plan_side(points: np.ndarray, robot_xy: np.ndarray, config: GraspConfig | No
     toward /= max(np.linalg.norm(toward), 1e-9)
     closing = np.array([-toward[1], toward[0]])
     position = np.array([*(centre + config.side_depth * toward), z])
-    return GraspPlan(position, closing, top, bottom, False, side=True, width=diameter)
+    return GraspPlan(position, closing, top, bottom, False, side=True, width=diameter, depth=config.side_depth)
 
 
 def _rotation_z(angle: float) -> np.ndarray:

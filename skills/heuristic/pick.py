@@ -220,19 +220,22 @@ def choose_grasp(ctx: SkillContext, plans: list[GraspPlan],
     here = joints.base
     planner = None
     reason = ""
+    blocked = False
     for grasp in plans:
         for config in (FIXED_BASE_IK, PICK_IK):
             result = solve_grasp(ctx, grasp, joints, config)
             if result.success and clear(grasp, result.state):
                 move_base_to(ctx, result.state.base)
                 return grasp, result.state
-            reason = reason or result.reason or "the approach is blocked by what is around the object"
+            blocked |= result.success
+            reason = reason or result.reason
         planner = planner or base_planner(ctx, ADJUST_PLANNER, here)
         for pose in reposition_poses(grasp, here):
             heading = planner.body_heading(here[0], here[1], here[2], pose[0], pose[1])
             if planner.executable((here, (pose[0], pose[1], heading), pose)) is not None:
                 continue
             result = solve_grasp(ctx, grasp, replace(joints, base=pose), FIXED_BASE_IK)
+            blocked |= result.success
             if result.success and clear(grasp, result.state):
                 move_base_to(ctx, pose)
                 # The base stops within the follower's tolerance: solve again from where it is.
@@ -243,6 +246,9 @@ def choose_grasp(ctx: SkillContext, plans: list[GraspPlan],
                         move_base_to(ctx, again.state.base)
                         return grasp, again.state
                 return grasp, replace(result.state, base=now.base)
+    if blocked:
+        # The arm reaches a grasp, but every approach to it runs into what was seen around the object.
+        raise SkillFailure("blocked: every grasp the arm reaches has its approach blocked by what is around the object")
     raise SkillFailure(f"unreachable: no arm pose reaches there ({reason})")
 
 
@@ -417,7 +423,7 @@ def execute_grasp(ctx: SkillContext, name: str, grasp: GraspPlan, target: JointS
     ctx.state.held_top = float(max(0.0, grasp.top - grasp.position[2]))
     ctx.state.held_side = grasp.side
     return {"grasp": [float(v) for v in grasp.position], "rim": grasp.rim, "side": grasp.side,
-            "finger_gap": width}
+            "depth": grasp.depth, "bottom": grasp.bottom, "finger_gap": width}
 
 
 def held_radius(points: np.ndarray, grasp: np.ndarray, low: float = 0.02, high: float = 0.2) -> float:
@@ -500,9 +506,48 @@ class PickUpSkill:
             # is taken from the side, as a person would, so that it can be poured from.
             config = replace(config, grasp=replace(config.grasp, side_first_height=SIDE_MIN_HEIGHT))
         details = pick_object(ctx, name, points, obstacles, config)
+        if details["side"] and details["depth"] < config.grasp.side_depth and self._reseat(ctx, details, obstacles):
+            points, obstacles = locate(ctx, name)
+            details = {**pick_object(ctx, name, points, obstacles, config), "reseated": True}
         stow_arm(ctx, holding=True)
         return details
 
+    def _reseat(self, ctx: SkillContext, details: dict, scene: np.ndarray) -> bool:
+        """Set an object taken from the side on its axis down again `RESEAT_SHIFT` nearer the base,
+        on its support and clear of what stood beside it, and let go; whether it did. Held on its
+        axis (a neighbour kept the fingers from going deeper), the pads squeeze the near half of
+        a bottle, which slides out of them on the way (traced: the finger gap shrank from 5.2 to
+        3.8 cm over a 2 m drive, and the bottle fell as the arm swung it into a fridge); moved
+        away from the neighbour, it is taken again past its axis."""
+        joints = ctx.robot.proprioception().joints
+        if joints.arm - RESEAT_SHIFT < RESEAT_BACK_OUT:
+            return False
+        yaw = joints.base[2]
+        arm_dir = np.array([math.cos(yaw - math.pi / 2), math.sin(yaw - math.pi / 2)])
+        spot = np.asarray(details["grasp"][:2]) - RESEAT_SHIFT * arm_dir
+        bottom = float(details["bottom"])
+        near = np.linalg.norm(scene[:, :2] - spot, axis=1)
+        support = (near < 0.03) & (np.abs(scene[:, 2] - bottom) < 0.015)
+        in_way = (near < 0.04) & (scene[:, 2] > bottom + 0.02) & (scene[:, 2] < bottom + 0.3)
+        if support.sum() < 5 or in_way.any():
+            return False
+        lifted = ctx.robot.proprioception().joints
+        ctx.arm.move_to(replace(lifted, arm=lifted.arm - RESEAT_SHIFT), None, gripper=GRIPPER_CLOSED)
+        ctx.arm.move_to(replace(ctx.robot.proprioception().joints, lift=lifted.lift - self.config.lift), None,
+                        gripper=GRIPPER_CLOSED)
+        ctx.robot.step(RobotCommand(gripper=GRIPPER_OPEN), duration=1.0)
+        ctx.state.held, ctx.state.held_side = None, False
+        now = ctx.robot.proprioception().joints
+        ctx.arm.move_to(replace(now, arm=now.arm - RESEAT_BACK_OUT), None, gripper=GRIPPER_OPEN)
+        ctx.arm.move_to(replace(ctx.robot.proprioception().joints, lift=min(LIFT_TOP, now.lift + 0.1)), None,
+                        gripper=GRIPPER_OPEN)
+        return True
+
+
+# How far (m) toward the base an object held on its axis is set down to be taken again, and how
+# far the open fingers back out along the arm after letting it go.
+RESEAT_SHIFT = 0.08
+RESEAT_BACK_OUT = 0.12
 
 # In the person's cupped hand an object's lower part is hidden and the visible bottom is not a
 # support: the pads close lower, and a fingertip meeting the (soft) hand stops the descent.
