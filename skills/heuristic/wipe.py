@@ -78,6 +78,14 @@ def seen_area(points: np.ndarray, cell: float) -> float:
     return float(len(cells) * cell * cell)
 
 
+def quarters(top: np.ndarray) -> list[np.ndarray]:
+    """The middles of the four quarters of a surface's points' horizontal extent, at its height."""
+    lo, hi = top[:, :2].min(axis=0), top[:, :2].max(axis=0)
+    z = float(np.median(top[:, 2]))
+    return [np.array([lo[0] + fx * (hi[0] - lo[0]), lo[1] + fy * (hi[1] - lo[1]), z])
+            for fx in (0.25, 0.75) for fy in (0.25, 0.75)]
+
+
 def in_base_frame(points: np.ndarray, base: tuple[float, float, float]) -> np.ndarray:
     """(u, v): along the base's heading and to its left, from the base's centre."""
     x, y, yaw = base
@@ -144,17 +152,20 @@ class WipeSkill:
         the scene, from a look toward the surface and a closer look at the stain."""
         guess = believed_position(ctx, surface)
         top = stain = np.zeros((0, 3))
-        # The detector misses now and then: look again, a little lower and higher.
-        for dz in LOOK_OFFSETS:
-            obs, detections = look_at(ctx, guess + np.array([0.0, 0.0, dz]), [surface, STAIN])
+        # The detector misses now and then: look again, a little lower and higher; then, with the
+        # surface seen, at each quarter of it (a large table's stain may lie outside the first view).
+        looks = [guess + np.array([0.0, 0.0, dz]) for dz in LOOK_OFFSETS]
+        while looks and not len(stain):
+            obs, detections = look_at(ctx, looks.pop(0), [surface, STAIN])
             tops = [d for d in detections if d.category == surface]
             if not tops:
                 continue
-            top = deproject(obs.head, mask=np.logical_or.reduce([d.mask for d in tops]), max_range=3.0
-                            ).xyz.astype(float)
-            stain = self._on(top, self._stain_points(obs, detections))
-            if len(stain):
-                break
+            seen = deproject(obs.head, mask=np.logical_or.reduce([d.mask for d in tops]), max_range=3.0
+                             ).xyz.astype(float)
+            if not len(top):
+                looks = quarters(seen) + looks
+            top = np.concatenate([top, seen])
+            stain = self._on(seen, self._stain_points(obs, detections))
         if not len(top):
             raise SkillFailure(f"not found: {surface!r} is not visible from here")
         if not len(stain):
