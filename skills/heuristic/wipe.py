@@ -296,12 +296,12 @@ class WipeSkill:
         self._drive(ctx, {"arm": arm_to}, 1.0 + abs(arm_to - arm_from) / 0.1)
         self._drive(ctx, {"lift": hover}, 1.0)
 
-    def _touch_down(self, ctx: SkillContext, hover: float) -> float:
-        """Lower the lift until the tool bears on the surface, and hold it there; returns the
-        lift's setpoint. Contact is felt as the lift falling behind its setpoint: the lift servo is
-        stiff, so ``contact_lag`` of lag is a few newtons, far less than the grip's friction
-        holds. (Commanded a few millimetres below the surface, the lift would press tens of
-        newtons and the stroke would drag the tool out of the fingers.)"""
+    def _touch_down(self, ctx: SkillContext, hover: float) -> None:
+        """Lower the lift until the tool bears on the surface, and hold it there. Contact is felt
+        as the lift falling behind its setpoint: the lift servo is stiff, so ``contact_lag`` of lag
+        is a few newtons, far less than the grip's friction holds. (Commanded a few millimetres
+        below the surface, the lift would press tens of newtons and the stroke would drag the
+        tool out of the fingers.)"""
         cfg = self.config
         fast = hover - cfg.hover + cfg.slow_zone
         self._drive(ctx, {"lift": fast}, 1.0)
@@ -319,7 +319,6 @@ class WipeSkill:
                 setpoint = lift - free - cfg.contact_lag
                 ctx.robot.step(RobotCommand(lift=setpoint), duration=0.1)
                 break
-        return setpoint
 
     @staticmethod
     def _drive(ctx: SkillContext, target: dict[str, float], timeout: float) -> None:
