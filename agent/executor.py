@@ -261,8 +261,7 @@ def resume_plan(plan: Plan, state: ExecutionState) -> Plan:
     there again, and a receptacle already open need not be opened again."""
     calls = _skip_deliveries(list(plan), state)
     if state.held is not None:
-        grasps = [i for i, c in enumerate(calls)
-                  if c.arg == state.held and str(c.verb) in ("pick_up", "take_from_human")]
+        grasps = [i for i, c in enumerate(calls) if c.arg == state.held and str(c.verb) in FETCHING]
         if grasps:
             calls = calls[grasps[-1] + 1:]
     opened = set(state.opened)
