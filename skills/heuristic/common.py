@@ -41,6 +41,12 @@ class NavigationConfig:
             raise ValueError("replans must be >= 0")
 
 
+def arm_direction(yaw: float) -> np.ndarray:
+    """The horizontal unit vector the arm extends along for a base heading ``yaw``: the
+    Stretch's arm reaches out to the base's right."""
+    return np.array([math.cos(yaw - math.pi / 2), math.sin(yaw - math.pi / 2)])
+
+
 def carried_footprint(ctx: SkillContext) -> tuple[Footprint, float]:
     """The robot's footprint with the held object (if any) as its payload, where the arm holds it
     now, and the height (m) of the object's bottom less ``PAYLOAD_CLEARANCE`` (-inf when nothing

@@ -23,7 +23,7 @@ import numpy as np
 from perception.pointcloud import deproject, voxelize
 from planner.vocabulary import VOCABULARY
 from skills.base import SkillContext, SkillFailure, SkillResult, timed_run
-from skills.heuristic.common import base_planner, believed_position, find_in_view, stow_arm
+from skills.heuristic.common import arm_direction, base_planner, believed_position, find_in_view, stow_arm
 from skills.heuristic.grasping import (
     SIDE_MIN_HEIGHT,
     GraspConfig,
@@ -519,19 +519,16 @@ class PickUpSkill:
         a bottle, which slides out of them on the way (traced: the finger gap shrank from 5.2 to
         3.8 cm over a 2 m drive, and the bottle fell as the arm swung it into a fridge); moved
         away from the neighbour, it is taken again past its axis."""
-        joints = ctx.robot.proprioception().joints
-        if joints.arm - RESEAT_SHIFT < RESEAT_BACK_OUT:
+        lifted = ctx.robot.proprioception().joints
+        if lifted.arm - RESEAT_SHIFT < RESEAT_BACK_OUT:
             return False
-        yaw = joints.base[2]
-        arm_dir = np.array([math.cos(yaw - math.pi / 2), math.sin(yaw - math.pi / 2)])
-        spot = np.asarray(details["grasp"][:2]) - RESEAT_SHIFT * arm_dir
+        spot = np.asarray(details["grasp"][:2]) - RESEAT_SHIFT * arm_direction(lifted.base[2])
         bottom = float(details["bottom"])
         near = np.linalg.norm(scene[:, :2] - spot, axis=1)
         support = (near < 0.03) & (np.abs(scene[:, 2] - bottom) < 0.015)
         in_way = (near < 0.04) & (scene[:, 2] > bottom + 0.02) & (scene[:, 2] < bottom + 0.3)
         if support.sum() < 5 or in_way.any():
             return False
-        lifted = ctx.robot.proprioception().joints
         ctx.arm.move_to(replace(lifted, arm=lifted.arm - RESEAT_SHIFT), None, gripper=GRIPPER_CLOSED)
         ctx.arm.move_to(replace(ctx.robot.proprioception().joints, lift=lifted.lift - self.config.lift), None,
                         gripper=GRIPPER_CLOSED)

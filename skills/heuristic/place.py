@@ -12,7 +12,6 @@ arm before rising, so the fingers do not drag it.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -20,7 +19,14 @@ from scipy import ndimage
 
 from perception.pointcloud import PointCloud, deproject, voxelize
 from skills.base import SkillContext, SkillFailure, SkillResult, timed_run
-from skills.heuristic.common import NEAR_FLOOR_POSES, believed_position, find_in_view, observe_views, stow_arm
+from skills.heuristic.common import (
+    NEAR_FLOOR_POSES,
+    arm_direction,
+    believed_position,
+    find_in_view,
+    observe_views,
+    stow_arm,
+)
 from skills.heuristic.grasping import GraspConfig
 from skills.heuristic.pick import PickConfig, pre_grasp, reach_first
 from skills.motion.arm import Payload
@@ -157,7 +163,7 @@ class PlaceOnSkill:
         if found is None:
             raise SkillFailure(f"no room: no free flat space found on {surface!r}")
         spots, height = found
-        arm_dir = np.array([math.cos(base[2] - math.pi / 2), math.sin(base[2] - math.pi / 2)])
+        arm_dir = arm_direction(base[2])
         preferred = base[:2] + self.config.reach * arm_dir
         chosen: list[np.ndarray] = []
         for k in np.argsort(np.linalg.norm(spots - preferred, axis=1)):

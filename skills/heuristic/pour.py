@@ -29,7 +29,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from skills.base import SkillContext, SkillFailure, SkillResult, timed_run
-from skills.heuristic.common import stow_arm
+from skills.heuristic.common import arm_direction, stow_arm
 from skills.heuristic.pick import locate, move_base_to, reach_first
 from skills.heuristic.place import approach_obstacles, check_still_held, finger_closing
 from skills.motion.arm import Payload
@@ -203,7 +203,7 @@ class PourIntoSkill:
         is still missing (m, odometry frame)."""
         wanted = np.array([centre[0], centre[1], height])
         yaw = state.base[2]
-        arm_dir = np.array([math.cos(yaw - math.pi / 2), math.sin(yaw - math.pi / 2)])
+        arm_dir = arm_direction(yaw)
         for _ in range(3):
             miss = wanted - mouth_at(ctx.ik, state, up, ctx.state.held_top)
             state = replace(state, lift=float(np.clip(state.lift + miss[2], *LIFT_RANGE)),

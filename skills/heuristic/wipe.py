@@ -25,7 +25,7 @@ import numpy as np
 from perception.pointcloud import deproject
 from planner.vocabulary import CORE_WIPE_TOOLS
 from skills.base import SkillContext, SkillFailure, SkillResult, timed_run
-from skills.heuristic.common import believed_position, look_at, stow_arm
+from skills.heuristic.common import arm_direction, believed_position, look_at, stow_arm
 from skills.heuristic.pick import move_base_to, reach_first
 from skills.heuristic.place import approach_obstacles, check_still_held
 from skills.motion.arm import Payload
@@ -254,8 +254,7 @@ class WipeSkill:
         line between the pads, which only the pads' torsional friction resists (a sponge so held
         tipped a little more with every stroke and fell out at the sixth); along them, the pads
         take it squarely."""
-        yaw = ctx.robot.proprioception().base_pose[2]
-        return np.array([math.cos(yaw - math.pi / 2), math.sin(yaw - math.pi / 2)])
+        return arm_direction(ctx.robot.proprioception().base_pose[2])
 
     def _step_aside(self, ctx: SkillContext, stain: np.ndarray, reached: JointState) -> bool:
         """Move the base sideways (arm still in) so that the stain lies in the middle of the arm's
