@@ -16,19 +16,22 @@ forward kinematics) are ignored, and the cells under the base are free: the robo
 Free space is only what was seen as floor; rays are not traced through it.
 
 Instances: detections with 3D centroids, fused with earlier ones of the same category within
-``merge_distance``; each keeps a running mean position, a count and its best score.
+``merge_distance``; each keeps a running mean position, a count and its best score, and the
+misses of frames that looked for it, had it in plain view and did not detect it, so a false
+detection (the detector's noise model makes them) loses out to repeated looks.
 """
 
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from functools import cached_property
 
 import numpy as np
 
 from perception.detector import Detection
-from perception.pointcloud import deproject
+from perception.pointcloud import deproject, project
 from worlds.kinematics import JointState, StretchKinematics
 from worlds.observation import CameraImage, Observation
 
@@ -228,23 +231,44 @@ class InstanceMapConfig:
         merge_distance: m; a detection joins the nearest instance of its category within this
             distance (3D, between centroids), else it starts a new one.
         min_score: detections scoring below this are ignored.
+        miss_pixels: a frame that looked for an instance's category and did not find it counts
+            as a miss only where the instance would have shown at least this many pixels (its
+            largest mask so far, scaled by the squared depth): about three times the area the
+            detector needs to pass its threshold, so objects too small to detect from there
+            are not held against.
+        occlusion_tolerance: m; the frame's depth at the instance may lie this much in front of
+            it (the instance's position is the mean of its visible surface); anything nearer
+            hides it, and a hidden instance is not missed.
+        border_px: instances projecting within this many pixels of the image border are not
+            missed (they may be cut off).
+        doubt_ratio: an instance missed more than this many times per sighting is doubtful: a
+            false detection, or an object no longer there.
     """
 
     merge_distance: float = 0.3
     min_score: float = 0.0
+    miss_pixels: float = 80.0
+    occlusion_tolerance: float = 0.1
+    border_px: int = 4
+    doubt_ratio: float = 2.0
 
     def __post_init__(self) -> None:
         if self.merge_distance <= 0:
             raise ValueError(f"merge_distance must be positive (m), got {self.merge_distance}")
         if not 0.0 <= self.min_score <= 1.0:
             raise ValueError(f"min_score must be in [0, 1], got {self.min_score}")
+        if self.miss_pixels <= 0 or self.occlusion_tolerance < 0 or self.border_px < 0 or self.doubt_ratio <= 0:
+            raise ValueError("miss_pixels and doubt_ratio must be positive, occlusion_tolerance and border_px >= 0")
 
 
 @dataclass(eq=False)
 class MappedInstance:
     """An object the robot has seen: map id, category, mean position (odometry, m), how many
     detections support it, its best score and when it was last seen (sim time, s); ``retired``
-    once the object is known to have left that place (`InstanceMap.retire`)."""
+    once the object is known to have left that place (`InstanceMap.retire`). ``misses``: frames
+    that looked for its category, had it in plain view and did not detect it there;
+    ``apparent_area``: its largest mask (pixels) times the squared depth it was seen at, the
+    area it would show from 1 m."""
 
     id: int
     category: str
@@ -253,6 +277,13 @@ class MappedInstance:
     score: float
     last_seen: float
     retired: bool = False
+    misses: int = 0
+    apparent_area: float = 0.0
+
+    @property
+    def support(self) -> int:
+        """Sightings less misses: how strongly the frames so far say it is there."""
+        return self.observations - self.misses
 
 
 @dataclass
@@ -265,11 +296,15 @@ class InstanceMap:
     def __len__(self) -> int:
         return len(self._instances)
 
-    def update(self, detections: list[Detection], time: float) -> list[int]:
+    def update(self, detections: list[Detection], time: float, image: CameraImage | None = None,
+               queried: Sequence[str] = ()) -> list[int]:
         """Fuse one frame's detections; returns the ids of the instances they went to.
 
         Within one frame each instance takes at most one detection (two bottles side by side stay
-        two), matched greedily from the closest pair.
+        two), matched greedily from the closest pair. With the ``image`` the detections came from
+        and the categories it was searched for (``queried``), every instance of those categories
+        that the frame shows in plain view without a detection there counts a miss (`would_show`):
+        a false detection is rarely repeated but often looked at again.
         """
         usable = [d for d in detections if d.centroid is not None and d.score >= self.config.min_score]
         pairs = []
@@ -298,8 +333,36 @@ class InstanceMap:
                 inst = MappedInstance(len(self._instances), d.category, np.array(d.centroid, dtype=np.float64),
                                       1, d.score, time)
                 self._instances.append(inst)
+            if image is not None:
+                _, (depth,) = project(image, d.centroid)
+                inst.apparent_area = max(inst.apparent_area, d.pixels * float(depth) ** 2)
             ids.append(inst.id)
+        if image is not None:
+            looked_for = [i for i in self._instances if i.category in queried and not i.retired and i.id not in ids]
+            for inst in looked_for:
+                if self.would_show(inst, image):
+                    inst.misses += 1
         return ids
+
+    def would_show(self, inst: MappedInstance, image: CameraImage) -> bool:
+        """Whether ``image`` has ``inst`` in plain view: in front of the camera, inside the image
+        (away from its border), big enough to detect (``miss_pixels``) and not hidden (the depth
+        around its pixel is not nearer than ``occlusion_tolerance`` in front of it)."""
+        cfg = self.config
+        (uv,), (z,) = project(image, inst.position)
+        if z <= 0.1 or inst.apparent_area / z**2 < cfg.miss_pixels:
+            return False
+        h, w = image.shape
+        col, row = int(math.floor(uv[0])), int(math.floor(uv[1]))
+        if not (cfg.border_px <= col < w - cfg.border_px and cfg.border_px <= row < h - cfg.border_px):
+            return False
+        window = image.depth[max(row - 1, 0):row + 2, max(col - 1, 0):col + 2]
+        window = window[np.isfinite(window) & (window > 0)]
+        return bool(len(window) and np.median(window) >= z - cfg.occlusion_tolerance)
+
+    def doubtful(self, inst: MappedInstance) -> bool:
+        """Missed more than ``doubt_ratio`` times per sighting."""
+        return inst.misses > self.config.doubt_ratio * inst.observations
 
     def instances(self, category: str | None = None, min_observations: int = 1) -> list[MappedInstance]:
         """Instances (of one category, if given) seen at least ``min_observations`` times,

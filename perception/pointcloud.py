@@ -166,6 +166,19 @@ def pixel_rays(intrinsics: np.ndarray, rows: np.ndarray, cols: np.ndarray) -> np
     return np.stack([x, y, np.ones_like(x)], axis=-1)
 
 
+def project(image: CameraImage, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Odometry-frame points (N, 3) into one frame: pixel coordinates (N, 2) as (column, row),
+    continuous (the centre of pixel (u, v) is at (u + 0.5, v + 0.5)), and depth along the optical
+    axis (N,); the inverse of `deproject` for points in front of the camera (depth > 0)."""
+    pose = np.asarray(image.pose, dtype=np.float64)
+    cam = (np.asarray(points, dtype=np.float64).reshape(-1, 3) - pose[:3, 3]) @ pose[:3, :3]
+    z = cam[:, 2]
+    k = np.asarray(image.intrinsics, dtype=np.float64)
+    safe = np.where(np.abs(z) > 1e-9, z, 1e-9)
+    uv = np.stack([k[0, 0] * cam[:, 0] / safe + k[0, 2], k[1, 1] * cam[:, 1] / safe + k[1, 2]], axis=1)
+    return uv, z
+
+
 def deproject(image: CameraImage, mask: np.ndarray | None = None, channels: Mapping[str, np.ndarray] | None = None,
               min_range: float = 0.1, max_range: float = 4.0) -> PointCloud:
     """The pixels of one frame with valid depth as an odometry-frame cloud.

@@ -7,7 +7,7 @@ the room is there for `pick_up` and `place_on`.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Collection, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -38,7 +38,7 @@ class WorldModel:
         if not queries:
             return []
         detections = self.detector.detect(obs.head, list(queries))
-        self.instances.update(detections, obs.proprio.time)
+        self.instances.update(detections, obs.proprio.time, obs.head, queries)
         return detections
 
     def grid(self, base_pose: tuple[float, float, float] | None = None, margin_cells: int = 10,
@@ -99,14 +99,17 @@ class WorldModel:
         j = (np.arange(ny) + 0.5) * cfg.cell_size + y0
         return (i[:, None] - base_pose[0]) ** 2 + (j[None, :] - base_pose[1]) ** 2 <= radius ** 2
 
-    def best_instance(self, category: str, near: np.ndarray | None = None):
-        """The mapped instance of ``category`` most likely real: seen in the most frames (a false
-        detection rarely repeats), ties going to the one nearest ``near``; None if never seen."""
-        found = [i for i in self.instances.instances(category) if i.id not in self.rejected]
+    def best_instance(self, category: str, near: np.ndarray | None = None, skip: Collection[int] = ()):
+        """The mapped instance of ``category`` most likely real: the most sightings less misses
+        (a false detection rarely repeats, and looks that had it in view and saw nothing count
+        against it), ties going to the one nearest ``near``; doubtful ones (missed more often
+        than seen, `InstanceMap.doubtful`) never, nor those in ``skip``. None if none is left."""
+        found = [i for i in self.instances.instances(category)
+                 if i.id not in self.rejected and i.id not in skip and not self.instances.doubtful(i)]
         if not found:
             return None
-        most = max(i.observations for i in found)
-        best = [i for i in found if i.observations == most]
+        most = max(i.support for i in found)
+        best = [i for i in found if i.support == most]
         if near is None:
             return best[0]
         p = np.asarray(near, dtype=float)[:2]

@@ -178,3 +178,59 @@ def test_a_retired_category_is_forgotten_and_seen_afresh():
     (new,) = imap.update([detection("bottle", [1.05, 2.0, 0.05])], time=6.0)
     (listed,) = imap.instances("bottle")
     assert listed.id == new and listed.observations == 1 and listed.position[2] == 0.05
+
+
+def sighting(category, centroid, pixels):
+    return Detection(category, 0.9, np.zeros((2, 2), bool), np.asarray(centroid, float), 0, pixels, "head_camera")
+
+
+def test_frames_that_show_an_instance_without_detecting_it_count_misses():
+    """The camera 1.5 m above a surface at z = 0.5 (`looking_down`): a bottle mapped from a
+    100-pixel mask (225 px at 1 m, 100 px here) is in plain view at the image centre."""
+    imap = InstanceMap()
+    frame = looking_down(1.5)
+    (bottle,) = imap.update([sighting("bottle", [1.0, 1.0, 0.5], 100)], 0.0, frame, ["bottle"])
+    inst = imap.instances("bottle")[0]
+    assert inst.apparent_area == pytest.approx(225.0) and inst.misses == 0
+    imap.update([], 1.0, frame, ["cup"])
+    assert inst.misses == 0, "a frame searched for cups says nothing about bottles"
+    for t in range(3):
+        imap.update([], 2.0 + t, frame, ["bottle"])
+    assert inst.misses == 3 and inst.support == -2 and imap.doubtful(inst), "3 misses > 2 per sighting"
+    imap.update([sighting("bottle", [1.0, 1.0, 0.5], 100)], 6.0, frame, ["bottle"])
+    assert inst.observations == 2 and inst.misses == 3 and not imap.doubtful(inst)
+
+
+def test_hidden_small_or_cut_off_instances_are_not_missed():
+    imap = InstanceMap()
+    imap.update([sighting("bottle", [1.0, 1.0, 0.5], 100)], 0.0, looking_down(1.5), ["bottle"])
+    inst = imap.instances("bottle")[0]
+    imap.update([], 1.0, looking_down(1.2), ["bottle"])  # a surface 0.3 m above it: hidden
+    imap.update([], 2.0, looking_down(1.5, at=(1.8, 1.0)), ["bottle"])  # column -2.7: outside the image
+    imap.update([], 3.0, looking_down(1.5, at=(1.71, 1.0)), ["bottle"])  # column 2.1: within the border
+    small = InstanceMap()
+    small.update([sighting("bottle", [1.0, 1.0, 0.5], 30)], 0.0, looking_down(1.5), ["bottle"])
+    small.update([], 1.0, looking_down(1.5), ["bottle"])  # 30 px: below the 80 px it takes to count
+    assert inst.misses == 0 and small.instances("bottle")[0].misses == 0
+    imap.update([], 4.0, looking_down(1.45), ["bottle"])  # 5 cm in front: its own surface, not a cover
+    assert inst.misses == 1
+
+
+def test_the_best_instance_is_the_best_supported_and_never_a_doubtful_one():
+    from skills.world_model import WorldModel
+
+    model = WorldModel(detector=None)  # ranking reads the instance map only
+    frame = looking_down(1.5)
+    seen_twice = [sighting("apple", [1.0, 1.0, 0.5], 100), sighting("apple", [1.3, 1.0, 0.5], 100)]
+    model.instances.update(seen_twice, 0.0, frame, ["apple"])
+    model.instances.update(seen_twice, 1.0, frame, ["apple"])
+    model.instances.update([sighting("apple", [1.3, 1.0, 0.5], 100)], 2.0, frame, ["apple"])
+    centre, side = model.instances.instances("apple")[1], model.instances.instances("apple")[0]
+    assert (centre.support, side.support) == (1, 3) and model.best_instance("apple").id == side.id
+    far = model.instances.update([sighting("apple", [4.0, 1.0, 0.5], 100)], 3.0)
+    assert model.best_instance("apple", near=np.array([4.0, 1.0])).id == side.id, "support before nearness"
+    for t in range(4):
+        model.instances.update([sighting("apple", [1.3, 1.0, 0.5], 100)], 4.0 + t, frame, ["apple"])
+    assert model.instances.doubtful(centre) and centre.support == -3
+    model.reject(side.id)
+    assert model.best_instance("apple").id == far[0], "the doubtful one is never chosen"

@@ -17,6 +17,7 @@ from perception.pointcloud import (
     deproject,
     merge_views,
     observation_cloud,
+    project,
     to_base,
     to_odom,
     voxelize,
@@ -77,6 +78,18 @@ def test_a_known_box_deprojects_to_its_true_position_within_1cm(sponge_world):
     assert np.linalg.norm(top_face[:, :2].mean(axis=0)) < 0.01, "the seen top face is centred on the box"
     assert abs(top_face[:, 2].mean() - top) < 0.01
     assert np.abs(local[:, :2]).max(axis=0) == pytest.approx(half[:2], abs=0.01), "the whole top is seen"
+
+
+def test_projecting_deprojected_pixels_lands_on_their_centres(sponge_world):
+    obs = sponge_world.observe()
+    mask = obs.head.segmentation == instance_id(sponge_world, "sponge")
+    cloud = deproject(obs.head, mask=mask)
+    uv, z = project(obs.head, cloud.xyz)
+    rows, cols = np.nonzero(mask & (obs.head.depth > 0.1) & (obs.head.depth <= 4.0))
+    assert np.allclose(uv, np.stack([cols + 0.5, rows + 0.5], axis=1), atol=1e-3)
+    assert np.allclose(z, obs.head.depth[rows, cols], atol=1e-4)
+    behind = obs.head.pose[:3, 3] - obs.head.pose[:3, 2]  # 1 m behind the camera
+    assert project(obs.head, behind)[1][0] == pytest.approx(-1.0)
 
 
 def test_base_frame_matches_the_robot_model(apartment):

@@ -135,15 +135,25 @@ def believed_position(ctx: SkillContext, name: str) -> np.ndarray:
     return mapped.position
 
 
-def find_in_view(ctx: SkillContext, name: str, guess: np.ndarray, radius: float = 0.5, tries: int = 3):
-    """Look toward ``guess`` (a little lower and higher on retries) until ``name`` is detected within
-    ``radius`` of it; returns the observation and those detections (empty if never seen)."""
+# Where find_in_view points the head on successive looks: at the guess, a little lower, higher.
+LOOK_HEIGHTS = (0.0, -0.1, 0.1, 0.0)
+
+
+def find_in_view(ctx: SkillContext, name: str, guess: np.ndarray, radius: float = 0.5, tries: int = 3,
+                 needed: int = 1):
+    """Look toward ``guess`` (a little lower and higher on retries, at most ``tries`` looks) until
+    ``needed`` looks have detected ``name`` within ``radius`` of it; returns the last observation
+    and those looks' detections (empty unless ``needed`` looks saw it)."""
     obs = None
-    for dz in (0.0, -0.1, 0.1)[:tries]:
+    near: list = []
+    seen = 0
+    for dz in LOOK_HEIGHTS[:tries]:
         obs, detections = look_at(ctx, np.asarray(guess) + np.array([0.0, 0.0, dz]), [name])
-        near = [d for d in detections
-                if d.centroid is not None and np.linalg.norm(d.centroid[:2] - np.asarray(guess)[:2]) < radius]
-        if near:
+        found = [d for d in detections
+                 if d.centroid is not None and np.linalg.norm(d.centroid[:2] - np.asarray(guess)[:2]) < radius]
+        near += found
+        seen += bool(found)
+        if seen == needed:
             return obs, near
     return obs, []
 
