@@ -6,7 +6,7 @@ import math
 import numpy as np
 import pytest
 
-from perception.detector import DetectorConfig, NoiseModel
+from perception.detector import Detection, DetectorConfig, NoiseModel
 from skills.base import SkillFailure, SkillRegistry, timed_run
 from skills.context import context_for
 from skills.heuristic.goto import GotoSkill
@@ -160,6 +160,21 @@ def test_pick_and_place_on_a_table_bench():
         world.step(duration=1.0)
         assert S.object_on_surface(truth, "apple", "table")
         assert world.collision_steps == 0
+
+
+def test_goto_passes_over_a_mapped_instance_it_cannot_approach():
+    """A false apple mapped outside the room (seen 20 times: the best supported) cannot be
+    approached; goto goes on to the real one instead of giving up."""
+    world = World(WorldConfig(render_gripper_camera=False), scene=tabletop("apple", (0.2, -0.7)))
+    with world:
+        world.step(duration=0.5)
+        ctx = context_for(world, DetectorConfig(noise=NoiseModel.off()))
+        ghost = Detection("apple", 0.9, np.zeros((2, 2), bool), np.array([5.0, 5.0, 0.5]), 0, 100, "head_camera")
+        for t in range(20):
+            ctx.world_model.instances.update([ghost], time=float(t))
+        result = GotoSkill().run(ctx, "apple")
+        assert result.success, result.reason
+        assert np.linalg.norm(np.array(result.details["target_position"][:2]) - [0.2, -0.7]) < 0.05
 
 
 @pytest.mark.slow

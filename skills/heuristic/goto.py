@@ -55,7 +55,11 @@ from skills.motion.standoff import StandoffConfig, StandoffSearchConfig, in_reac
 @dataclass(frozen=True)
 class GotoConfig:
     """max_frontiers: frontiers visited before giving up; confirm_radius: how near (m) a close look
-    must see X to its mapped position to confirm it; standoff: the fixed-distance standoff
+    must see X to its mapped position to confirm it; confirm_looks: how many close looks must
+    see it, of at most two more (with the default noise a false detection on the same object
+    twice is rarer than 1 in 400; the detector's 10% misses leave a real object seen fewer than
+    two times in four about 1 in 270 times); retry_after: frontiers explored before an instance
+    whose approach failed is tried again; standoff: the fixed-distance standoff
     settings of `choose_standoff` (kept for callers; goto itself uses ``search``);
     min_frontier_distance: frontiers closer than this (m) are not worth a drive; search: the
     reach-aware standoff search; standoff_tries: how many of its best candidates are tried in
@@ -63,6 +67,8 @@ class GotoConfig:
 
     max_frontiers: int = 12
     confirm_radius: float = 0.35
+    confirm_looks: int = 2
+    retry_after: int = 3
     standoff: StandoffConfig = StandoffConfig()
     search: StandoffSearchConfig = StandoffSearchConfig()
     standoff_tries: int = 3
@@ -81,6 +87,8 @@ class GotoConfig:
     def __post_init__(self) -> None:
         if self.max_frontiers < 0:
             raise ValueError("max_frontiers must be >= 0")
+        if not 1 <= self.confirm_looks <= 2:
+            raise ValueError(f"confirm_looks must be 1 or 2, got {self.confirm_looks}")
 
 
 class GotoSkill:
@@ -101,10 +109,21 @@ class GotoSkill:
         look_around(ctx, [target])
         visited = 0
         tried: list[np.ndarray] = []
+        # Instances whose approach failed -> (frontiers visited then, why): passed over until
+        # ``retry_after`` more frontiers have been explored (a false detection in a corner must
+        # not end the search; a real object's floor may be mapped by then).
+        deferred: dict[int, tuple[int, str]] = {}
         while True:
-            found = ctx.world_model.best_instance(target, np.array(ctx.robot.proprioception().base_pose[:2]))
+            skip = [i for i, (at, _) in deferred.items() if visited < at + self.config.retry_after]
+            found = ctx.world_model.best_instance(target, np.array(ctx.robot.proprioception().base_pose[:2]), skip)
             if found is not None:
-                details = self._approach(ctx, target, found.position)
+                try:
+                    details = self._approach(ctx, target, found.position)
+                except SkillFailure as failure:
+                    if not failure.reason.startswith("unreachable"):
+                        raise
+                    deferred[found.id] = (visited, failure.reason)
+                    continue
                 if details is not None:
                     if self._wants_front(target):
                         details["front"] = self._stand_before_front(ctx, target)
@@ -113,10 +132,12 @@ class GotoSkill:
                     return details
                 ctx.world_model.reject(found.id)
                 continue
-            if visited >= self.config.max_frontiers:
-                raise SkillFailure(f"not found: {target!r} not seen after exploring {visited} frontiers")
-            goal = self._next_frontier(ctx, tried)
+            goal = None if visited >= self.config.max_frontiers else self._next_frontier(ctx, tried)
             if goal is None:
+                if deferred:
+                    raise SkillFailure(next(reversed(deferred.values()))[1])
+                if visited >= self.config.max_frontiers:
+                    raise SkillFailure(f"not found: {target!r} not seen after exploring {visited} frontiers")
                 raise SkillFailure(f"not found: {target!r} not seen and no reachable frontier is left")
             with contextlib.suppress(SkillFailure):
                 drive_to(ctx, goal, self.config.navigation, [target])
@@ -300,7 +321,8 @@ class GotoSkill:
             position = refined.position if refined is not None else position
         else:
             raise SkillFailure(f"unreachable: no free floor to stand at near {target!r}")
-        _, confirmed = find_in_view(ctx, target, position, radius=self.config.confirm_radius)
+        _, confirmed = find_in_view(ctx, target, position, radius=self.config.confirm_radius,
+                                    tries=self.config.confirm_looks + 2, needed=self.config.confirm_looks)
         if not confirmed:
             return None
         final = np.mean([d.centroid for d in confirmed], axis=0)
