@@ -88,3 +88,19 @@ def test_top_down_grasp_holds_lemon_through_lift_and_drive(kin):
     assert r["slip"] < 0.01, r
     assert 1.0 <= r["driven"] < 1.1, r
     assert r["height_gain"] - z0 == pytest.approx(0.3, abs=0.02)
+
+
+def test_the_robot_models_pad_gap_is_the_gap_the_fingers_open():
+    """The openings the pick skill commands come from `pad_gap` (robot model); the simulated
+    pads must open that wide, within 2 mm, from closed to fully open."""
+    from skills.heuristic.grasping import opening_for, pad_gap
+    from skills.motion.ik import StretchIK
+
+    ik = StretchIK()
+    world = World(WorldConfig(render_gripper_camera=False), scene=tabletop("apple", (0.2, -0.7)))
+    with world:
+        for opening in (0.0, 0.15, 0.3, 0.45):
+            settle(world, RobotCommand(gripper=opening), 1.5)
+            assert pad_gap(ik, world.joint_state().gripper) == pytest.approx(world.gripper_width(), abs=0.002)
+    cup = 0.084
+    assert pad_gap(ik, opening_for(ik, cup, 0.06)) == pytest.approx(cup + 0.06, abs=0.002)

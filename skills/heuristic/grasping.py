@@ -352,17 +352,26 @@ def solve_side(ik: StretchIK, position: np.ndarray, pointings, start: JointState
     return best
 
 
-def opening_for(ik: StretchIK, width: float, margin: float = 0.05, fully_open: float = 0.45) -> float:
-    """The gripper command that opens the fingertips ``margin`` (m) wider than ``width`` (m), no wider
+# Each fingertip link's frame lies this far (m) outside the inner face of its pad (the Stretch 3
+# SG3 fingertips): the frames' distance less twice this is the gap between the pads, which
+# proprioception reports as the gripper width (33.7 mm apart closed, 30.7 mm fully open).
+PAD_INSET = 0.016
+
+
+def pad_gap(ik: StretchIK, opening: float) -> float:
+    """The gap (m) between the fingertip pads at gripper command ``opening``, from the robot model."""
+    state = JointState((0.0, 0.0, 0.0), 0.6, 0.2, 0.0, 0.0, 0.0, float(opening), 0.0, 0.0)
+    f = ik.kin.frame_poses(state, ("link_gripper_fingertip_left", "link_gripper_fingertip_right"))
+    frames = float(np.linalg.norm(f["link_gripper_fingertip_left"][:3, 3] - f["link_gripper_fingertip_right"][:3, 3]))
+    return max(0.0, frames - 2 * PAD_INSET)
+
+
+def opening_for(ik: StretchIK, width: float, margin: float = 0.02, fully_open: float = 0.45) -> float:
+    """The gripper command that opens the pads ``margin`` (m) wider than ``width`` (m), no wider
     than ``fully_open``: fingers opened just enough miss clutter around the object (a cupped hand,
     a basket's walls). ``width`` 0 (unknown) opens fully."""
     if width <= 0:
         return fully_open
     values = np.linspace(0.0, fully_open, 16)
-    gaps = []
-    for g in values:
-        state = JointState((0.0, 0.0, 0.0), 0.6, 0.2, 0.0, 0.0, 0.0, float(g), 0.0, 0.0)
-        f = ik.kin.frame_poses(state, ("link_gripper_fingertip_left", "link_gripper_fingertip_right"))
-        gaps.append(float(np.linalg.norm(f["link_gripper_fingertip_left"][:3, 3]
-                                         - f["link_gripper_fingertip_right"][:3, 3])))
+    gaps = [pad_gap(ik, g) for g in values]
     return float(np.interp(width + margin, gaps, values, right=fully_open))

@@ -366,13 +366,13 @@ def side_opening(ctx: SkillContext, grasp: GraspPlan, pre: JointState, target: J
     """The finger opening for a side grasp's straight final move along the arm: wide open if
     that misses what stands beside the object (points more than 2 cm above its bottom, so not
     its support, and more than 1.5 cm outside its width: the detector's eroded mask leaves the
-    object's own rim among the scene points), else opened 5 cm, then 3 cm, wider than it (a
-    bottle 8 cm from a cup), else None."""
+    object's own rim among the scene points), else the pads opened `SIDE_MARGINS` wider than
+    it (a bottle 8 cm from a cup), else None."""
     outside = np.linalg.norm(obstacles[:, :2] - grasp.position[:2], axis=1) > grasp.width / 2 + 0.015
     beside = obstacles[(obstacles[:, 2] > grasp.bottom + 0.02) & outside]
     # The final move is slow and may end on contact: its spheres need not keep the approach's margin.
     touching = ArmMotion(ctx.arm.robot, replace(ctx.arm.config, clearance=0.0), ctx.arm.kin)
-    narrow = (opening_for(ctx.ik, grasp.width, margin, fully_open=GRIPPER_OPEN) for margin in (0.05, 0.03))
+    narrow = (opening_for(ctx.ik, grasp.width, margin, fully_open=GRIPPER_OPEN) for margin in SIDE_MARGINS)
     for opening in (GRIPPER_OPEN, *narrow):
         order = touching.first_clear_order(replace(pre, gripper=opening), replace(target, gripper=opening), beside)
         if order is not None and order[0] == "together":
@@ -399,7 +399,9 @@ def execute_grasp(ctx: SkillContext, name: str, grasp: GraspPlan, target: JointS
     if grasp.side:
         opening = side_opening(ctx, grasp, pre, target, obstacles) or GRIPPER_OPEN
     else:
-        opening = opening_for(ctx.ik, grasp.width, fully_open=GRIPPER_OPEN)
+        level = pre.lift < target.lift + 0.01  # along the arm at grasp height: the object comes in between the pads
+        margin = LEVEL_APPROACH_MARGIN if level else DESCENT_MARGIN
+        opening = opening_for(ctx.ik, grasp.width, margin, fully_open=GRIPPER_OPEN)
     ctx.robot.step(RobotCommand(gripper=opening), duration=1.0)
     final = ctx.arm.move_to(target, None, gripper=opening)
     short = float(np.linalg.norm(ctx.ik.forward(ctx.robot.proprioception().joints)[:3, 3] - grasp.position))
@@ -444,6 +446,15 @@ def _back_off(ctx: SkillContext, pre: JointState) -> None:
 
 
 LIFT_TOP = 1.09
+# How much wider (m) than the object the pads open for a top-down grasp's final move: coming
+# down, 2 cm (a cupped hand or a basket's walls leave little more); coming along the arm at
+# grasp height (no room above), 6 cm: the object's wall passes between the pads across the
+# whole move (a cup on a kitchen counter met a pad with 1.7 cm, and a mask's centre is off by
+# up to a centimetre).
+DESCENT_MARGIN = 0.02
+LEVEL_APPROACH_MARGIN = 0.06
+# Pad openings (m wider than the object) tried, after wide open, for a side grasp's final move.
+SIDE_MARGINS = (0.02, 0.0)
 # Radius (m) of the final move's corridor, left out of the approach's collision check.
 CORRIDOR_RADIUS = 0.025
 
