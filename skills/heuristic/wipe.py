@@ -171,8 +171,7 @@ class WipeSkill:
         if not len(stain):
             raise SkillFailure(f"no stain seen on the {surface}")
         obs, detections = look_at(ctx, stain.mean(axis=0), [surface, STAIN])
-        closer = self._on(top, self._stain_points(obs, detections))
-        stain = closer if len(closer) >= len(stain) else stain
+        stain = np.concatenate([stain, self._on(top, self._stain_points(obs, detections))])
         level = float(np.median(stain[:, 2]))
         scene = deproject(obs.head, max_range=2.5).xyz.astype(float)
         return stain, level, scene
@@ -199,14 +198,14 @@ class WipeSkill:
         return points[keep]
 
     def _stain_left(self, ctx: SkillContext, stain: np.ndarray, level: float) -> np.ndarray:
-        """The stain still seen, from a look at where it was: its points within a lane of the
-        earlier ones and near the level."""
+        """The stain still seen, from two looks at where it was (together: the detector misses
+        each patch now and then, and a patch missed is not a patch wiped): their points within
+        a lane of the earlier ones and near the level."""
+        seen = []
         for dz in LOOK_OFFSETS[:2]:
-            # Seeing nothing may be the detector's miss, not a clean surface: one more look.
             obs, detections = look_at(ctx, stain.mean(axis=0) + np.array([0.0, 0.0, dz]), [STAIN])
-            seen = self._stain_points(obs, detections)
-            if len(seen):
-                break
+            seen.append(self._stain_points(obs, detections))
+        seen = np.concatenate(seen)
         return self._within(seen, stain, level) if len(seen) else seen
 
     # ---- motion --------------------------------------------------------------------------------
