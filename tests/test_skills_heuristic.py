@@ -2,6 +2,7 @@
 real episodes judged by the world's success checks."""
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -10,7 +11,7 @@ from perception.detector import Detection, DetectorConfig, NoiseModel
 from skills.base import SkillFailure, SkillRegistry, timed_run
 from skills.context import context_for
 from skills.heuristic.goto import GotoSkill
-from skills.heuristic.grasping import GRASP_CENTER_BEYOND_PADS, plan_top_down
+from skills.heuristic.grasping import GRASP_CENTER_BEYOND_PADS, plan_top_down, under_pads
 from skills.heuristic.pick import PickUpSkill
 from skills.heuristic.place import PlaceConfig, PlaceOnSkill, free_spots, surface_levels
 from skills.motion.standoff import standoff_pose
@@ -79,6 +80,24 @@ def test_a_ball_seen_from_one_side_is_still_round():
     plan = plan_top_down(pts, viewer, round_closing=heading)
     assert abs(plan.closing @ heading) > 0.99, "round: the fingers close along the base's heading"
     assert plan.position[:2] == pytest.approx([1.0, 2.0], abs=0.01)
+
+
+def test_a_mugs_pads_close_beside_its_handle_not_on_it():
+    """A mug's points as the head camera saw them in an unseen-split pick episode (seed 105),
+    with its true pose: its footprint is longer along the line of sight (the inside's far wall
+    shows through the opening) than across, so its narrow side lies along the handle, where a
+    pad came down on the handle and the fingers closed beside the mug."""
+    data = np.load(Path(__file__).parent / "fixtures" / "mug_cloud.npz")
+    pts, base, mug = data["points"].astype(float), data["base_pose"], data["mug_pose"]
+    handle = mug[:2, 0]
+    heading = np.array([math.cos(base[2]), math.sin(base[2])])
+    centre, top = mug[:2, 3], mug[2, 3] + 0.095
+    assert under_pads(pts, centre, 0.084, top - 0.03, handle) > 5
+    assert under_pads(pts, centre, 0.084, top - 0.03, np.array([-handle[1], handle[0]])) == 0
+    plan = plan_top_down(pts, base[:2], round_closing=heading)
+    assert abs(plan.closing @ handle) < 0.15, "the fingers close across the handle's line, not along it"
+    assert plan.width == pytest.approx(0.084, abs=0.01)
+    assert plan.position[:2] == pytest.approx(centre, abs=0.015)
 
 
 def test_wide_objects_are_taken_by_the_rim_nearest_the_robot():

@@ -134,6 +134,25 @@ def face_centre(points: np.ndarray, top: float, minor: np.ndarray, major: np.nda
     return middle + along_minor * minor + along_major * major
 
 
+# The pads' footprint beside a round object: how far (m) beyond its silhouette's edge a pad
+# reaches, and half its width across the closing direction.
+PAD_REACH = 0.03
+PAD_HALF_WIDTH = 0.012
+
+
+def under_pads(points: np.ndarray, centre: np.ndarray, width: float, pinch: float, closing: np.ndarray) -> int:
+    """How many object points stand where the pads come down around ``centre`` closing along
+    ``closing`` on an object ``width`` wide: beyond its width but within `PAD_REACH` of it,
+    within `PAD_HALF_WIDTH` of the closing line, above the pinch height. A mug's handle there
+    holds a pad up (the fingers closed beside the mug)."""
+    d = points[:, :2] - centre
+    along = np.abs(d @ closing)
+    across = np.abs(d @ np.array([-closing[1], closing[0]]))
+    edge = width / 2
+    return int(np.sum((along > edge + 0.005) & (along < edge + PAD_REACH) & (across < PAD_HALF_WIDTH)
+                      & (points[:, 2] > pinch)))
+
+
 def silhouette_centre(xy: np.ndarray, viewpoint: np.ndarray, pad: float = 0.0) -> tuple[np.ndarray, float]:
     """Centre (x, y) and diameter of a round object seen from ``viewpoint`` (x, y): the lateral
     extent across the line of sight is unbiased by which side is visible; the depth is the nearest
@@ -172,7 +191,8 @@ def plan_top_down(points: np.ndarray, robot_xy: np.ndarray, config: GraspConfig 
     (`face_centre`); round ones (footprint axes within a factor ``ROUND_AXES``, and no flat top:
     `flat_topped`) along ``round_closing`` when given (the base's heading, so the open fingers
     can also slide in sideways, across the arm), around their silhouette centre as seen from
-    ``robot_xy`` (the camera stands above the base).
+    ``robot_xy`` (the camera stands above the base). Where part of the object stands under a pad
+    (`under_pads`: a mug's handle), the fingers close a quarter turn away if less stands there.
     """
     config = config or GraspConfig()
     if len(points) < 10:
@@ -197,9 +217,19 @@ def plan_top_down(points: np.ndarray, robot_xy: np.ndarray, config: GraspConfig 
             bottom = min(bottom, max(top - diameter, bottom - HIDDEN_BOTTOM_MAX))
     else:
         centre = face_centre(points, top, minor, evecs[:, 1], centre)
-    extent = np.percentile((xy - centre) @ minor, [3, 97])
-    width = max(float(extent[1] - extent[0]), diameter)
+
+    def width_along(closing: np.ndarray) -> float:
+        extent = np.percentile((xy - centre) @ closing, [3, 97])
+        return max(float(extent[1] - extent[0]), diameter)
+
+    width = width_along(minor)
     pinch = max(bottom + config.min_height, top - config.pinch_depth)
+    blocked = under_pads(points, centre, width, pinch, minor)
+    if blocked:
+        turned = np.array([-minor[1], minor[0]])
+        turned_width = width_along(turned)
+        if turned_width <= config.max_width and under_pads(points, centre, turned_width, pinch, turned) < blocked:
+            minor, width = turned, turned_width
     if width <= config.max_width:
         return GraspPlan(np.array([*centre, pinch - GRASP_CENTER_BEYOND_PADS]), minor, top, bottom, False,
                          width=width)

@@ -286,10 +286,16 @@ class PickConfig:
             raise ValueError("lift must be > 0 and held_width >= 0")
 
 
+# How near (m) to where the object is believed to be a detection must lie to be taken as it: a
+# false detection on the cup 25 cm from the cup of candies, in a look that missed the real one,
+# was picked instead.
+LOCATE_RADIUS = 0.15
+
+
 def locate(ctx: SkillContext, name: str):
     """Look at the object's believed position; return (its points, the scene's other points)."""
     guess = believed_position(ctx, name)
-    obs, near = find_in_view(ctx, name, guess)
+    obs, near = find_in_view(ctx, name, guess, radius=LOCATE_RADIUS)
     if not near:
         raise SkillFailure(f"not found: {name!r} is not visible from here")
     best = min(near, key=lambda d: float(np.linalg.norm(d.centroid - guess)))
