@@ -130,6 +130,8 @@ class WipeSkill:
             raise SkillFailure(f"the {ctx.state.held} is held from the side; wiping needs it held from above")
         check_still_held(ctx, "before wiping")
         stain, level, scene = self._find_stain(ctx, surface)
+        # Measured the way the stain left will be (two looks at its middle), so the two compare.
+        stain = np.concatenate([stain, self._stain_left(ctx, stain, level)])
         first = seen_area(stain, cfg.area_cell)
         left, passes, strokes, skipped = first, 0, 0, 0
         while passes < cfg.passes and left > cfg.done_share * first:
