@@ -80,6 +80,8 @@ def test_a_ball_seen_from_one_side_is_still_round():
     plan = plan_top_down(pts, viewer, round_closing=heading)
     assert abs(plan.closing @ heading) > 0.99, "round: the fingers close along the base's heading"
     assert plan.position[:2] == pytest.approx([1.0, 2.0], abs=0.01)
+    pads = plan.position[2] + GRASP_CENTER_BEYOND_PADS
+    assert centre[2] - 0.012 < pads < centre[2], "the pads close just below the middle, where they hold"
 
 
 def test_a_mugs_pads_close_beside_its_handle_not_on_it():

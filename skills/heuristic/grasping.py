@@ -134,6 +134,8 @@ def face_centre(points: np.ndarray, top: float, minor: np.ndarray, major: np.nda
     return middle + along_minor * minor + along_major * major
 
 
+# How far (m) below a round object's widest part its pads close.
+BELOW_MIDDLE = 0.005
 # The pads' footprint beside a round object: how far (m) beyond its silhouette's edge a pad
 # reaches, and half its width across the closing direction.
 PAD_REACH = 0.03
@@ -223,7 +225,10 @@ def plan_top_down(points: np.ndarray, robot_xy: np.ndarray, config: GraspConfig 
         return max(float(extent[1] - extent[0]), diameter)
 
     width = width_along(minor)
-    pinch = max(bottom + config.min_height, top - config.pinch_depth)
+    # A round object's pads close just below its widest part: above it, their squeeze pushes it
+    # down out of the fingers (an apple pinched 5 mm above its middle crept out over a long drive).
+    depth = max(config.pinch_depth, diameter / 2 + BELOW_MIDDLE) if diameter else config.pinch_depth
+    pinch = max(bottom + config.min_height, top - depth)
     blocked = under_pads(points, centre, width, pinch, minor)
     if blocked:
         turned = np.array([-minor[1], minor[0]])
