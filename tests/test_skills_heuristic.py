@@ -10,6 +10,7 @@ import pytest
 from perception.detector import Detection, DetectorConfig, NoiseModel
 from skills.base import SkillFailure, SkillRegistry, timed_run
 from skills.context import context_for
+from skills.heuristic.common import SEARCH_POSES, observe_views
 from skills.heuristic.goto import GotoSkill
 from skills.heuristic.grasping import GRASP_CENTER_BEYOND_PADS, plan_top_down, under_pads
 from skills.heuristic.pick import PickUpSkill
@@ -218,3 +219,16 @@ def test_heuristic_registry_covers_its_verbs():
 
     assert heuristic_registry().verbs == ("goto", "hand_over", "pick_up", "place_on", "pour_into", "take_from_human",
                                           "wipe")
+
+
+def test_every_search_view_is_taken_where_it_was_meant():
+    """A search row starts a short head turn from where the last one ended, and a view after a
+    swing across the whole pan range waits until the head is there (with a 1.5 s wait the view
+    meant for pan 1.4 was taken at -0.9: the robot's left was never looked at)."""
+    steps = [abs(a[0] - b[0]) for a, b in zip(SEARCH_POSES, SEARCH_POSES[1:] + SEARCH_POSES[:1], strict=True)]
+    assert max(steps) < 0.75, "each view is at most one pan step from the one before, around the loop too"
+    world = World(WorldConfig(render_gripper_camera=False), scene=tabletop("apple", (0.2, -0.7)))
+    with world:
+        ctx = context_for(world, DetectorConfig(noise=NoiseModel.off()))
+        observe_views(ctx, [(-3.8, -0.3), (1.4, -0.3)], ["apple"])
+        assert world.joint_state().head_pan == pytest.approx(1.4, abs=0.02)

@@ -18,10 +18,18 @@ from worlds.control import RobotCommand
 
 HEAD_HEIGHT = 1.3
 # All around at two tilts: far (furniture, the person) and near (table tops, the floor).
-SEARCH_POSES = tuple((pan, tilt) for tilt in (-0.3, -0.7) for pan in np.linspace(1.4, -3.8, 8))
+# Two rows of views all around, the second swept back the way the first came, so that each view
+# is a short turn of the head from the one before.
+SEARCH_PANS = np.linspace(1.4, -3.8, 8)
+SEARCH_POSES = tuple((pan, tilt) for tilt, pans in ((-0.3, SEARCH_PANS), (-0.7, SEARCH_PANS[::-1])) for pan in pans)
+# How long (s) a look waits for the head to arrive and stand still: a swing across the whole pan
+# range (5.2 rad) takes 2.9 s, and with 1.5 s the first view of each search row was taken
+# halfway there (at pan -0.9 instead of 1.4), so the robot's left was never looked at. Settling
+# ends the wait as soon as the head is there.
+HEAD_SETTLE_TIMEOUT = 4.0
 # Steeply down, all around: the floor within a metre of the base, which the search poses miss
 # (where an object the gripper lost lies).
-NEAR_FLOOR_POSES = tuple((pan, -1.1) for pan in np.linspace(1.4, -3.8, 8))
+NEAR_FLOOR_POSES = tuple((pan, -1.1) for pan in SEARCH_PANS)
 STOW_ARM = {"arm": 0.0, "wrist_yaw": 3.0, "wrist_pitch": -0.5, "wrist_roll": 0.0}
 # Slack (m) added to a held object's measured radius, and the height below its bottom down to which
 # furniture counts as in its way, when the base plans with it.
@@ -92,7 +100,7 @@ def _cells_within(grid: GridMap, centre: np.ndarray, radius: float) -> np.ndarra
 
 def observe_views(ctx: SkillContext, poses: Sequence[tuple[float, float]], queries: Sequence[str]) -> int:
     """Point the head at each (pan, tilt), update the world model; returns detections made."""
-    config = HeadScanConfig(timeout=1.5)
+    config = HeadScanConfig(timeout=HEAD_SETTLE_TIMEOUT)
     found = 0
     for pan, tilt in poses:
         obs, _ = settle_head(ctx.robot, float(pan), float(tilt), config)
@@ -120,7 +128,7 @@ def head_angles_to(ctx: SkillContext, point: np.ndarray) -> tuple[float, float]:
 def look_at(ctx: SkillContext, point: np.ndarray, queries: Sequence[str]):
     """Observe with the head pointed at ``point``; returns the observation and detections."""
     pan, tilt = head_angles_to(ctx, point)
-    obs, _ = settle_head(ctx.robot, pan, tilt, HeadScanConfig(timeout=1.5))
+    obs, _ = settle_head(ctx.robot, pan, tilt, HeadScanConfig(timeout=HEAD_SETTLE_TIMEOUT))
     return obs, ctx.world_model.update(obs, queries)
 
 
