@@ -17,9 +17,8 @@ from skills.motion.follower import PathFollower
 from worlds.control import RobotCommand
 
 HEAD_HEIGHT = 1.3
-# All around at two tilts: far (furniture, the person) and near (table tops, the floor).
-# Two rows of views all around, the second swept back the way the first came, so that each view
-# is a short turn of the head from the one before.
+# All around at two tilts, far (furniture, the person) and near (table tops, the floor); the
+# second row sweeps back the way the first came, so each view is a short turn from the last.
 SEARCH_PANS = np.linspace(1.4, -3.8, 8)
 SEARCH_POSES = tuple((pan, tilt) for tilt, pans in ((-0.3, SEARCH_PANS), (-0.7, SEARCH_PANS[::-1])) for pan in pans)
 # How long (s) a look waits for the head to arrive and stand still: a swing across the whole pan

@@ -136,7 +136,7 @@ def face_centre(points: np.ndarray, top: float, minor: np.ndarray, major: np.nda
 
 # How far (m) below a round object's widest part its pads close.
 BELOW_MIDDLE = 0.005
-# The pads' footprint beside a round object: how far (m) beyond its silhouette's edge a pad
+# The pads' footprint beside an object taken from above: how far (m) beyond its width a pad
 # reaches, and half its width across the closing direction.
 PAD_REACH = 0.03
 PAD_HALF_WIDTH = 0.012
@@ -226,7 +226,8 @@ def plan_top_down(points: np.ndarray, robot_xy: np.ndarray, config: GraspConfig 
 
     width = width_along(minor)
     # A round object's pads close just below its widest part: above it, their squeeze pushes it
-    # down out of the fingers (an apple pinched 5 mm above its middle crept out over a long drive).
+    # down out of the fingers (an apple pinched 5 mm above its middle sank 1.8 cm between the pads
+    # over a 200 s drive, 5 mm below it 1.2 cm).
     depth = max(config.pinch_depth, diameter / 2 + BELOW_MIDDLE) if diameter else config.pinch_depth
     pinch = max(bottom + config.min_height, top - depth)
     blocked = under_pads(points, centre, width, pinch, minor)
