@@ -226,8 +226,8 @@ def plan_top_down(points: np.ndarray, robot_xy: np.ndarray, config: GraspConfig 
 
     width = width_along(minor)
     # A round object's pads close just below its widest part: above it, their squeeze pushes it
-    # down out of the fingers (an apple pinched 5 mm above its middle sank 1.8 cm between the pads
-    # over a 200 s drive, 5 mm below it 1.2 cm).
+    # down out of the fingers (an apple pinched 5 mm above its middle slid until the pads' gap had
+    # closed by 1.7 cm over a 200 s drive; pinched 5 mm below it, by 1.2 cm).
     depth = max(config.pinch_depth, diameter / 2 + BELOW_MIDDLE) if diameter else config.pinch_depth
     pinch = max(bottom + config.min_height, top - depth)
     blocked = under_pads(points, centre, width, pinch, minor)
