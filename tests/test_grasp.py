@@ -104,3 +104,32 @@ def test_the_robot_models_pad_gap_is_the_gap_the_fingers_open():
             assert pad_gap(ik, world.joint_state().gripper) == pytest.approx(world.gripper_width(), abs=0.002)
     cup = 0.084
     assert pad_gap(ik, opening_for(ik, cup, 0.06)) == pytest.approx(cup + 0.06, abs=0.002)
+
+
+def test_apple_pinched_from_above_stays_in_the_grip_while_the_base_turns(kin):
+    """Soft pad contacts let a pinched apple creep out of the fingers as the base turns (1.6 cm
+    per half turn at 1.2 rad/s, dropped after the third, at MuJoCo's default contact stiffness).
+    Four half turns at full speed must leave it held, within 1 cm of where it was pinched."""
+    pitch = -np.pi / 2
+    high, reach = 0.9, 0.45
+    above = grasp_point(kin, high, reach, pitch)
+    world = World(WorldConfig(render_gripper_camera=False), scene=tabletop("apple", (above[0], above[1])))
+    with world:
+        settle(world, RobotCommand(), 1.0)
+        truth = world.ground_truth()
+        pinch_z = truth.object_com("apple")[2] - 0.005
+        lift = high - (above[2] - pinch_z)
+        settle(world, RobotCommand(lift=high), 2.5)
+        settle(world, RobotCommand(wrist_yaw=0.0, wrist_pitch=pitch, gripper=OPEN, arm=reach), 3.0)
+        settle(world, RobotCommand(lift=lift), 2.0)
+        settle(world, RobotCommand(gripper=GRIPPER_CLOSED), 1.5)
+        settle(world, RobotCommand(lift=lift + 0.2), 2.5)
+        site = world.model.site("grasp_center").id
+        start = truth.object_com("apple") - world.data.site_xpos[site]
+        assert object_held(truth, "apple")
+        for turn in range(4):
+            settle(world, RobotCommand(base_angular=1.2 if turn % 2 == 0 else -1.2), 2.5)
+            settle(world, RobotCommand(base_angular=0.0), 0.6)
+        slip = float(np.linalg.norm(truth.object_com("apple") - world.data.site_xpos[site] - start))
+        assert object_held(truth, "apple")
+    assert slip < 0.01, slip

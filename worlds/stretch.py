@@ -36,6 +36,8 @@ ARM_SEGMENTS = ("joint_arm_l3", "joint_arm_l2", "joint_arm_l1", "joint_arm_l0")
 BASE_JOINTS = ("base_x", "base_y", "base_yaw")
 HEAD_CAMERA = "head_camera"
 GRIPPER_CAMERA = "gripper_camera"
+# s; physics step (implicitfast).
+TIMESTEP = 0.002
 GRASP_SITE = "grasp_center"
 FINGERTIP_BODIES = ("link_gripper_fingertip_left", "link_gripper_fingertip_right")
 # The fingertip pads are 17 mm thick boxes: the inner gap is the centre distance less this.
@@ -108,6 +110,11 @@ class StretchConfig:
         base_force_limit: N; bounds how hard the base can push an obstacle.
         gripper_force_limit: N*m on the finger joint; ~5 N squeeze per pad.
         pad_friction: sliding friction of the fingertip pads.
+        pad_timeconst: s, the pads' contact stiffness (MuJoCo solref time constant; the pads'
+            priority makes it the contact's). At MuJoCo's default 0.02 an apple pinched from
+            above sank 1.5 mm into each pad and crept 1.6 cm out of the grip per half turn of
+            the base at 1.2 rad/s, then fell; at 0.004 (twice the time step, the stiffest
+            MuJoCo advises) it creeps 0.2 cm per half turn.
         gripper_range: finger joint range (rad), closed (squeezing) .. wide open.
         visual_mesh_faces: visual meshes above this many triangles are simplified (see worlds.meshes).
     """
@@ -126,6 +133,7 @@ class StretchConfig:
     base_angular_kv: float = 300.0
     base_force_limit: float = 400.0
     pad_friction: float = 1.5
+    pad_timeconst: float = 0.004
     gripper_range: tuple[float, float] = (-0.12, 0.6)
     visual_mesh_faces: int = 1000
 
@@ -136,6 +144,9 @@ class StretchConfig:
                 raise ValueError(f"{name}: need positive width/height and 1 < fovy_deg < 179, got {cam}")
         if self.base_force_limit <= 0:
             raise ValueError("base_force_limit must be positive (N)")
+        if self.pad_timeconst < 2 * TIMESTEP:
+            raise ValueError(f"pad_timeconst must be at least twice the time step ({2 * TIMESTEP} s), "
+                             f"got {self.pad_timeconst}")
         lo, hi = self.gripper_range
         if not lo < 0.0 < hi:
             raise ValueError(f"gripper_range must straddle 0 (closed..open), got {self.gripper_range}")
@@ -261,6 +272,7 @@ def _configure_geoms(spec: mujoco.MjSpec, config: StretchConfig) -> None:
             geom.friction = [config.pad_friction, 0.02, 0.001]
             geom.condim = 4
             geom.priority = 1
+            geom.solref = [config.pad_timeconst, 1.0]
 
 
 def _add_base_joints(spec: mujoco.MjSpec, config: StretchConfig) -> None:
@@ -382,7 +394,7 @@ def build_stretch_spec(config: StretchConfig | None = None) -> mujoco.MjSpec:
 def _set_physics_options(spec: mujoco.MjSpec) -> None:
     """Solver settings under which a side grasp of a bottle holds (see ENVIRONMENT.md), and render quality."""
     opt = spec.option
-    opt.timestep = 0.002
+    opt.timestep = TIMESTEP
     opt.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
     opt.cone = mujoco.mjtCone.mjCONE_ELLIPTIC
     opt.impratio = 10.0
