@@ -5,7 +5,7 @@ robot moves (every verb has a registered skill, every noun is in the vocabulary 
 role and, when an inventory is given, exists in this apartment), then runs the calls in order.
 
 Before a plan runs (the first and every replan) it is put in hands-free order
-(`agent.scheduling.hands_free`): an opening the plan asks for while the gripper would be full
+(`planner.scheduling.hands_free`): an opening the plan asks for while the gripper would be full
 is done before the fetch instead; ``ExecutionReport.planned`` keeps the plans as given.
 
 Failure handling, in order: a failed step is retried after re-observing (a head sweep that
@@ -22,8 +22,9 @@ from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 from typing import Protocol
 
-from agent.scheduling import hands_free
 from planner.grammar import Plan, SkillCall, SkillCodeError, parse_plan, plan_problems
+from planner.recovery import Recovery, failure_kind
+from planner.scheduling import hands_free
 from skills.base import ExecutionState, SkillContext, SkillRegistry, SkillResult
 from skills.heuristic.common import look_around
 
@@ -188,6 +189,9 @@ class Executor:
                     return report
                 new_plan = self.replanner.replan(instruction, done, call, reason, ctx.state)
                 report.planned.append(new_plan)
+                if not len(new_plan):
+                    report.stop_reason = f"{call} failed: {reason}; the replan left nothing to do"
+                    return report
                 new_plan = self._schedule(new_plan, ctx)
                 report.plans.append(self.check(new_plan, inventory))
                 if on_plan is not None:
@@ -292,10 +296,12 @@ class ResumeReplanner:
 class PlannerReplanner:
     """Replanning through a planner with a ``plan(instruction) -> Plan`` method.
 
-    The planner is asked again for the instruction and its plan is cut to what is left from the
-    current state (`resume_plan`). The failure reason is passed along for planners that can use it
-    (``plan_after_failure``); the shipped LoRA planner was trained on instructions alone, so for it
-    the reason only shapes the cut, not the prompt.
+    A planner that can recover (``can_recover``: the fine-tuned planner) is given a recovery
+    case (`planner.recovery`): what was done, what is held and open, the failed call and the
+    kind of its failure, taken from the reason; it answers with the calls still to do. Any
+    other planner is asked for the instruction again. Either plan is then cut to what is left
+    from the current state (`resume_plan`: nothing already held is fetched, nothing already
+    open is opened).
     """
 
     def __init__(self, planner) -> None:
@@ -303,8 +309,9 @@ class PlannerReplanner:
 
     def replan(self, instruction: str, done: list[SkillCall], failed: SkillCall, reason: str,
                state: ExecutionState) -> Plan:
-        if hasattr(self.planner, "plan_after_failure"):
-            plan = self.planner.plan_after_failure(instruction, done, failed, reason)
+        if getattr(self.planner, "can_recover", False):
+            recovery = Recovery(tuple(done), state.held, tuple(state.opened), failed, failure_kind(reason))
+            plan = self.planner.recover(instruction, recovery)
         else:
             plan = self.planner.plan(instruction)
         return resume_plan(plan, state)

@@ -8,6 +8,11 @@ row pools the chosen cases, so it is family-balanced; the split-weighted task
 correctness (each family's correctness weighted by its share of the split) is
 reported next to it.
 
+``recovery`` scores replanning instead: each chosen case's plan, in the order the
+executor runs it, fails at a seeded random call in a way that call can fail
+(`planner.recovery.recovery_case`), and the planner's answer to that recovery case
+is scored against the calls truly left.
+
 Latency is wall-clock seconds of ``Planner.plan_with_details`` per case: input
 gate, retrieval (icl), prompt, constrained decoding and plan checks. One
 warm-up call before the timed cases is not counted. A refused instruction
@@ -33,6 +38,8 @@ from planner.families import FAMILY_BY_ID
 from planner.gate import PlannerInputError
 from planner.grammar import Plan, SkillCodeError, plan_from_lines
 from planner.llm_planner import EXAMPLE_SOURCES, MODES, Planner, PlannerConfig
+from planner.recovery import Recovery, recovery_case
+from planner.scheduling import hands_free
 from planner.scoring import Latency, Metrics, PlanScore, aggregate, latency_summary, score_plan
 
 BENCH_SPLITS = ("test", "unseen-phrasing", "unseen-objects")
@@ -112,6 +119,7 @@ class PlannerBenchConfig:
         threads: torch threads (the machine has 2 shared cores; 1 is faster when the other is busy).
         data: a dataset folder from ``agent dataset generate`` (default: the cached default dataset).
         cache: cache root.
+        recovery: score replanning after a failure (module docstring) instead of first plans.
     """
 
     mode: str = "lora"
@@ -128,8 +136,11 @@ class PlannerBenchConfig:
     threads: int = 1
     data: str | None = None
     cache: str | None = None
+    recovery: bool = False
 
     def __post_init__(self) -> None:
+        if self.recovery and self.mode != "lora":
+            raise ValueError("recovery cases are planned by the fine-tuned model only: use --mode lora")
         if self.mode not in MODES:
             raise ValueError(f"mode must be one of {', '.join(MODES)}, got {self.mode!r}")
         if self.split not in BENCH_SPLITS:
@@ -239,19 +250,30 @@ def _group(key: str, name: str, results: Sequence[CaseResult]) -> GroupResult:
                        latency_summary([r.seconds for r in results]), sum(r.error is not None for r in results))
 
 
-def run_case(planner: Planner, case: CaseRecord, gold: Plan) -> CaseResult:
+def run_case(planner: Planner, case: CaseRecord, gold: Plan, recovery: Recovery | None = None) -> CaseResult:
+    """One case: its first plan, or with ``recovery`` the answer to that recovery case."""
     started = time.perf_counter()
     predicted: Plan | None = None
     error = None
     forwards = drafted = accepted = 0
     try:
-        result = planner.plan_with_details(case.instruction, family=case.family)
+        if recovery is None:
+            result = planner.plan_with_details(case.instruction, family=case.family)
+        else:
+            result = planner.recover_with_details(case.instruction, recovery)
         predicted, forwards, drafted, accepted = result.plan, result.forwards, result.drafted, result.accepted
     except PlannerInputError as err:
         error = f"{type(err).__name__}: {err}"
     seconds = time.perf_counter() - started
-    return CaseResult(case.instruction, case.family, case.plan, None if predicted is None else tuple(predicted.lines()),
+    return CaseResult(case.instruction, case.family, tuple(gold.lines()),
+                      None if predicted is None else tuple(predicted.lines()),
                       error, seconds, forwards, drafted, accepted, score_plan(predicted, gold))  # fmt: skip
+
+
+def recovery_of(case: CaseRecord, seed: int) -> tuple[Recovery, Plan]:
+    """The recovery case a benchmark makes of ``case`` (seeded by the case) and its answer."""
+    rng = random.Random(f"slap-recovery-bench:{seed}:{case.instruction}")
+    return recovery_case(hands_free(plan_from_lines(case.plan)), rng)
 
 
 def run_planner_benchmark(
@@ -275,6 +297,8 @@ def run_planner_benchmark(
         source = f"split {config.split}"
     chosen = choose_cases(pool, config.limit, config.seed)
     source += f" ({len(chosen)} of {len(pool)} cases" + (", family-balanced)" if len(chosen) < len(pool) else ")")
+    if config.recovery:
+        source += ", as recovery cases"
     if config.mode == "icl" and config.examples == "oracle-family" and any(c.family is None for c in chosen):
         raise CaseFileError("oracle-family examples need a family on every case; this case file has none")
     started = time.perf_counter()
@@ -282,8 +306,13 @@ def run_planner_benchmark(
     with contextlib.suppress(PlannerInputError):
         planner.plan(WARM_UP, family=3)
     load_seconds = time.perf_counter() - started
-    results = [run_case(planner, case, plan_from_lines(case.plan))
-               for case in tqdm(chosen, desc="planner", unit="case", disable=not progress, leave=False)]  # fmt: skip
+    results = []
+    for case in tqdm(chosen, desc="planner", unit="case", disable=not progress, leave=False):
+        if config.recovery:
+            recovery, gold = recovery_of(case, config.seed)
+            results.append(run_case(planner, case, gold, recovery))
+        else:
+            results.append(run_case(planner, case, plan_from_lines(case.plan)))
     by_family: dict[int | None, list[CaseResult]] = {}
     for result in results:
         by_family.setdefault(result.family, []).append(result)

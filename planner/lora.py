@@ -12,7 +12,10 @@ spend capacity on nothing; and a softmax over a few allowed tokens instead of
 
 What a batch holds: cases drawn with the same probability from each of the 16
 families (the split is 51% family 4 and 0.1% family 2), uniformly within a
-family. The batch of step ``s`` depends only on ``(seed, s)``, so a resumed run
+family; a share of them (``recovery_share``) are turned into recovery cases
+(`planner.recovery`): the case's plan, in the order the executor runs it, fails
+at a random call in a way that call can fail, and the model learns the calls
+left. The batch of step ``s`` depends only on ``(seed, s)``, so a resumed run
 sees exactly the batches an uninterrupted one would.
 
 Resuming: every ``save_every`` steps the adapter and optimizer state go to
@@ -45,6 +48,8 @@ from planner.grammar import plan_from_lines
 from planner.grounding import Lexicon, normalize_instruction
 from planner.llm import ModelSetupError, fingerprint, load_model, model_name, resolve_model_path
 from planner.prompting import PromptBuilder, PromptTemplates
+from planner.recovery import RECOVERY_MAX_CALLS, recovery_case
+from planner.scheduling import hands_free
 
 PLANNER_FILE = "planner.json"
 ADAPTER_WEIGHTS = "adapter_model.safetensors"
@@ -76,9 +81,12 @@ class LoraTrainConfig:
             runs that measure generalization to unseen phrasing on train templates).
         exclude_objects: nouns whose cases are left out of training (same, for objects).
         limit_cases: use at most this many train cases per family (tests, quick runs).
+        max_calls: longest plan trained (the longest family has 8 steps).
+        recovery_share: the share of cases taught as recovery cases (replanning after a failure).
+        recovery_max_calls: longest answer to a recovery case (a fetch again, plus the rest).
     """
 
-    steps: int = 600
+    steps: int = 700
     batch_size: int = 8
     learning_rate: float = 2e-3
     warmup_steps: int = 40
@@ -94,9 +102,13 @@ class LoraTrainConfig:
     exclude_objects: tuple[str, ...] = ()
     limit_cases: int | None = None
     max_calls: int = 8
+    recovery_share: float = 0.2
+    recovery_max_calls: int = RECOVERY_MAX_CALLS
 
     def __post_init__(self) -> None:
-        for name in ("steps", "batch_size", "rank", "alpha", "save_every", "max_calls"):
+        if not 0.0 <= self.recovery_share <= 1.0:
+            raise ValueError(f"recovery_share must be in [0, 1], got {self.recovery_share}")
+        for name in ("steps", "batch_size", "rank", "alpha", "save_every", "max_calls", "recovery_max_calls"):
             value = getattr(self, name)
             if not isinstance(value, int) or value < 1:
                 raise ValueError(f"{name} must be a positive integer, got {value!r}")
@@ -137,11 +149,15 @@ class Example:
 
 
 class TrainingData:
-    """Train cases grouped by family, tokenized lazily and drawn family-balanced per step."""
+    """Train cases grouped by family, tokenized lazily and drawn family-balanced per step; a
+    ``recovery_share`` of the draws become recovery cases (module docstring)."""
 
-    def __init__(self, cases: Sequence[CaseRecord], builder: PromptBuilder, max_calls: int) -> None:
+    def __init__(self, cases: Sequence[CaseRecord], builder: PromptBuilder, max_calls: int,
+                 recovery_share: float = 0.0, recovery_max_calls: int = RECOVERY_MAX_CALLS) -> None:
         self.builder = builder
         self.max_calls = max_calls
+        self.recovery_share = recovery_share
+        self.recovery_max_calls = recovery_max_calls
         self.by_family: dict[int, list[CaseRecord]] = {}
         for case in cases:
             self.by_family.setdefault(case.family or 0, []).append(case)
@@ -159,12 +175,27 @@ class TrainingData:
         )
         return Example(case.family or 0, tuple(prompt + plan_ids), len(prompt), decisions)
 
+    def encode_recovery(self, case: CaseRecord, rng: random.Random) -> Example:
+        """``case`` as a recovery case: its plan in run order fails at a random call."""
+        text = normalize_instruction(case.instruction)
+        recovery, answer = recovery_case(hands_free(plan_from_lines(case.plan)), rng)
+        prompt = self.builder.recovery_query(text, recovery)
+        plan_ids = self.builder.codec.encode_plan(answer)
+        decisions = tuple(
+            (len(prompt) + index - 1, node.child_ids, plan_ids[index])
+            for index, node in self.builder.codec.decisions(answer, self.recovery_max_calls)
+        )
+        return Example(case.family or 0, tuple(prompt + plan_ids), len(prompt), decisions)
+
     def batch(self, seed: int, step: int, size: int) -> list[Example]:
         rng = random.Random(f"slap-lora:{seed}:{step}")
         out = []
         for _ in range(size):
             family = rng.choice(self.families)
             index = rng.randrange(len(self.by_family[family]))
+            if self.recovery_share and rng.random() < self.recovery_share:
+                out.append(self.encode_recovery(self.by_family[family][index], rng))
+                continue
             key = (family, index)
             if key not in self._encoded:
                 self._encoded[key] = self.encode(self.by_family[family][index])
@@ -365,7 +396,8 @@ def train_lora(
     codec = SkillCodec.build(tokenizer)
     builder = PromptBuilder(tokenizer, codec, Lexicon(), PromptTemplates.load())
     source = cases if cases is not None else split_cases("train", config.dataset_seed, cache_root, log)
-    data = TrainingData(select_cases(config, source), builder, config.max_calls)
+    data = TrainingData(select_cases(config, source), builder, config.max_calls, config.recovery_share,
+                        config.recovery_max_calls)
     torch.manual_seed(config.seed)
     lora = LoraConfig(r=config.rank, lora_alpha=config.alpha, lora_dropout=0.0,
                       target_modules=list(config.target_modules), bias="none")  # fmt: skip

@@ -3,7 +3,10 @@
 Both modes use one case format (``prompts/case.txt``): the instruction, the homes
 of the objects it mentions, and ``Skill code:``; the plan follows. The LoRA
 model sees exactly one case; the in-context prompt is ``prompts/icl_header.txt``
-followed by solved example cases and then the query case.
+followed by solved example cases and then the query case. A replan after a
+failure is a *recovery case* (``prompts/recovery.txt``, `planner.recovery`): the
+same lines plus what was done, what is held and open, and what failed and how;
+the calls still to do follow.
 
 Plans inside prompts are spelled with ``SkillCodec.encode_plan``, the same
 tokens the decoder emits, so an example teaches the model the very token
@@ -20,31 +23,40 @@ from typing import Any
 from planner.decoding import SkillCodec
 from planner.grammar import Plan
 from planner.grounding import Lexicon, homes
+from planner.recovery import Recovery
 
 PROMPTS_DIR = Path(__file__).resolve().parent.parent / "prompts"
 CASE_FILE = "case.txt"
 HEADER_FILE = "icl_header.txt"
+RECOVERY_FILE = "recovery.txt"
 NO_HOMES = "none"
+NOTHING = "nothing"
+RECOVERY_FIELDS = ("{instruction}", "{homes}", "{done}", "{held}", "{opened}", "{failed}")
 
 
 @dataclass(frozen=True)
 class PromptTemplates:
-    """The plain-text templates; ``case`` has the fields ``{instruction}`` and ``{homes}``."""
+    """The plain-text templates; ``case`` has the fields ``{instruction}`` and ``{homes}``,
+    ``recovery`` those of ``RECOVERY_FIELDS``."""
 
     case: str
     header: str
+    recovery: str
 
     def __post_init__(self) -> None:
-        for field in ("{instruction}", "{homes}"):
-            if field not in self.case:
-                raise ValueError(f"the case template must contain {field}")
-        if not self.case.endswith("\n"):
-            raise ValueError("the case template must end with a newline (the plan starts on the next line)")
+        checks = (("case", self.case, RECOVERY_FIELDS[:2]), ("recovery", self.recovery, RECOVERY_FIELDS))
+        for name, text, fields in checks:
+            for field in fields:
+                if field not in text:
+                    raise ValueError(f"the {name} template must contain {field}")
+            if not text.endswith("\n"):
+                raise ValueError(f"the {name} template must end with a newline (the plan starts on the next line)")
 
     @classmethod
     def load(cls, folder: Path = PROMPTS_DIR) -> PromptTemplates:
         try:
-            return cls((folder / CASE_FILE).read_text(encoding="utf-8"), (folder / HEADER_FILE).read_text("utf-8"))
+            names = (CASE_FILE, HEADER_FILE, RECOVERY_FILE)
+            return cls(*((folder / name).read_text(encoding="utf-8") for name in names))
         except FileNotFoundError as err:
             raise FileNotFoundError(f"prompt template missing: {err.filename}") from None
 
@@ -58,11 +70,25 @@ class PromptBuilder:
         self.lexicon = lexicon
         self.templates = templates
 
+    def _homes(self, instruction: str) -> str:
+        found = homes(self.lexicon.objects(self.lexicon.nouns(instruction)))
+        return "; ".join(f"{obj}: {home}" for obj, home in found) or NO_HOMES
+
     def case_text(self, instruction: str) -> str:
         """The case block for a normalized instruction (homes found by the lexicon)."""
-        found = homes(self.lexicon.objects(self.lexicon.nouns(instruction)))
-        listed = "; ".join(f"{obj}: {home}" for obj, home in found) or NO_HOMES
-        return self.templates.case.format(instruction=instruction, homes=listed)
+        return self.templates.case.format(instruction=instruction, homes=self._homes(instruction))
+
+    def recovery_text(self, instruction: str, recovery: Recovery) -> str:
+        """The recovery case block: the case's lines, then the state and the failure."""
+        return self.templates.recovery.format(
+            instruction=instruction, homes=self._homes(instruction),
+            done=" ".join(map(str, recovery.done)) or NOTHING, held=recovery.held or NOTHING,
+            opened=", ".join(recovery.opened) or NOTHING, failed=f"{recovery.failed}: {recovery.kind}",
+        )  # fmt: skip
+
+    def recovery_query(self, instruction: str, recovery: Recovery) -> list[int]:
+        """The fine-tuned model's prompt for a replan: one recovery case, waiting for the calls left."""
+        return self._ids(self.recovery_text(instruction, recovery), first=True)
 
     def _ids(self, text: str, first: bool) -> list[int]:
         return list(self.tokenizer(text, add_special_tokens=first)["input_ids"])

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import random
 from pathlib import Path
 
 import pytest
@@ -19,10 +20,18 @@ from hypothesis import strategies as st
 from safetensors.torch import load_file
 
 from agent.cli import main as cli_main
-from planner.benchmark import CaseFileError, PlannerBenchConfig, choose_cases, load_case_file, run_planner_benchmark
+from planner.benchmark import (
+    CaseFileError,
+    PlannerBenchConfig,
+    choose_cases,
+    load_case_file,
+    recovery_of,
+    run_planner_benchmark,
+)
 from planner.cache import CaseRecord
 from planner.dataset import DatasetConfig, generate
 from planner.decoding import END, SkillCodec, decode_plan
+from planner.families import put_away_plan
 from planner.gate import (
     CALIBRATION_COMMANDS,
     GateConfig,
@@ -34,10 +43,12 @@ from planner.gate import (
 )
 from planner.grammar import parse_plan, plan_from_lines, plan_problems
 from planner.grounding import Lexicon, normalize_instruction, ungrounded
-from planner.llm_planner import Planner, PlannerConfig
-from planner.lora import ADAPTER_WEIGHTS, PLANNER_FILE, LoraTrainConfig, merge_adapter, train_lora
+from planner.llm_planner import Planner, PlannerConfig, UngroundedPlanError
+from planner.lora import ADAPTER_WEIGHTS, PLANNER_FILE, LoraTrainConfig, TrainingData, merge_adapter, train_lora
 from planner.prompting import PromptBuilder, PromptTemplates
+from planner.recovery import GRASP_LOST, GRASP_MISSED, RECOVERY_MAX_CALLS, continuation, recovery_case
 from planner.retrieval import ExampleIndex
+from planner.scheduling import hands_free
 
 torch.set_num_threads(1)
 
@@ -264,6 +275,31 @@ def test_prompts_state_homes_and_hold_the_examples(tokenizer, codec: SkillCodec)
     assert text.endswith("Skill code:\n")
 
 
+def test_a_recovery_prompt_states_what_was_done_held_open_and_what_failed(tokenizer, codec: SkillCodec) -> None:
+    builder = PromptBuilder(tokenizer, codec, Lexicon(), PromptTemplates.load())
+    run = hands_free(put_away_plan("bottle"))
+    recovery, _ = continuation(run, 5, GRASP_LOST)
+    assert builder.recovery_text("put away the bottle", recovery) == (
+        "Instruction: put away the bottle\nHomes: bottle: fridge\n"
+        'Done: goto("fridge") open_object("fridge") goto("bottle") pick_up("bottle") goto("fridge")\n'
+        'Holding: nothing\nOpen: fridge\nFailed: place_in("fridge"): grasp lost\nSkill code:\n')
+
+
+def test_recovery_training_cases_put_the_loss_on_the_answer(tokenizer, codec: SkillCodec, cases) -> None:
+    builder = PromptBuilder(tokenizer, codec, Lexicon(), PromptTemplates.load())
+    data = TrainingData(cases["train"], builder, 8, recovery_share=1.0)
+    case = cases["train"][0]
+    example = data.encode_recovery(case, random.Random(3))
+    recovery, answer = recovery_case(hands_free(plan_from_lines(case.plan)), random.Random(3))
+    assert list(example.ids[:example.prompt_len]) == builder.recovery_query(normalize_instruction(case.instruction),
+                                                                            recovery)
+    assert list(example.ids[example.prompt_len:]) == codec.encode_plan(answer)
+    assert all(position >= example.prompt_len - 1 for position, _, _ in example.decisions)
+    plain = TrainingData(cases["train"], builder, 8)
+    assert plain.batch(0, 5, 4) == plain.batch(0, 5, 4)
+    assert {e.prompt_len for e in data.batch(0, 5, 4)} != {e.prompt_len for e in plain.batch(0, 5, 4)}
+
+
 # --- LoRA training ---------------------------------------------------------------------------------
 
 
@@ -348,6 +384,19 @@ def test_no_string_crashes_the_planner(lora_planner: Planner, text: str) -> None
     assert plan_problems(plan) == []
 
 
+def test_the_lora_planner_answers_a_recovery_case_with_valid_skill_code(lora_planner: Planner) -> None:
+    run = hands_free(put_away_plan("bottle"))
+    recovery, _ = continuation(run, 3, GRASP_MISSED)
+    with pytest.raises(PlannerInputError):
+        lora_planner.recover("asdf", recovery)
+    try:
+        result = lora_planner.recover_with_details("put away the bottle", recovery)
+    except UngroundedPlanError:
+        return  # six training steps: an invented noun is refused, which is what must happen
+    assert plan_problems(result.plan) == [] and 1 <= len(result.plan) <= RECOVERY_MAX_CALLS
+    assert set(result.plan.args()) <= {"bottle", "fridge"}
+
+
 def test_the_icl_planner_runs_on_retrieved_examples(tiny_model: Path, index: ExampleIndex) -> None:
     planner = Planner(PlannerConfig(mode="icl", model=str(tiny_model), precision="fp32"), index=index,
                       log=lambda _: None)  # fmt: skip
@@ -356,6 +405,7 @@ def test_the_icl_planner_runs_on_retrieved_examples(tiny_model: Path, index: Exa
     except PlannerInputError:
         return
     assert result.prompt_tokens > 50 and plan_problems(result.plan) == []
+    assert not planner.can_recover
 
 
 # --- the benchmark ----------------------------------------------------------------------------------
@@ -390,6 +440,12 @@ def test_the_benchmark_prints_the_table_and_writes_every_case(tmp_path: Path, lo
     assert any("all families" in line for line in lines) and result.overall.metrics.cases == 6
     data = result.as_dict()
     assert len(data["cases"]) == 6 and data["overall"]["latency"]["p50_s"] >= 0
+    recovering = run_planner_benchmark(PlannerBenchConfig(mode="lora", cases=str(path), limit=6, recovery=True),
+                                       planner=lora_planner, progress=False)
+    chosen = choose_cases(load_case_file(path), 6)
+    assert [c.gold for c in recovering.cases] == [tuple(recovery_of(c, 0)[1].lines()) for c in chosen]
+    with pytest.raises(ValueError, match="lora"):
+        PlannerBenchConfig(mode="icl", recovery=True)
 
 
 def test_the_planner_commands_are_registered() -> None:

@@ -5,8 +5,8 @@ from collections import Counter
 import pytest
 
 from agent.executor import Executor, ExecutorConfig
-from agent.scheduling import hands_free
 from planner.grammar import parse_plan
+from planner.scheduling import hands_free
 from skills.base import ExecutionState, SkillRegistry, SkillResult
 
 

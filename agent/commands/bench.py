@@ -45,6 +45,9 @@ def register(sub: argparse._SubParsersAction) -> None:
                          help="inference precision (default bf16)")
     planner.add_argument("--no-draft", action="store_true",
                          help="decode every decision instead of verifying a retrieved plan guess (same plans, slower)")
+    planner.add_argument("--recovery", action="store_true",
+                         help="score replanning: each case's plan fails at a random call and the planner "
+                              "is asked for the calls left (lora only)")
     add_model_args(planner)
     planner.add_argument("--json", type=Path, default=None, help="also write the results (and every case) here")
     planner.set_defaults(handler=bench_planner)
@@ -72,7 +75,7 @@ def bench_planner(args: argparse.Namespace) -> int:
             mode=args.mode, split=args.split, cases=None if args.cases is None else str(args.cases),
             limit=args.limit, seed=args.seed, examples=args.examples, shots=args.shots, model=args.model,
             adapter=args.adapter, precision=args.precision, draft=not args.no_draft, threads=args.threads,
-            data=None if args.data is None else str(args.data),
+            data=None if args.data is None else str(args.data), recovery=args.recovery,
         )  # fmt: skip
         result = run_planner_benchmark(config)
     except (CaseFileError, ModelSetupError, ValueError) as err:

@@ -1,0 +1,138 @@
+"""Recovery cases: the state a failure leaves, the calls truly left, and how they are prompted."""
+
+import random
+
+import pytest
+
+from agent.executor import PlannerReplanner
+from planner.cache import dataset_dir, read_cases
+from planner.grammar import Plan, SkillCall, parse_plan, plan_from_lines
+from planner.recovery import (
+    FAILURE_KINDS,
+    GRASP_LOST,
+    GRASP_MISSED,
+    NOT_FOUND,
+    RECOVERY_MAX_CALLS,
+    Recovery,
+    continuation,
+    drafted_recovery,
+    failure_kind,
+    recovery_case,
+    state_after,
+)
+from planner.scheduling import hands_free
+from planner.vocabulary import Verb
+from skills.base import ExecutionState
+
+
+def plan(*lines: str) -> Plan:
+    return parse_plan("\n".join(lines))
+
+
+# "put away the bottle" as the executor runs it (hands-free order).
+PUT_AWAY = plan('goto("fridge")', 'open_object("fridge")', 'goto("bottle")', 'pick_up("bottle")',
+                'goto("fridge")', 'place_in("fridge")', 'close_object("fridge")')
+BACK_TO_FRIDGE = ['goto("fridge")', 'place_in("fridge")', 'close_object("fridge")']
+FETCH_AGAIN = ['goto("bottle")', 'pick_up("bottle")', *BACK_TO_FRIDGE]
+
+
+@pytest.mark.parametrize(("reason", "kind"), [
+    ("not found: 'bottle' not seen after exploring 12 frontiers", "not found"),
+    ("unreachable: no free floor to stand at near 'apple'", "unreachable"),
+    ("blocked: the door did not open (its handle is still where it was)", "blocked"),
+    ("no room: no free flat space found on 'desk'", "no room"),
+    ("grasp missed: the fingers closed on nothing", "grasp missed"),
+    ("grasp lost: the bottle slipped out of the gripper on the way (finger gap 4 mm)", "grasp lost"),
+    ("not held: hand_over('cup') needs the cup in the gripper", "grasp lost"),
+    ("nothing held: pick up what to pour first", "grasp lost"),
+    ("stain left: 40% of the stain on the table", "failed"),
+    ("something unexpected", "failed"),
+])
+def test_a_reason_is_classified_by_its_prefix(reason, kind):
+    assert failure_kind(reason) == kind
+
+
+def test_state_after_tracks_the_gripper_and_the_open_receptacles():
+    assert state_after(list(PUT_AWAY)[:4]) == ("bottle", ("fridge",))
+    assert state_after(list(PUT_AWAY)[:6]) == (None, ("fridge",))
+    assert state_after(list(PUT_AWAY)) == (None, ())
+
+
+def test_the_failure_kind_decides_whether_the_object_is_fetched_again():
+    found, rest = continuation(PUT_AWAY, 5, NOT_FOUND)
+    assert (found.held, found.opened, str(found.failed)) == ("bottle", ("fridge",), 'place_in("fridge")')
+    assert rest.lines() == BACK_TO_FRIDGE
+    lost, rest = continuation(PUT_AWAY, 5, GRASP_LOST)
+    assert lost.held is None and rest.lines() == FETCH_AGAIN
+    lost_on_the_way, rest = continuation(PUT_AWAY, 4, GRASP_LOST)
+    assert lost_on_the_way.held is None and rest.lines() == FETCH_AGAIN
+
+
+def test_a_failed_goto_is_tried_again_and_other_calls_are_approached_again():
+    assert continuation(PUT_AWAY, 2, NOT_FOUND)[1].lines() == FETCH_AGAIN
+    missed, rest = continuation(PUT_AWAY, 3, GRASP_MISSED)
+    assert missed.done == tuple(list(PUT_AWAY)[:3]) and rest.lines() == FETCH_AGAIN
+    assert continuation(PUT_AWAY, 1, NOT_FOUND)[1].lines() == [str(c) for c in PUT_AWAY]
+    assert continuation(PUT_AWAY, 6, NOT_FOUND)[1].lines() == ['goto("fridge")', 'close_object("fridge")']
+
+
+def test_a_grasp_lost_while_picking_is_a_new_approach_not_a_fetch_of_nothing():
+    _, rest = continuation(PUT_AWAY, 3, GRASP_LOST)
+    assert rest.lines() == FETCH_AGAIN
+
+
+def test_every_recovery_answer_ends_with_the_rest_of_the_plan_and_fits_the_decoder():
+    rng = random.Random(0)
+    path = dataset_dir(0) / "test.jsonl"
+    for number, case in enumerate(read_cases(path)):
+        if number % 40:
+            continue
+        run = hands_free(plan_from_lines(case.plan))
+        recovery, answer = recovery_case(run, rng)
+        index = len(recovery.done)
+        assert list(recovery.done) == list(run)[:index] and recovery.failed == run[index]
+        assert list(answer)[len(answer) - (len(run) - index):] == list(run)[index:]
+        assert len(answer) <= RECOVERY_MAX_CALLS
+        assert recovery.kind in FAILURE_KINDS
+        if recovery.kind == GRASP_LOST and recovery.failed.verb not in (Verb.PICK_UP, Verb.TAKE_FROM_HUMAN):
+            assert recovery.held is None and answer[1].verb == Verb.PICK_UP
+
+
+def test_the_draft_is_the_rule_answer_only_when_the_guess_matches_what_was_done():
+    canonical = plan('goto("bottle")', 'pick_up("bottle")', 'goto("fridge")', 'open_object("fridge")',
+                     'place_in("fridge")', 'close_object("fridge")')
+    recovery, answer = continuation(PUT_AWAY, 5, GRASP_LOST)
+    assert drafted_recovery(canonical, recovery) == answer
+    other = plan('goto("bottle")', 'pick_up("bottle")', 'goto("sink")', 'place_on("sink")')
+    assert len(drafted_recovery(other, recovery)) == 0
+
+
+def test_an_unknown_kind_is_refused():
+    with pytest.raises(ValueError, match="unknown failure kind"):
+        Recovery((), None, (), SkillCall(Verb.GOTO, "bottle"), "exploded")
+
+
+class RecordingPlanner:
+    """A planner that can recover and answers with a fixed plan, keeping what it was told."""
+
+    can_recover = True
+
+    def __init__(self, answer: Plan) -> None:
+        self.answer = answer
+        self.told: list[tuple[str, Recovery]] = []
+
+    def recover(self, instruction: str, recovery: Recovery) -> Plan:
+        self.told.append((instruction, recovery))
+        return self.answer
+
+
+def test_the_replanner_tells_the_planner_the_state_and_the_kind_of_failure():
+    planner = RecordingPlanner(Plan(tuple(continuation(PUT_AWAY, 5, NOT_FOUND)[1])))
+    state = ExecutionState(held="bottle", opened={"fridge"})
+    done = list(PUT_AWAY)[:5]
+    new = PlannerReplanner(planner).replan("put away the bottle", done, PUT_AWAY[5],
+                                           "not found: no 'fridge' in view from here; goto it first", state)
+    (instruction, told), = planner.told
+    assert instruction == "put away the bottle"
+    assert told == Recovery(tuple(done), "bottle", ("fridge",), PUT_AWAY[5], NOT_FOUND)
+    assert new.lines() == BACK_TO_FRIDGE
