@@ -114,7 +114,7 @@ class PlannerBenchConfig:
         shots: in-context examples per prompt.
         model: base checkpoint folder (default SmolLM2-135M-Instruct).
         adapter: LoRA adapter folder (default: the shipped adapter).
-        precision: ``bf16`` or ``fp32`` inference.
+        precision: ``auto`` (bf16 where the CPU runs it natively, else fp32), ``bf16`` or ``fp32`` inference.
         draft: verify a retrieved plan guess instead of decoding every decision (same plans, faster).
         threads: torch threads (the machine has 2 shared cores; 1 is faster when the other is busy).
         data: a dataset folder from ``agent dataset generate`` (default: the cached default dataset).
@@ -131,7 +131,7 @@ class PlannerBenchConfig:
     shots: int = 5
     model: str | None = None
     adapter: str | None = None
-    precision: str = "bf16"
+    precision: str = "auto"
     draft: bool = True
     threads: int = 1
     data: str | None = None

@@ -6,12 +6,16 @@ package ships as a Q4_1 GGUF file. transformers de-quantizes it to fp32 (about
 read that (a fraction of a second). Any local Hugging Face LLaMA-family
 checkpoint can replace it (``model=PATH``).
 
-Why bf16 at inference: one decoding step of a 135M model on this CPU is bound by
-reading the weights (425 MB in fp32, ~60-90 ms a step on one thread); bf16
-halves that, and its greedy choices agreed with fp32 on every decision we
-checked. Dynamic int8 (``torch.ao``) was 2.5x faster still but changed one
-decision in five (it quantizes activations too), so it is not offered.
-Training runs in fp32 with bf16 autocast; the merged inference model is cast.
+Why bf16 at inference, where the CPU has bf16 units: one decoding step of a 135M
+model is bound by reading the weights (425 MB in fp32, ~60-90 ms a step on one
+thread of an AVX-512 BF16 CPU); bf16 halves that, and its greedy choices agreed
+with fp32 on every decision we checked. On a CPU without them (AVX2 only, as most
+laptops and some of our 2-core machines) PyTorch falls back to a reference bf16
+matrix product 37x slower than fp32, so precision ``auto`` (the default) takes
+bf16 only where oneDNN reports bf16 support (`bf16_is_fast`). Dynamic int8
+(``torch.ao``) was 2.5x faster still but changed one decision in five (it
+quantizes activations too), so it is not offered. Training runs in fp32, with
+bf16 autocast where bf16 is fast; the merged inference model is cast.
 
 Why ``CausalLM`` computes logits itself: constrained decoding only ever compares
 a handful of allowed tokens, so it multiplies the last hidden state with those
@@ -138,6 +142,21 @@ def load_model(path: Path, *, dtype: torch.dtype = torch.float32) -> tuple[Any, 
 
 
 PRECISIONS = {"bf16": torch.bfloat16, "fp32": torch.float32}
+PRECISION_CHOICES = ("auto", *PRECISIONS)
+
+
+def bf16_is_fast() -> bool:
+    """Whether this CPU runs bf16 matrix products natively (oneDNN: AVX-512 BF16 or AMX)."""
+    return bool(torch.ops.mkldnn._is_mkldnn_bf16_supported())
+
+
+def resolve_precision(precision: str) -> str:
+    """``auto`` becomes bf16 where `bf16_is_fast`, else fp32; others are checked and kept."""
+    if precision not in PRECISION_CHOICES:
+        raise ValueError(f"precision must be one of {', '.join(PRECISION_CHOICES)}, got {precision!r}")
+    if precision == "auto":
+        return "bf16" if bf16_is_fast() else "fp32"
+    return precision
 
 
 class CausalLM:
@@ -202,13 +221,13 @@ def build_inference_model(
     model: Path | str | None = None,
     *,
     adapter: Path | None = None,
-    precision: str = "bf16",
+    precision: str = "auto",
     root: Path | str | None = None,
     log: Log = log_to_stderr,
 ) -> LoadedModel:
-    """Load the base model in fp32, merge a LoRA adapter into it if given, then cast to ``precision``."""
-    if precision not in PRECISIONS:
-        raise ValueError(f"precision must be one of {', '.join(PRECISIONS)}, got {precision!r}")
+    """Load the base model in fp32, merge a LoRA adapter into it if given, then cast to
+    ``precision`` (`resolve_precision`; the loaded model records what it became)."""
+    precision = resolve_precision(precision)
     path = resolve_model_path(model, root, log)
     base, tokenizer = load_model(path)
     if adapter is not None:

@@ -38,7 +38,7 @@ from planner.drafting import Drafter
 from planner.gate import GateConfig, PlannerInputError, check_similarity, screen
 from planner.grammar import Plan, SkillCall, SkillCodeError, plan_from_lines, validate_plan
 from planner.grounding import Lexicon, normalize_instruction, ungrounded
-from planner.llm import LoadedModel, build_inference_model
+from planner.llm import PRECISION_CHOICES, LoadedModel, build_inference_model
 from planner.lora import SHIPPED_ADAPTER
 from planner.prompting import PromptBuilder, PromptTemplates
 from planner.recovery import RECOVERY_MAX_CALLS, Recovery, drafted_recovery
@@ -64,7 +64,8 @@ class PlannerConfig:
         shots: in-context examples (``icl``).
         examples: where in-context examples come from: ``similar`` or ``oracle-family``.
         max_calls: longest plan the decoder may write (the longest family has 8 steps).
-        precision: ``bf16`` (default: half the memory traffic of fp32, same greedy choices) or ``fp32``.
+        precision: ``auto`` (default: bf16 where the CPU runs it natively, for half the memory
+            traffic of fp32 and the same greedy choices; fp32 elsewhere), ``bf16`` or ``fp32``.
         draft: guess the plan from the nearest indexed train case and let the model verify it
             (same output as plain greedy decoding, fewer forward passes).
         index_size: train cases in the retrieval index (gate and ``icl``).
@@ -79,7 +80,7 @@ class PlannerConfig:
     shots: int = 5
     examples: str = "similar"
     max_calls: int = DEFAULT_MAX_CALLS
-    precision: str = "bf16"
+    precision: str = "auto"
     draft: bool = True
     index_size: int = 4000
     dataset_seed: int = 0
@@ -95,8 +96,8 @@ class PlannerConfig:
             raise ValueError(f"shots must be between 1 and 20, got {self.shots}")
         if not 1 <= self.max_calls <= 32:
             raise ValueError(f"max_calls must be between 1 and 32, got {self.max_calls}")
-        if self.precision not in ("bf16", "fp32"):
-            raise ValueError(f"precision must be bf16 or fp32, got {self.precision!r}")
+        if self.precision not in PRECISION_CHOICES:
+            raise ValueError(f"precision must be one of {', '.join(PRECISION_CHOICES)}, got {self.precision!r}")
         if self.index_size < 1:
             raise ValueError(f"index_size must be positive, got {self.index_size}")
         if self.mode == "lora" and self.adapter is None and self.model is not None:

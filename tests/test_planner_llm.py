@@ -43,6 +43,7 @@ from planner.gate import (
 )
 from planner.grammar import parse_plan, plan_from_lines, plan_problems
 from planner.grounding import Lexicon, normalize_instruction, ungrounded
+from planner.llm import resolve_precision
 from planner.llm_planner import Planner, PlannerConfig, UngroundedPlanError
 from planner.lora import ADAPTER_WEIGHTS, PLANNER_FILE, LoraTrainConfig, TrainingData, merge_adapter, train_lora
 from planner.prompting import PromptBuilder, PromptTemplates
@@ -351,7 +352,7 @@ def test_merging_the_adapter_matches_the_peft_model(tiny_model: Path, adapter: P
 
 
 def test_the_lora_planner_plans_valid_skill_code_or_refuses(lora_planner: Planner, cases) -> None:
-    assert lora_planner.model.precision == "bf16"
+    assert lora_planner.model.precision == resolve_precision("auto")
     for case in cases["test"][::9]:
         try:
             result = lora_planner.plan_with_details(case.instruction, family=case.family)
@@ -457,3 +458,14 @@ def test_the_planner_commands_are_registered() -> None:
     args = parser.parse_args(["bench", "planner", "--mode", "icl", "--examples", "oracle-family"])
     assert args.examples == "oracle-family"
     assert normalize_instruction("  Put  Away\tthe BOTTLE ") == "put away the bottle"
+
+
+def test_auto_precision_takes_bf16_only_where_the_cpu_runs_it_natively(monkeypatch) -> None:
+    import planner.llm as llm
+
+    for fast, expected in ((True, "bf16"), (False, "fp32")):
+        monkeypatch.setattr(llm, "bf16_is_fast", lambda fast=fast: fast)
+        assert llm.resolve_precision("auto") == expected
+        assert llm.resolve_precision("fp32") == "fp32" and llm.resolve_precision("bf16") == "bf16"
+    with pytest.raises(ValueError, match="auto, bf16, fp32"):
+        llm.resolve_precision("int8")

@@ -41,8 +41,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     planner.add_argument("--seed", type=int, default=0, help="seeds the choice of cases (default 0)")
     planner.add_argument("--data", type=Path, default=None,
                          help="a folder from `agent dataset generate` (default: the cached default dataset)")
-    planner.add_argument("--precision", choices=("bf16", "fp32"), default="bf16",
-                         help="inference precision (default bf16)")
+    planner.add_argument("--precision", choices=("auto", "bf16", "fp32"), default="auto",
+                         help="inference precision (default auto: bf16 where the CPU runs it natively, else fp32)")
     planner.add_argument("--no-draft", action="store_true",
                          help="decode every decision instead of verifying a retrieved plan guess (same plans, slower)")
     planner.add_argument("--recovery", action="store_true",
