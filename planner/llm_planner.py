@@ -39,7 +39,7 @@ from planner.gate import GateConfig, PlannerInputError, check_similarity, screen
 from planner.grammar import Plan, SkillCall, SkillCodeError, plan_from_lines, validate_plan
 from planner.grounding import Lexicon, normalize_instruction, ungrounded
 from planner.llm import PRECISION_CHOICES, LoadedModel, build_inference_model
-from planner.lora import SHIPPED_ADAPTER
+from planner.lora import SHIPPED_ADAPTER, read_adapter_meta
 from planner.prompting import PromptBuilder, PromptTemplates
 from planner.recovery import RECOVERY_MAX_CALLS, Recovery, drafted_recovery
 from planner.retrieval import ExampleIndex
@@ -136,6 +136,7 @@ class Planner:
     ) -> None:
         self.config = config or PlannerConfig()
         adapter = self.config.adapter_path
+        self._recovers = adapter is not None and bool(read_adapter_meta(adapter).get("recovery"))
         self.model: LoadedModel = build_inference_model(
             self.config.model, adapter=adapter, precision=self.config.precision, root=self.config.cache, log=log
         )
@@ -207,14 +208,15 @@ class Planner:
 
     @property
     def can_recover(self) -> bool:
-        """Whether ``recover`` works: the fine-tuned model learned recovery cases, icl has no examples of them."""
-        return self.config.mode == "lora"
+        """Whether ``recover`` works: a fine-tuned adapter that learned recovery cases (its
+        ``planner.json`` says so); the icl prompt has no examples of them."""
+        return self._recovers
 
     def recover_with_details(self, instruction: str, recovery: Recovery) -> PlanResult:
         """Like ``recover``, with the costs."""
         if not self.can_recover:
-            raise PlannerInputError("replanning after a failure needs the fine-tuned (lora) planner; "
-                                    "the icl prompt has no recovery examples")
+            raise PlannerInputError("replanning after a failure needs a fine-tuned (lora) adapter trained "
+                                    "on recovery cases (agent planner train --recovery-share)")
         started = time.perf_counter()
         text, nouns, embedding = self.check(instruction)
         prompt = self.prompts.recovery_query(text, recovery)

@@ -19,6 +19,11 @@ at a random call in a way that call can fail, and the model learns the calls
 left. The batch of step ``s`` depends only on ``(seed, s)``, so a resumed run
 sees exactly the batches an uninterrupted one would.
 
+Stages: ``init_adapter`` starts from a finished adapter instead of a fresh one
+(same rank and layers). The shipped adapter is two stages: the first-plan recipe
+(600 steps, no recovery cases), then 200 steps with half the cases recovery cases
+from it; its ``planner.json`` keeps both stages' settings (``init``).
+
 Resuming: every ``save_every`` steps the adapter and optimizer state go to
 ``OUT/checkpoint/`` (safetensors + JSON, written atomically). Running the same
 command again continues from there; the finished adapter (fp16 safetensors,
@@ -63,7 +68,8 @@ SHIPPED_ADAPTER = Path(__file__).resolve().parent / "adapters" / "smollm2-135m-l
 
 @dataclass(frozen=True)
 class LoraTrainConfig:
-    """One fine-tuning run. The defaults reproduce the shipped adapter.
+    """One fine-tuning run. The defaults are the first stage of the shipped adapter
+    (module docstring; BENCHMARKS.md gives both commands).
 
     Attributes:
         steps: optimizer steps.
@@ -86,9 +92,10 @@ class LoraTrainConfig:
         max_calls: longest plan trained (the longest family has 8 steps).
         recovery_share: the share of cases taught as recovery cases (replanning after a failure).
         recovery_max_calls: longest answer to a recovery case (a fetch again, plus the rest).
+        init_adapter: a finished adapter folder to start from (a second stage), or None.
     """
 
-    steps: int = 700
+    steps: int = 600
     batch_size: int = 8
     learning_rate: float = 2e-3
     warmup_steps: int = 40
@@ -104,8 +111,9 @@ class LoraTrainConfig:
     exclude_objects: tuple[str, ...] = ()
     limit_cases: int | None = None
     max_calls: int = 8
-    recovery_share: float = 0.2
+    recovery_share: float = 0.0
     recovery_max_calls: int = RECOVERY_MAX_CALLS
+    init_adapter: str | None = None
 
     def __post_init__(self) -> None:
         if self.bf16 is None:
@@ -406,6 +414,7 @@ def train_lora(
     lora = LoraConfig(r=config.rank, lora_alpha=config.alpha, lora_dropout=0.0,
                       target_modules=list(config.target_modules), bias="none")  # fmt: skip
     model = get_peft_model(base, lora)
+    init = _start_from(model, config) if config.init_adapter else None
     optimizer = torch.optim.AdamW(list(_trainable(model).values()), lr=config.learning_rate, weight_decay=0.0)
     start, elapsed_before, losses = 0, 0.0, []
     if (checkpoint / "state.json").is_file():
@@ -464,9 +473,33 @@ def train_lora(
     seconds = meta_now()["seconds"]
     tail = losses[-20:] if losses else [float("nan")]
     record = {"steps_done": step, "seconds": round(seconds, 1), "final_loss": sum(tail) / len(tail),
-              "threads": torch.get_num_threads(), "train_cases": sum(len(v) for v in data.by_family.values())}
+              "threads": torch.get_num_threads(), "train_cases": sum(len(v) for v in data.by_family.values()),
+              "recovery": config.recovery_share > 0 or bool(init and init.get("recovery"))}
+    if init is not None:
+        record["init"] = {key: init[key] for key in ("train", "steps_done", "seconds", "init") if key in init}
     _write_adapter(out, model, base, config, record)
     return TrainResult(out, step, start, seconds, record["final_loss"])
+
+
+def _start_from(peft_model: Any, config: LoraTrainConfig) -> dict[str, Any]:
+    """Load ``config.init_adapter``'s weights into the fresh adapter; its metadata, for the record."""
+    from peft import set_peft_model_state_dict
+
+    folder = Path(config.init_adapter).expanduser()
+    meta = read_adapter_meta(folder)
+    if meta["fingerprint"] != fingerprint(peft_model.get_base_model().config):
+        raise ModelSetupError(f"the adapter in {folder} was trained on {meta['base_model']}, another architecture")
+    theirs = meta["train"]
+    if (theirs["rank"], sorted(theirs["target_modules"])) != (config.rank, sorted(config.target_modules)):
+        raise ModelSetupError(
+            f"the adapter in {folder} has rank {theirs['rank']} on {', '.join(theirs['target_modules'])}; "
+            f"this run needs rank {config.rank} on {', '.join(config.target_modules)}"
+        )
+    weights = {k: v.float() for k, v in load_file(str(folder / ADAPTER_WEIGHTS)).items()}
+    result = set_peft_model_state_dict(peft_model, weights)
+    if getattr(result, "unexpected_keys", None):
+        raise ModelSetupError(f"the adapter in {folder} does not fit this model: {result.unexpected_keys[:3]}")
+    return meta
 
 
 def read_adapter_meta(adapter: Path) -> dict[str, Any]:

@@ -11,6 +11,7 @@ from __future__ import annotations
 import argparse
 import json
 import random
+from dataclasses import replace
 from pathlib import Path
 
 import pytest
@@ -43,7 +44,7 @@ from planner.gate import (
 )
 from planner.grammar import parse_plan, plan_from_lines, plan_problems
 from planner.grounding import Lexicon, normalize_instruction, ungrounded
-from planner.llm import resolve_precision
+from planner.llm import ModelSetupError, resolve_precision
 from planner.llm_planner import Planner, PlannerConfig, UngroundedPlanError
 from planner.lora import ADAPTER_WEIGHTS, PLANNER_FILE, LoraTrainConfig, TrainingData, merge_adapter, train_lora
 from planner.prompting import PromptBuilder, PromptTemplates
@@ -115,6 +116,15 @@ def _tiny_train_config(tiny_model: Path, steps: int) -> LoraTrainConfig:
 def adapter(tmp_path_factory: pytest.TempPathFactory, tiny_model: Path, cases) -> Path:
     out = tmp_path_factory.mktemp("adapter") / "lora"
     train_lora(_tiny_train_config(tiny_model, 6), out, cases=cases["train"], progress=False, log=lambda _: None)
+    return out
+
+
+@pytest.fixture(scope="module")
+def recovery_adapter(tmp_path_factory: pytest.TempPathFactory, tiny_model: Path, adapter: Path, cases) -> Path:
+    """A second stage from ``adapter``: 2 steps, half of the cases recovery cases."""
+    out = tmp_path_factory.mktemp("adapter") / "recovery"
+    config = replace(_tiny_train_config(tiny_model, 2), recovery_share=0.5, init_adapter=str(adapter))
+    train_lora(config, out, cases=cases["train"], progress=False, log=lambda _: None)
     return out
 
 
@@ -334,6 +344,24 @@ def test_an_interrupted_run_resumes_to_the_same_adapter(tmp_path: Path, tiny_mod
     assert again.steps == 6
 
 
+def test_a_second_stage_starts_from_the_first_and_records_both(tmp_path: Path, tiny_model: Path, adapter: Path,
+                                                                cases) -> None:
+    out = tmp_path / "stage2"
+    still = replace(_tiny_train_config(tiny_model, 1), learning_rate=1e-9, recovery_share=0.5,
+                    init_adapter=str(adapter))
+    train_lora(still, out, cases=cases["train"], progress=False, log=lambda _: None)
+    first, second = load_file(str(adapter / ADAPTER_WEIGHTS)), load_file(str(out / ADAPTER_WEIGHTS))
+    assert first.keys() == second.keys()
+    for name, tensor in first.items():
+        torch.testing.assert_close(second[name], tensor, atol=1e-3, rtol=0)
+    meta = json.loads((out / PLANNER_FILE).read_text())
+    assert meta["recovery"] and meta["init"]["steps_done"] == 6 and meta["train"]["init_adapter"] == str(adapter)
+    assert not json.loads((adapter / PLANNER_FILE).read_text())["recovery"]
+    wide = replace(_tiny_train_config(tiny_model, 1), rank=8, alpha=16, init_adapter=str(adapter))
+    with pytest.raises(ModelSetupError, match="rank 4"):
+        train_lora(wide, tmp_path / "wide", cases=cases["train"], progress=False, log=lambda _: None)
+
+
 def test_merging_the_adapter_matches_the_peft_model(tiny_model: Path, adapter: Path) -> None:
     from peft import PeftModel
 
@@ -385,13 +413,21 @@ def test_no_string_crashes_the_planner(lora_planner: Planner, text: str) -> None
     assert plan_problems(plan) == []
 
 
-def test_the_lora_planner_answers_a_recovery_case_with_valid_skill_code(lora_planner: Planner) -> None:
+def test_only_an_adapter_trained_on_recovery_cases_replans_from_them(
+    lora_planner: Planner, tiny_model: Path, recovery_adapter: Path, index: ExampleIndex
+) -> None:
     run = hands_free(put_away_plan("bottle"))
     recovery, _ = continuation(run, 3, GRASP_MISSED)
+    assert not lora_planner.can_recover
+    with pytest.raises(PlannerInputError, match="recovery cases"):
+        lora_planner.recover("put away the bottle", recovery)
+    planner = Planner(PlannerConfig(mode="lora", model=str(tiny_model), adapter=str(recovery_adapter)), index=index,
+                      log=lambda _: None)  # fmt: skip
+    assert planner.can_recover
     with pytest.raises(PlannerInputError):
-        lora_planner.recover("asdf", recovery)
+        planner.recover("asdf", recovery)
     try:
-        result = lora_planner.recover_with_details("put away the bottle", recovery)
+        result = planner.recover_with_details("put away the bottle", recovery)
     except UngroundedPlanError:
         return  # six training steps: an invented noun is refused, which is what must happen
     assert plan_problems(result.plan) == [] and 1 <= len(result.plan) <= RECOVERY_MAX_CALLS
@@ -443,6 +479,7 @@ def test_the_benchmark_prints_the_table_and_writes_every_case(tmp_path: Path, lo
     assert len(data["cases"]) == 6 and data["overall"]["latency"]["p50_s"] >= 0
     recovering = run_planner_benchmark(PlannerBenchConfig(mode="lora", cases=str(path), limit=6, recovery=True),
                                        planner=lora_planner, progress=False)
+    assert all(c.error and "recovery cases" in c.error for c in recovering.cases)
     chosen = choose_cases(load_case_file(path), 6)
     assert [c.gold for c in recovering.cases] == [tuple(recovery_of(c, 0)[1].lines()) for c in chosen]
     with pytest.raises(ValueError, match="lora"):
