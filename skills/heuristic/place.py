@@ -42,7 +42,9 @@ class PlaceConfig:
     landing_tolerance: how far (m) above its target the lowering may stop on contact;
     standing: how far (m) above the level a point must be to stand on it (an obstacle);
     held_above: how far (m) an object taken from the side is assumed to stand above the grasp
-    (the skill knows its bottom, not its top) in the approach's collision check."""
+    (the skill knows its bottom, not its top) in the approach's collision check; looks: how many
+    looks toward the surface may be taken before "no room" (a look whose detections missed the
+    fridge's inside, keeping only its door, showed no level to stand on)."""
 
     cell: float = 0.02
     footprint: float = 0.06
@@ -53,10 +55,13 @@ class PlaceConfig:
     landing_tolerance: float = 0.06
     standing: float = 0.015
     held_above: float = 0.1
+    looks: int = 2
 
     def __post_init__(self) -> None:
         if min(self.cell, self.footprint, self.reach) <= 0 or self.edge_margin < 0:
             raise ValueError("place sizes must be positive")
+        if self.looks < 1:
+            raise ValueError(f"looks must be at least 1, got {self.looks}")
 
 
 def surface_levels(points: np.ndarray, min_share: float = 0.08) -> list[float]:
@@ -155,12 +160,18 @@ class PlaceOnSkill:
     def _find_spots(self, ctx: SkillContext, surface: str, count: int = 8, spacing: float = 0.06
                     ) -> tuple[np.ndarray, float, np.ndarray]:
         """Up to ``count`` free spots on the surface (at least ``spacing`` apart, nearest the arm's
-        comfortable reach first), their height, and the rest of the scene's points."""
-        points, scene, base = self._surface_points(ctx, surface)
-        # The robot's own arm and the object it holds are no obstacles on the surface: they move.
-        scene = scene[~ctx.world_model.occupancy.self_mask(scene, ctx.robot.proprioception().joints)]
-        found = self._level_spots(points, np.concatenate([scene, points]))
-        if found is None:
+        comfortable reach first), their height, and the rest of the scene's points. Each look is
+        aimed where the surface was believed to be before the first (a look's detections move
+        that belief, toward a fridge's door when they missed its inside)."""
+        guess = believed_position(ctx, surface)
+        for _ in range(self.config.looks):
+            points, scene, base = self._surface_points(ctx, surface, guess)
+            # The robot's own arm and the object it holds are no obstacles on the surface: they move.
+            scene = scene[~ctx.world_model.occupancy.self_mask(scene, ctx.robot.proprioception().joints)]
+            found = self._level_spots(points, np.concatenate([scene, points]))
+            if found is not None:
+                break
+        else:
             raise SkillFailure(f"no room: no free flat space found on {surface!r}")
         spots, height = found
         arm_dir = arm_direction(base[2])
@@ -173,10 +184,10 @@ class PlaceOnSkill:
                     break
         return np.array(chosen), height, scene
 
-    def _surface_points(self, ctx: SkillContext, surface: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """The surface's points and the rest of the scene (odometry frame) from a look toward it,
-        and the base pose they were seen from."""
-        guess = believed_position(ctx, surface)
+    def _surface_points(self, ctx: SkillContext, surface: str, guess: np.ndarray
+                        ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The surface's points and the rest of the scene (odometry frame) from a look toward
+        ``guess``, and the base pose they were seen from."""
         obs, detections = find_in_view(ctx, surface, guess, radius=1.0)
         if not detections:
             raise SkillFailure(f"not found: {surface!r} is not visible from here")
