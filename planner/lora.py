@@ -50,7 +50,7 @@ from tqdm import tqdm
 
 from planner.cache import CaseRecord, Log, log_to_stderr, split_cases
 from planner.decoding import SkillCodec
-from planner.grammar import plan_from_lines
+from planner.grammar import Plan, plan_from_lines
 from planner.grounding import Lexicon, normalize_instruction
 from planner.llm import ModelSetupError, bf16_is_fast, fingerprint, load_model, model_name, resolve_model_path
 from planner.prompting import PromptBuilder, PromptTemplates
@@ -180,22 +180,21 @@ class TrainingData:
 
     def encode(self, case: CaseRecord) -> Example:
         plan = plan_from_lines(case.plan)
-        prompt, plan_ids = self.builder.training_pair(normalize_instruction(case.instruction), plan)
-        decisions = tuple(
-            (len(prompt) + index - 1, node.child_ids, plan_ids[index])
-            for index, node in self.builder.codec.decisions(plan, self.max_calls)
-        )
-        return Example(case.family or 0, tuple(prompt + plan_ids), len(prompt), decisions)
+        prompt = self.builder.query(normalize_instruction(case.instruction))
+        return self._example(case, prompt, plan, self.max_calls)
 
     def encode_recovery(self, case: CaseRecord, rng: random.Random) -> Example:
         """``case`` as a recovery case: its plan in run order fails at a random call."""
-        text = normalize_instruction(case.instruction)
         recovery, answer = recovery_case(hands_free(plan_from_lines(case.plan)), rng)
-        prompt = self.builder.recovery_query(text, recovery)
+        prompt = self.builder.recovery_query(normalize_instruction(case.instruction), recovery)
+        return self._example(case, prompt, answer, self.recovery_max_calls)
+
+    def _example(self, case: CaseRecord, prompt: list[int], answer: Plan, max_calls: int) -> Example:
+        """The prompt, then ``answer``'s tokens, with the loss on its decisions."""
         plan_ids = self.builder.codec.encode_plan(answer)
         decisions = tuple(
             (len(prompt) + index - 1, node.child_ids, plan_ids[index])
-            for index, node in self.builder.codec.decisions(answer, self.recovery_max_calls)
+            for index, node in self.builder.codec.decisions(answer, max_calls)
         )
         return Example(case.family or 0, tuple(prompt + plan_ids), len(prompt), decisions)
 

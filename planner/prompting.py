@@ -97,10 +97,6 @@ class PromptBuilder:
         """The fine-tuned model's prompt: one case, waiting for its plan."""
         return self._ids(self.case_text(instruction), first=True)
 
-    def training_pair(self, instruction: str, plan: Plan) -> tuple[list[int], list[int]]:
-        """(prompt ids, plan ids) for one training case."""
-        return self.query(instruction), self.codec.encode_plan(plan)
-
     def in_context(self, examples: Sequence[tuple[str, Plan]], instruction: str) -> list[int]:
         """Header, solved examples (instruction, plan), then the query case."""
         ids = self._ids(self.templates.header, first=True)
