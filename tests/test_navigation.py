@@ -28,6 +28,17 @@ def test_plans_around_a_wall_and_every_waypoint_is_clear():
     assert path.length > 4.0
 
 
+def test_a_plan_depends_on_its_problem_not_on_the_plans_made_before_it():
+    """Replaying one episode of an evaluation alone must give the same paths."""
+    planner = BasePlanner(room_with_wall())
+    first = planner.plan((1.0, 1.0, 0.0), (3.0, 1.0, math.pi))
+    others = [planner.plan((1.0, 0.5 + 0.2 * k, 0.0), (3.0, 2.0, 0.0)) for k in range(3)]
+    again = planner.plan((1.0, 1.0, 0.0), (3.0, 1.0, math.pi))
+    assert first.ok and all(p.ok for p in others)
+    assert again.waypoints == first.waypoints
+    assert len({p.waypoints for p in others}) == 3, "different problems get different paths"
+
+
 def test_fails_cleanly_when_the_goal_is_enclosed():
     grid = room_with_wall()
     blocked = grid.blocked.copy()

@@ -11,9 +11,10 @@ drive straight (backwards where the path says so).
 
 from __future__ import annotations
 
+import hashlib
 import math
 from dataclasses import dataclass
-from functools import cache, cached_property
+from functools import cached_property
 
 import numpy as np
 from scipy import ndimage
@@ -313,12 +314,27 @@ def _turn_drive_validator(space_info, planner: BasePlanner):
     return TurnDriveValidator(space_info, planner)
 
 
-@cache
-def _seed_ompl_once(seed: int) -> None:
-    """OMPL's random generator is process-wide and can be seeded only before first use."""
+def problem_seed(seed: int, start, goal) -> int:
+    """A seed for one planning problem, from the configured seed and the exact start and goal.
+
+    OMPL draws the seeds of the random generators a solve creates from one process-wide stream;
+    seeded once, a plan would depend on how many plans the process made before it, so an
+    episode in the middle of an evaluation could not be replayed alone. Reseeding before each
+    solve from the problem itself makes a plan a function of its inputs (while a solve ends at
+    its first solution, as RRT-Connect's does, well within the time budget).
+    """
+    data = np.array([seed, *start, *goal], dtype=np.float64).tobytes()
+    return int.from_bytes(hashlib.blake2b(data, digest_size=4).digest(), "little") or 1
+
+
+def _seed_ompl(seed: int) -> None:
+    """Reseeds OMPL's stream; OMPL logs an error when its stream was used before, which is the
+    point here, so logging is off around the call."""
     from ompl import util as ou
 
-    ou.RNG.setSeed(seed + 1)
+    ou.setLogLevel(ou.LogLevel.LOG_NONE)
+    ou.RNG.setSeed(seed)
+    ou.setLogLevel(ou.LogLevel.LOG_ERROR)
 
 
 def _solve_ompl(planner: BasePlanner, start, goal) -> list[tuple[float, float, float]] | None:
@@ -326,10 +342,8 @@ def _solve_ompl(planner: BasePlanner, start, goal) -> list[tuple[float, float, f
     (nanobind reports leaks for OMPL objects that outlive the interpreter)."""
     from ompl import base as ob
     from ompl import geometric as og
-    from ompl import util as ou
 
-    ou.setLogLevel(ou.LogLevel.LOG_ERROR)
-    _seed_ompl_once(planner.config.seed)
+    _seed_ompl(problem_seed(planner.config.seed, start, goal))
     space = ob.SE2StateSpace()
     x0, y0, x1, y1 = planner.grid.extent
     bounds = ob.RealVectorBounds(2)
