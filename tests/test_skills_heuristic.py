@@ -3,6 +3,7 @@ real episodes judged by the world's success checks."""
 
 import math
 from pathlib import Path
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -127,6 +128,43 @@ def test_surface_levels_and_free_spots():
     assert len(spots)
     assert np.all(np.linalg.norm(spots - [0.2, 0.17], axis=1) > 0.04 + PlaceConfig().footprint)
     assert spots[:, 0].min() > 0.05 and spots[:, 0].max() < 0.75, "keeps away from the edges"
+
+
+class ScriptedLooks(PlaceOnSkill):
+    """place_on whose looks return given surface clouds; records where each look was aimed, and
+    moves the surface belief after the first look as a real look's detections would."""
+
+    def __init__(self, clouds, looks: int) -> None:
+        super().__init__(PlaceConfig(looks=looks))
+        self.clouds = list(clouds)
+        self.aims = []
+
+    def _surface_points(self, ctx, surface, guess):
+        self.aims.append(np.array(guess, dtype=float))
+        ctx.state.target_position = [1.2, 0.0, 0.9]
+        return self.clouds.pop(0), np.zeros((0, 3)), np.zeros(3)
+
+
+def fridge_context():
+    return SimpleNamespace(
+        state=SimpleNamespace(target="fridge", target_position=[1.5, 0.0, 0.8]),
+        world_model=SimpleNamespace(occupancy=SimpleNamespace(self_mask=lambda xyz, _: np.zeros(len(xyz), bool))),
+        robot=SimpleNamespace(proprioception=lambda: SimpleNamespace(joints=None)))
+
+
+def test_place_takes_a_second_look_where_the_surface_was_believed_before_the_first():
+    """A look that saw only the fridge's door (a vertical plane: no level to stand on) is
+    followed by one aimed at the fridge's first belief, not at the door the first look moved it to."""
+    rng = np.random.default_rng(2)
+    door = np.column_stack([np.full(3000, 1.2), rng.uniform(-0.3, 0.3, 3000), rng.uniform(0.2, 1.6, 3000)])
+    shelf = np.column_stack([rng.uniform(1.3, 1.7, 3000), rng.uniform(-0.3, 0.3, 3000), np.full(3000, 0.8)])
+    skill = ScriptedLooks([door, shelf], looks=2)
+    spots, height, _ = skill._find_spots(fridge_context(), "fridge")
+    assert height == pytest.approx(0.8, abs=0.005)
+    assert len(spots) and np.all((spots[:, 0] > 1.3) & (spots[:, 0] < 1.7))
+    assert len(skill.aims) == 2 and np.allclose(skill.aims[1], [1.5, 0.0, 0.8])
+    with pytest.raises(SkillFailure, match="no room"):
+        ScriptedLooks([door], looks=1)._find_spots(fridge_context(), "fridge")
 
 
 def test_standoff_puts_the_point_on_the_arm_side():
