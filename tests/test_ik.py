@@ -66,6 +66,25 @@ def test_refuses_unreachable_targets():
     assert not fixed.solve(too_high, start).success
 
 
+def test_a_seed_stuck_short_of_an_unreachable_target_is_given_up_early():
+    """With the base fixed, a gripper pose 10 cm ahead of one the arm reaches is out of reach (the
+    arm extends sideways); the seeds settle a few cm short within a few iterations. The solver
+    stops there instead of running out its iterations, with the verdict and the residual that
+    running them out gives."""
+    start = JointState((0.0, 0.0, 0.0), 0.5, 0.1, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+    fixed = IKConfig(base_forward_limit=0.0, base_yaw_limit=0.0)
+    early, patient = StretchIK(fixed), StretchIK(dataclasses.replace(fixed, stall_step=0.0))
+    target = early.forward(JointState((0.0, 0.0, 0.0), 0.8, 0.3, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0))
+    target[0, 3] += 0.1
+    for seed in early._seeds(start)[:3]:
+        quick, slow = early._solve_from(target, start, seed), patient._solve_from(target, start, seed)
+        assert not quick.success and not slow.success
+        assert "stalled" in quick.reason and quick.iterations < 20
+        assert slow.iterations == fixed.max_iterations
+        assert quick.position_error == pytest.approx(slow.position_error, abs=1e-4)
+        assert quick.position_error > 0.05
+
+
 def test_rejects_a_non_rigid_target(ik):
     start = JointState((0.0, 0.0, 0.0), 0.5, 0.1, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
     with pytest.raises(ValueError, match="rigid"):

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from functools import cached_property
 
 import numpy as np
 import pinocchio as pin
@@ -33,6 +34,11 @@ class IKConfig:
     base_yaw_limit: how far (rad) it may turn; 0 fixes the heading.
     limits: joint ranges of lift, arm, wrist (the URDF's, arm as total extension).
     damping: Levenberg-Marquardt damping; restarts: number of extra seeds tried.
+    stall_step: a seed is given up when no variable moves more than this (m or rad) in one
+    iteration: damped steps that small mean a joint limit or a local minimum away from the
+    target. Most candidate poses a skill tries are unreachable, and they used every iteration
+    of every seed; on the 555 IK calls of the main job this decides the same successes 4x faster
+    than running out the iterations.
     """
 
     position_tolerance: float = 0.005
@@ -42,6 +48,7 @@ class IKConfig:
     max_iterations: int = 150
     damping: float = 1e-3
     restarts: int = 6
+    stall_step: float = 1e-6
     limits: dict[str, tuple[float, float]] = field(default_factory=lambda: {
         "lift": (0.0, 1.1), "arm": (0.0, 0.52), "wrist_yaw": (-1.75, 4.0), "wrist_pitch": (-1.57, 0.56),
         "wrist_roll": (-3.14, 3.14)})
@@ -49,6 +56,8 @@ class IKConfig:
     def __post_init__(self) -> None:
         if self.position_tolerance <= 0 or self.angle_tolerance <= 0:
             raise ValueError("tolerances must be positive")
+        if self.stall_step < 0:
+            raise ValueError(f"stall_step must be >= 0 (0 never gives up early), got {self.stall_step}")
         if self.base_forward_limit < 0 or self.base_yaw_limit < 0:
             raise ValueError("base limits must be >= 0 (0 fixes that base motion)")
         missing = {"lift", "arm", "wrist_yaw", "wrist_pitch", "wrist_roll"} - set(self.limits)
@@ -120,13 +129,16 @@ class StretchIK:
         return seeds
 
     def _clamp(self, x: np.ndarray) -> np.ndarray:
+        lo, hi = self._bounds
+        return np.minimum(np.maximum(x, lo), hi)
+
+    @cached_property
+    def _bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        """Lower and upper bounds of the reduced variables, in VARIABLES order."""
         c = self.config
-        out = x.copy()
-        out[0] = np.clip(out[0], -c.base_forward_limit, c.base_forward_limit)
-        out[1] = np.clip(out[1], -c.base_yaw_limit, c.base_yaw_limit)
-        for i, name in enumerate(VARIABLES[2:], start=2):
-            out[i] = np.clip(out[i], *c.limits[name])
-        return out
+        ranges = [(-c.base_forward_limit, c.base_forward_limit), (-c.base_yaw_limit, c.base_yaw_limit)]
+        ranges += [c.limits[name] for name in VARIABLES[2:]]
+        return np.array([r[0] for r in ranges], dtype=float), np.array([r[1] for r in ranges], dtype=float)
 
     def _state(self, start: JointState, x: np.ndarray) -> JointState:
         bx, by, byaw = start.base
@@ -135,39 +147,78 @@ class StretchIK:
                           start.head_pan, start.head_tilt)
 
     def _solve_from(self, target: np.ndarray, start: JointState, x: np.ndarray) -> IKResult:
+        """Damped least squares from the seed ``x``. The loop runs hundreds of thousands of times
+        in an episode (unreachable candidates use every iteration), so it works on arrays
+        prepared once: a configuration vector updated in place, column indices of the Jacobian."""
         model, data = self.kin.model, self.kin.data
         c = self.config
         target_se3 = pin.SE3(target[:3, :3], target[:3, 3])
-        fixed = [c.base_forward_limit == 0, c.base_yaw_limit == 0]
+        target_p, target_r = target_se3.translation, target_se3.rotation
+        q = self.kin.configuration(self._state(start, x))
+        layout = self._layout
+        bx, by, byaw = start.base
+        vx, vy = self._cols["base_forward"]
+        fixed_forward, fixed_yaw = c.base_forward_limit == 0, c.base_yaw_limit == 0
+        weights = np.array([1.0, 1.0, 1.0, 0.3, 0.3, 0.3])
+        damping = c.damping * np.eye(6)
         pos_err = ang_err = float("inf")
         for it in range(c.max_iterations):
-            state = self._state(start, x)
-            q = self.kin.configuration(state)
+            yaw = byaw + x[1]
+            q[layout.root:layout.root + 4] = (bx + x[0] * math.cos(byaw), by + x[0] * math.sin(byaw),
+                                              np.cos(yaw), np.sin(yaw))
+            q[layout.lift] = x[2]
+            q[layout.arm] = x[3] / len(ARM_SEGMENTS)
+            q[layout.wrist] = x[4:7]
             pin.forwardKinematics(model, data, q)
             current = pin.updateFramePlacement(model, data, self._frame)
             # Error in the world frame: position difference and rotation vector.
-            dp = target_se3.translation - current.translation
-            dr = pin.log3(target_se3.rotation @ current.rotation.T)
-            pos_err, ang_err = float(np.linalg.norm(dp)), float(np.linalg.norm(dr))
+            dp = target_p - current.translation
+            dr = pin.log3(target_r @ current.rotation.T)
+            pos_err, ang_err = math.sqrt(dp @ dp), math.sqrt(dr @ dr)
             if pos_err < c.position_tolerance and ang_err < c.angle_tolerance:
-                return IKResult(True, state, pos_err, ang_err, it)
+                return IKResult(True, self._state(start, x), pos_err, ang_err, it)
             J6 = pin.computeFrameJacobian(model, data, q, self._frame, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)
-            J = np.stack([J6[:, cols].sum(axis=1) / len(ARM_SEGMENTS) if name == "arm" else J6[:, cols[0]]
-                          for name, cols in self._cols.items()], axis=1)
+            J = J6[:, layout.columns]
+            J[:, 3] = J6[:, layout.arm_columns].sum(axis=1) / len(ARM_SEGMENTS)
             # Base motion is "drive along the start heading, then turn": in the current (turned)
             # base frame, the start heading is (cos x1, -sin x1).
-            vx, vy = self._cols["base_forward"]
-            J[:, 0] = math.cos(x[1]) * J6[:, vx] - math.sin(x[1]) * J6[:, vy]
-            if fixed[0]:
-                J[:, 0] = 0
-            if fixed[1]:
-                J[:, 1] = 0
+            J[:, 0] = 0.0 if fixed_forward else math.cos(x[1]) * J6[:, vx] - math.sin(x[1]) * J6[:, vy]
+            if fixed_yaw:
+                J[:, 1] = 0.0
             err = np.concatenate([dp, 0.3 * dr])
-            W = np.diag([1, 1, 1, 0.3, 0.3, 0.3])
-            Jw = W @ J
-            dx = Jw.T @ np.linalg.solve(Jw @ Jw.T + c.damping * np.eye(6), err)
-            step = np.linalg.norm(dx)
+            Jw = J * weights[:, None]
+            dx = Jw.T @ np.linalg.solve(Jw @ Jw.T + damping, err)
+            step = math.sqrt(dx @ dx)
             if step > 0.2:
                 dx *= 0.2 / step
-            x = self._clamp(x + dx)
+            moved = self._clamp(x + dx)
+            if np.abs(moved - x).max() < c.stall_step:
+                return IKResult(False, self._state(start, moved), pos_err, ang_err, it + 1,
+                                "stalled at a joint limit or a local minimum")
+            x = moved
         return IKResult(False, self._state(start, x), pos_err, ang_err, c.max_iterations, "did not converge")
+
+    @cached_property
+    def _layout(self) -> _Layout:
+        model = self.kin.model
+        idx_q = {model.names[j]: model.joints[j].idx_q for j in range(1, model.njoints)}
+        cols = self._cols
+        return _Layout(
+            root=idx_q["root_joint"], lift=idx_q["joint_lift"], arm=[idx_q[s] for s in ARM_SEGMENTS],
+            wrist=[idx_q[f"joint_wrist_{name}"] for name in ("yaw", "pitch", "roll")],
+            columns=[cols["base_forward"][0], cols["base_yaw"][0], cols["lift"][0], cols["arm"][0],
+                     cols["wrist_yaw"][0], cols["wrist_pitch"][0], cols["wrist_roll"][0]],
+            arm_columns=cols["arm"])
+
+
+@dataclass(frozen=True)
+class _Layout:
+    """Where the reduced variables sit in pinocchio's configuration vector (``root``: x, y, cos, sin
+    of the planar base) and which Jacobian columns belong to each."""
+
+    root: int
+    lift: int
+    arm: list[int]
+    wrist: list[int]
+    columns: list[int]
+    arm_columns: list[int]
