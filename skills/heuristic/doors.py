@@ -38,6 +38,7 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
+from scipy.spatial import cKDTree
 
 from perception.scan import HeadScanConfig
 from skills.base import SkillContext, SkillFailure, SkillResult, timed_run
@@ -179,10 +180,10 @@ def obstacle_rects(grid: GridMap, centre: np.ndarray, radius: float, door: DoorG
 
 def _points_near(xyz: np.ndarray, reference: np.ndarray, radius: float = 0.03) -> int:
     """How many of the points (N, 3) lie within ``radius`` of any reference point (M, 3)."""
-    near = np.zeros(len(xyz), dtype=bool)
-    for chunk in np.array_split(np.arange(len(xyz)), max(1, len(xyz) // 2000)):
-        near[chunk] = (np.linalg.norm(xyz[chunk, None] - reference[None], axis=2) < radius).any(axis=1)
-    return int(near.sum())
+    if len(xyz) == 0 or len(reference) == 0:
+        return 0
+    distance, _ = cKDTree(reference).query(xyz, distance_upper_bound=radius)
+    return int(np.count_nonzero(distance < radius))
 
 
 def _free_near(planner: BasePlanner, pose: tuple[float, float, float], reaches,
