@@ -112,10 +112,12 @@ class JointController:
 
     def advance(self, dt: float) -> None:
         """Move set-points and base velocity one physics step toward their goals."""
+        # Called every physics step: np.minimum/np.maximum give np.clip's values at a fraction of its cost.
         step = self._speed * dt
-        self.setpoint = self.setpoint + np.clip(self.target - self.setpoint, -step, step)
+        self.setpoint = self.setpoint + np.minimum(np.maximum(self.target - self.setpoint, -step), step)
         accel = self._base_accel * dt
-        self.base_velocity = self.base_velocity + np.clip(self.base_goal - self.base_velocity, -accel, accel)
+        self.base_velocity = self.base_velocity + np.minimum(np.maximum(self.base_goal - self.base_velocity, -accel),
+                                                             accel)
 
     def hold(self, positions: np.ndarray) -> None:
         """Stop where the joints are now (used at reset and after a fault)."""

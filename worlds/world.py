@@ -190,7 +190,7 @@ class World:
         c.advance(dt)
         self.data.ctrl[self._joint_act] = c.setpoint
         pose = self.data.qpos[self._base_adr]
-        if np.any(c.base_velocity != 0.0) or np.any(c.base_goal != 0.0):
+        if c.base_velocity.any() or c.base_goal.any():
             self._base_hold = None
             self.data.ctrl[self._base_act] = base_world_velocity(float(c.base_velocity[0]),
                                                                  float(c.base_velocity[1]), float(pose[2]))
@@ -201,7 +201,7 @@ class World:
             self._base_hold = pose.copy()
         error = self._base_hold - pose
         error[2] = _wrap(error[2])
-        self.data.ctrl[self._base_act] = np.clip(BASE_HOLD_GAIN * error, -0.05, 0.05)
+        self.data.ctrl[self._base_act] = np.minimum(np.maximum(BASE_HOLD_GAIN * error, -0.05), 0.05)
 
     def _robot_hits_furniture(self) -> bool:
         geoms = self.data.contact.geom[: self.data.ncon]
