@@ -276,6 +276,18 @@ def recovery_of(case: CaseRecord, seed: int) -> tuple[Recovery, Plan]:
     return recovery_case(hands_free(plan_from_lines(case.plan)), rng)
 
 
+def case_pool(config: PlannerBenchConfig, log: Log = log_to_stderr) -> tuple[list[CaseRecord], str]:
+    """All cases the benchmark chooses from (the case file, or the split of the dataset) and
+    a phrase naming them."""
+    if config.cases is not None:
+        return load_case_file(config.cases), f"cases {config.cases}"
+    folder = Path(config.data) if config.data else dataset_dir(0, config.cache, log)
+    path = folder / f"{config.split}.jsonl"
+    if not path.is_file():
+        raise CaseFileError(f"{path}: no such split file (expected a folder from `agent dataset generate`)")
+    return list(read_cases(path)), f"split {config.split}"
+
+
 def run_planner_benchmark(
     config: PlannerBenchConfig,
     *,
@@ -285,16 +297,7 @@ def run_planner_benchmark(
 ) -> PlannerBenchResult:
     """Score the planner on the configured cases."""
     torch.set_num_threads(config.threads)
-    if config.cases is not None:
-        pool = load_case_file(config.cases)
-        source = f"cases {config.cases}"
-    else:
-        folder = Path(config.data) if config.data else dataset_dir(0, config.cache, log)
-        path = folder / f"{config.split}.jsonl"
-        if not path.is_file():
-            raise CaseFileError(f"{path}: no such split file (expected a folder from `agent dataset generate`)")
-        pool = list(read_cases(path))
-        source = f"split {config.split}"
+    pool, source = case_pool(config, log)
     chosen = choose_cases(pool, config.limit, config.seed)
     source += f" ({len(chosen)} of {len(pool)} cases" + (", family-balanced)" if len(chosen) < len(pool) else ")")
     if config.recovery:

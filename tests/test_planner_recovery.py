@@ -4,13 +4,16 @@ import random
 
 import pytest
 
+from agent.cli import main as cli_main
 from agent.executor import PlannerReplanner
+from agent.resume_baseline import resumed, state_of
 from planner.cache import dataset_dir, read_cases
 from planner.grammar import Plan, SkillCall, parse_plan, plan_from_lines
 from planner.recovery import (
     FAILURE_KINDS,
     GRASP_LOST,
     GRASP_MISSED,
+    NO_ROOM,
     NOT_FOUND,
     RECOVERY_MAX_CALLS,
     Recovery,
@@ -136,3 +139,29 @@ def test_the_replanner_tells_the_planner_the_state_and_the_kind_of_failure():
     assert instruction == "put away the bottle"
     assert told == Recovery(tuple(done), "bottle", ("fridge",), PUT_AWAY[5], NOT_FOUND)
     assert new.lines() == BACK_TO_FRIDGE
+
+
+# The baseline recovery cases are measured against: a correct fresh plan cut by resume_plan.
+RAW_PUT_AWAY = plan('goto("bottle")', 'pick_up("bottle")', 'goto("fridge")', 'open_object("fridge")',
+                    'place_in("fridge")', 'close_object("fridge")')
+POUR_THEN_PLACE = plan('goto("cup")', 'pick_up("cup")', 'goto("bowl")', 'pour_into("bowl")', 'goto("shelf")',
+                       'place_on("shelf")')
+
+
+def test_cutting_a_fresh_plan_skips_what_was_delivered_and_opened():
+    recovery, answer = continuation(PUT_AWAY, 6, NOT_FOUND)
+    assert state_of(recovery).delivered == {"bottle": ("place_in", "fridge")}
+    assert resumed(RAW_PUT_AWAY, recovery).lines() == answer.lines() == ['goto("fridge")', 'close_object("fridge")']
+
+
+def test_cutting_a_fresh_plan_pours_again_where_recovery_does_not():
+    recovery, answer = continuation(POUR_THEN_PLACE, 4, NOT_FOUND)
+    assert answer.lines() == ['goto("shelf")', 'place_on("shelf")']
+    assert resumed(POUR_THEN_PLACE, recovery).lines() == [
+        'goto("bowl")', 'pour_into("bowl")', 'goto("shelf")', 'place_on("shelf")']
+    no_room, answer = continuation(PUT_AWAY, 5, NO_ROOM)
+    assert resumed(RAW_PUT_AWAY, no_room).lines() == answer.lines() == BACK_TO_FRIDGE
+
+
+def test_the_oracle_baseline_needs_recovery_cases():
+    assert cli_main(["bench", "planner", "--baseline", "oracle-resume", "--limit", "4"]) == 2

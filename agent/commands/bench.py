@@ -48,6 +48,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     planner.add_argument("--recovery", action="store_true",
                          help="score replanning: each case's plan fails at a random call and the planner "
                               "is asked for the calls left (lora only)")
+    planner.add_argument("--baseline", choices=("oracle-resume",), default=None,
+                         help="with --recovery: score the replanning used before recovery cases instead of a "
+                              "model (each case's gold plan cut to what is left by resume_plan)")
     add_model_args(planner)
     planner.add_argument("--json", type=Path, default=None, help="also write the results (and every case) here")
     planner.set_defaults(handler=bench_planner)
@@ -77,7 +80,15 @@ def bench_planner(args: argparse.Namespace) -> int:
             adapter=args.adapter, precision=args.precision, draft=not args.no_draft, threads=args.threads,
             data=None if args.data is None else str(args.data), recovery=args.recovery,
         )  # fmt: skip
-        result = run_planner_benchmark(config)
+        if args.baseline is not None and not args.recovery:
+            raise UsageError("--baseline oracle-resume scores replanning: add --recovery")
+        stand_in = None
+        if args.baseline == "oracle-resume":
+            from agent.resume_baseline import OracleResume
+            from planner.benchmark import case_pool
+
+            stand_in = OracleResume(case_pool(config)[0])
+        result = run_planner_benchmark(config, planner=stand_in)
     except (CaseFileError, ModelSetupError, ValueError) as err:
         raise UsageError(str(err)) from None
     for line in result.report_lines():
