@@ -77,7 +77,9 @@ class HandOverSkill(PlaceOnSkill):
         details = super()._run(ctx, PERSON)
         return {**details, "handed": obj}
 
-    def _surface_points(self, ctx: SkillContext, surface: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def _surface_points(self, ctx: SkillContext, surface: str, guess: np.ndarray
+                        ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The palm is found in a masked head scan, which covers the view whatever ``guess`` is."""
         xyz, cloud = masked_scan(ctx, surface, self.hand.scan)
         if len(xyz) == 0:
             raise SkillFailure(f"not found: no {surface!r} in view from here; goto it first")
