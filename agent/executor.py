@@ -23,7 +23,7 @@ from dataclasses import dataclass, field
 from typing import Protocol
 
 from planner.grammar import Plan, SkillCall, SkillCodeError, parse_plan, plan_problems
-from planner.recovery import Recovery, failure_kind
+from planner.recovery import Recovery, failure_kind, gripper_problem
 from planner.scheduling import hands_free
 from skills.base import ExecutionState, SkillContext, SkillRegistry, SkillResult
 from skills.heuristic.common import look_around
@@ -299,7 +299,9 @@ class PlannerReplanner:
     A planner that can recover (``can_recover``: the fine-tuned planner) is given a recovery
     case (`planner.recovery`): what was done, what is held and open, the failed call and the
     kind of its failure, taken from the reason; it answers with the calls still to do. Any
-    other planner is asked for the instruction again. Either plan is then cut to what is left
+    other planner, and a recovery answer that cannot run from what the gripper holds
+    (`planner.recovery.gripper_problem`: a place with nothing held, a fetch with the gripper
+    full), is replaced by the instruction planned again. Either plan is then cut to what is left
     from the current state (`resume_plan`: nothing already held is fetched, nothing already
     open is opened).
     """
@@ -312,6 +314,6 @@ class PlannerReplanner:
         if getattr(self.planner, "can_recover", False):
             recovery = Recovery(tuple(done), state.held, tuple(state.opened), failed, failure_kind(reason))
             plan = self.planner.recover(instruction, recovery)
-        else:
-            plan = self.planner.plan(instruction)
-        return resume_plan(plan, state)
+            if gripper_problem(plan, state.held) is None:
+                return resume_plan(plan, state)
+        return resume_plan(self.planner.plan(instruction), state)

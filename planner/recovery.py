@@ -107,6 +107,30 @@ def _last_goto(calls: Sequence[SkillCall]) -> SkillCall | None:
     return next((c for c in reversed(calls) if c.verb == Verb.GOTO), None)
 
 
+# Calls that need an object in the gripper (they put it down or use it).
+NEEDS_HELD = (*EMPTIES, Verb.POUR_INTO, Verb.WIPE)
+
+
+def gripper_problem(plan: Plan, held: str | None) -> str | None:
+    """Why ``plan`` cannot run from a gripper holding ``held`` (None: empty): a call that needs
+    something held while nothing is, or a fetch with the gripper full; None when it can.
+
+    A recovery answer is checked with it before it runs: the model answers most recovery cases
+    as the rule does, but not all, and one that forgot the fetch would place nothing.
+    """
+    for call in plan:
+        if call.verb in FILLS:
+            if held is not None:
+                return f"{call} while the {held} is still in the gripper"
+            held = call.arg
+        elif call.verb in NEEDS_HELD:
+            if held is None:
+                return f"{call} with nothing in the gripper"
+            if call.verb in EMPTIES:
+                held = None
+    return None
+
+
 def continuation(plan: Plan, index: int, kind: str) -> tuple[Recovery, Plan]:
     """The recovery case and its answer when ``plan`` (in the order run) fails at call
     ``index`` with a failure of ``kind`` (module docstring)."""

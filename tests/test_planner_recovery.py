@@ -20,6 +20,7 @@ from planner.recovery import (
     continuation,
     drafted_recovery,
     failure_kind,
+    gripper_problem,
     recovery_case,
     state_after,
 )
@@ -116,13 +117,17 @@ def test_an_unknown_kind_is_refused():
 
 
 class RecordingPlanner:
-    """A planner that can recover and answers with a fixed plan, keeping what it was told."""
+    """A planner that can recover and answers with a fixed plan, keeping what it was told; its
+    first plan is the put-away plan."""
 
     can_recover = True
 
     def __init__(self, answer: Plan) -> None:
         self.answer = answer
         self.told: list[tuple[str, Recovery]] = []
+
+    def plan(self, instruction: str) -> Plan:
+        return RAW_PUT_AWAY
 
     def recover(self, instruction: str, recovery: Recovery) -> Plan:
         self.told.append((instruction, recovery))
@@ -165,3 +170,19 @@ def test_cutting_a_fresh_plan_pours_again_where_recovery_does_not():
 
 def test_the_oracle_baseline_needs_recovery_cases():
     assert cli_main(["bench", "planner", "--baseline", "oracle-resume", "--limit", "4"]) == 2
+
+
+def test_a_recovery_answer_the_gripper_cannot_run_is_replaced_by_the_instruction_planned_again():
+    """The shipped model's answer to the main job's open_object failure before the fetch
+    (session 9): it forgot the bottle."""
+    forgot = plan('goto("fridge")', 'open_object("fridge")', 'goto("fridge")', 'place_in("fridge")',
+                  'close_object("fridge")')
+    assert gripper_problem(forgot, None) == 'place_in("fridge") with nothing in the gripper'
+    assert gripper_problem(forgot, "bottle") is None
+    assert gripper_problem(RAW_PUT_AWAY, "cup") == 'pick_up("bottle") while the cup is still in the gripper'
+    assert gripper_problem(plan('goto("table")', 'wipe("table")'), None) is not None
+    planner = RecordingPlanner(forgot)
+    new = PlannerReplanner(planner).replan("put away the bottle", list(PUT_AWAY)[:1], PUT_AWAY[1],
+                                           "not found: the fridge's door", ExecutionState())
+    assert len(planner.told) == 1
+    assert new.lines() == RAW_PUT_AWAY.lines()
