@@ -22,6 +22,7 @@ from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 from typing import Protocol
 
+from planner.gate import PlannerInputError
 from planner.grammar import Plan, SkillCall, SkillCodeError, parse_plan, plan_problems
 from planner.recovery import Recovery, failure_kind, gripper_problem
 from planner.scheduling import hands_free
@@ -187,7 +188,11 @@ class Executor:
                 if self.replanner is None or len(report.plans) > self.config.max_replans:
                     report.stop_reason = f"{call} failed: {reason}"
                     return report
-                new_plan = self.replanner.replan(instruction, done, call, reason, ctx.state)
+                try:
+                    new_plan = self.replanner.replan(instruction, done, call, reason, ctx.state)
+                except PlannerInputError as err:
+                    report.stop_reason = f"{call} failed: {reason}; replanning was refused: {err}"
+                    return report
                 report.planned.append(new_plan)
                 if not len(new_plan):
                     report.stop_reason = f"{call} failed: {reason}; the replan left nothing to do"
@@ -301,7 +306,8 @@ class PlannerReplanner:
     kind of its failure, taken from the reason; it answers with the calls still to do. Any
     other planner, and a recovery answer that cannot run from what the gripper holds
     (`planner.recovery.gripper_problem`: a place with nothing held, a fetch with the gripper
-    full), is replaced by the instruction planned again. Either plan is then cut to what is left
+    full) or that the planner refused (it named something the instruction does not), is
+    replaced by the instruction planned again. Either plan is then cut to what is left
     from the current state (`resume_plan`: nothing already held is fetched, nothing already
     open is opened).
     """
@@ -313,7 +319,10 @@ class PlannerReplanner:
                state: ExecutionState) -> Plan:
         if getattr(self.planner, "can_recover", False):
             recovery = Recovery(tuple(done), state.held, tuple(state.opened), failed, failure_kind(reason))
-            plan = self.planner.recover(instruction, recovery)
-            if gripper_problem(plan, state.held) is None:
+            try:
+                plan = self.planner.recover(instruction, recovery)
+            except PlannerInputError:
+                plan = None
+            if plan is not None and gripper_problem(plan, state.held) is None:
                 return resume_plan(plan, state)
         return resume_plan(self.planner.plan(instruction), state)

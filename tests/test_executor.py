@@ -17,6 +17,7 @@ from agent.executor import (
     note_delivery,
     resume_plan,
 )
+from planner.gate import PlannerInputError
 from planner.grammar import Plan, SkillCodeError, parse_plan
 from skills.base import ExecutionState, SkillRegistry, SkillResult
 from skills.context import context_for
@@ -121,6 +122,18 @@ def test_the_run_stops_with_the_reason_when_replans_are_used_up():
     assert not report.completed and report.stop_reason == 'goto("table") failed: goto failed'
     assert len(report.plans) == 2 and skills["goto"].calls == 4 and skills["pick_up"].calls == 0
     assert report.failures_by_verb == {"goto": 4}
+
+
+class RefusingReplanner:
+    def replan(self, instruction, done, failed, reason, state):
+        raise PlannerInputError("the plan names 'bottom drawer', which the instruction does not mention")
+
+
+def test_a_refused_replan_stops_the_run_with_both_reasons():
+    ex, skills, _ = executor_with({"goto": [False]}, RefusingReplanner())
+    report = ex.run(PLAN, Ctx())
+    assert not report.completed and skills["goto"].calls == 2 and len(report.plans) == 1
+    assert report.stop_reason.startswith('goto("table") failed: goto failed; replanning was refused: the plan names')
 
 
 def test_without_a_replanner_the_run_stops_after_the_retry():

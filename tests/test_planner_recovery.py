@@ -8,6 +8,7 @@ from agent.cli import main as cli_main
 from agent.executor import PlannerReplanner
 from agent.resume_baseline import resumed, state_of
 from planner.cache import dataset_dir, read_cases
+from planner.gate import PlannerInputError
 from planner.grammar import Plan, SkillCall, parse_plan, plan_from_lines
 from planner.recovery import (
     FAILURE_KINDS,
@@ -186,3 +187,30 @@ def test_a_recovery_answer_the_gripper_cannot_run_is_replaced_by_the_instruction
                                            "not found: the fridge's door", ExecutionState())
     assert len(planner.told) == 1
     assert new.lines() == RAW_PUT_AWAY.lines()
+
+
+class RefusingPlanner(RecordingPlanner):
+    """Refuses recovery answers (as the model's answer naming a noun the instruction lacks is);
+    with ``first_plans`` False it refuses first plans too."""
+
+    def __init__(self, first_plans: bool = True) -> None:
+        super().__init__(Plan(()))
+        self.first_plans = first_plans
+
+    def recover(self, instruction: str, recovery: Recovery) -> Plan:
+        raise PlannerInputError("the planner's plan names 'bottom drawer', which the instruction does not mention")
+
+    def plan(self, instruction: str) -> Plan:
+        if not self.first_plans:
+            raise PlannerInputError("no plan")
+        return super().plan(instruction)
+
+
+def test_a_refused_recovery_answer_is_replaced_and_a_refused_replan_stops_the_run():
+    replanner = PlannerReplanner(RefusingPlanner())
+    new = replanner.replan("put away the bottle", list(PUT_AWAY)[:1], PUT_AWAY[1], "not found: the fridge's door",
+                           ExecutionState())
+    assert new.lines() == RAW_PUT_AWAY.lines()
+    with pytest.raises(PlannerInputError):
+        PlannerReplanner(RefusingPlanner(first_plans=False)).replan(
+            "put away the bottle", [], PUT_AWAY[0], "not found: 'fridge'", ExecutionState())
