@@ -206,8 +206,7 @@ class StretchIK:
         return _Layout(
             root=idx_q["root_joint"], lift=idx_q["joint_lift"], arm=[idx_q[s] for s in ARM_SEGMENTS],
             wrist=[idx_q[f"joint_wrist_{name}"] for name in ("yaw", "pitch", "roll")],
-            columns=[cols["base_forward"][0], cols["base_yaw"][0], cols["lift"][0], cols["arm"][0],
-                     cols["wrist_yaw"][0], cols["wrist_pitch"][0], cols["wrist_roll"][0]],
+            columns=[cols[name][0] for name in VARIABLES],
             arm_columns=cols["arm"])
 
 
