@@ -139,23 +139,41 @@ class SkillCodec:
         noun_ids = {noun: _segment(tokenizer, NOUN_CONTEXT, noun) for noun in sorted(vocabulary.names)}
         close_ids = _segment(tokenizer, NOUN_CONTEXT + "table", CLOSE_TEXT)
         end_ids = _segment(tokenizer, CLOSE_TEXT, END_TEXT)
-        first_call, next_call, last_call = TrieNode(), TrieNode(), TrieNode()
-        for verb, ids in open_ids.items():
-            first_call.insert(ids, verb)
-            next_call.insert(ids, verb)
-        next_call.insert(end_ids, END)
-        last_call.insert(end_ids, END)
+        return cls._assemble(open_ids, noun_ids, close_ids, end_ids, vocabulary)
+
+    @classmethod
+    def _assemble(cls, open_ids: Mapping[Verb, tuple[int, ...]], noun_ids: Mapping[str, tuple[int, ...]],
+                  close_ids: tuple[int, ...], end_ids: tuple[int, ...], vocabulary: Vocabulary) -> SkillCodec:
+        """The tries over ``open_ids``' verbs and ``noun_ids``' nouns; a verb none of the nouns
+        fits is left out, so decoding never reaches a call it cannot finish."""
         nouns_for: dict[Verb, TrieNode] = {}
-        for verb in Verb:
+        for verb in open_ids:
             trie = TrieNode()
             for noun, ids in noun_ids.items():
                 if vocabulary.kinds_of(noun) & VERB_ARGUMENT_KINDS[verb]:
                     trie.insert(ids + close_ids, noun)
-            nouns_for[verb] = trie
+            if trie.children:
+                nouns_for[verb] = trie
+        first_call, next_call, last_call = TrieNode(), TrieNode(), TrieNode()
+        for verb in nouns_for:
+            first_call.insert(open_ids[verb], verb)
+            next_call.insert(open_ids[verb], verb)
+        next_call.insert(end_ids, END)
+        last_call.insert(end_ids, END)
         return cls(
-            MappingProxyType(open_ids), MappingProxyType(noun_ids), close_ids, end_ids,
-            first_call, next_call, last_call, MappingProxyType(nouns_for), vocabulary,
+            MappingProxyType({verb: open_ids[verb] for verb in nouns_for}), MappingProxyType(dict(noun_ids)),
+            close_ids, end_ids, first_call, next_call, last_call, MappingProxyType(nouns_for), vocabulary,
         )  # fmt: skip
+
+    def within(self, nouns: frozenset[str], verbs: frozenset[Verb] | None = None) -> SkillCodec:
+        """The codec restricted to ``nouns`` (and ``verbs``, default all): decoding with it can
+        only write plans that stay within them, the same tokens spelling the same calls. The
+        planner restricts each instruction's decoding to what it grounds (`planner.grounding`),
+        so a plan never names what the instruction gave no reason to name; a few nouns make
+        the tries small, and each is built in well under a millisecond."""
+        kept_verbs = {verb: ids for verb, ids in self.open_ids.items() if verbs is None or verb in verbs}
+        kept_nouns = {noun: ids for noun, ids in self.noun_ids.items() if noun in nouns}
+        return self._assemble(kept_verbs, kept_nouns, self.close_ids, self.end_ids, self.vocabulary)
 
     def call_trie(self, calls_so_far: int, max_calls: int = DEFAULT_MAX_CALLS) -> TrieNode:
         """What may come at the start of a line: a verb, END, or (after ``max_calls``) only END."""
@@ -181,13 +199,14 @@ class SkillCodec:
     def draft_ids(self, calls: Sequence[SkillCall], calls_so_far: int, max_calls: int = DEFAULT_MAX_CALLS) -> list[int]:
         """Tokens of ``calls`` then END, as a continuation after ``calls_so_far`` calls.
 
-        Stops before the first call the grammar would not allow there (a noun the
-        verb does not take, or one past ``max_calls``); empty if none is allowed.
+        Stops before the first call the grammar would not allow there (a verb or noun
+        outside the codec, a noun the verb does not take, or one past ``max_calls``);
+        empty if none is allowed.
         """
         ids: list[int] = []
         count = calls_so_far
         for call in calls:
-            if count >= max_calls or call.arg not in self.noun_ids or not (
+            if count >= max_calls or call.verb not in self.open_ids or call.arg not in self.noun_ids or not (
                 self.vocabulary.kinds_of(call.arg) & VERB_ARGUMENT_KINDS[call.verb]
             ):
                 break

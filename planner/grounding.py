@@ -11,8 +11,12 @@ Three uses, all deterministic string matching against the closed vocabulary:
   knowledge, not something a 135M model can be expected to memorise for ~300
   objects, let alone for objects it never saw in training, so the prompt states
   the home of each mentioned object and the model learns when to use it.
-- The output check: a plan may only name what the instruction mentions, the
-  homes of mentioned objects, and the human; anything else is an invented noun.
+- The output check, which constrained decoding also enforces (``Grounding``):
+  a plan may only name what the instruction mentions, the homes of mentioned
+  objects, and the human when the instruction refers to a person ("me", "my",
+  "hand it over", "here's ...": ``PERSON_WORDS``); anything else is an
+  invented noun, and without a person neither ``take_from_human`` nor
+  ``hand_over`` has anyone to work with.
 
 Matching is on whole words, longest noun first ("kitchen counter" before
 "kitchen", "cup of coffee" before "cup"), through the everyday aliases
@@ -26,8 +30,20 @@ import unicodedata
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
 
-from planner.grammar import Plan
-from planner.vocabulary import HOME_RECEPTACLES, HUMAN, NOUN_ALIASES, VOCABULARY, Kind, Vocabulary
+from planner.grammar import Plan, SkillCall
+from planner.vocabulary import HOME_RECEPTACLES, HUMAN, NOUN_ALIASES, VOCABULARY, Kind, Verb, Vocabulary
+
+# Words by which an instruction refers to a person: the speaker ("bring me", "my keys", "i'm
+# holding"), someone named ("the person", "the user") or a hand-over ("hand it over", "here's the
+# sponge"). Every instruction of the generated dataset whose plan involves the human (all splits,
+# about 73,000 of them) has one outside its nouns, so requiring one refuses no dataset plan.
+PERSON_WORDS: tuple[str, ...] = (
+    "me", "my", "mine", "myself", "i", "i'm", "i'll", "i've", "i'd", "we", "us", "our",
+    "person", "human", "user", "someone", "somebody", "hand", "hands", "here", "here's",
+)  # fmt: skip
+_PERSON_PATTERN = re.compile(rf"(?<![a-z0-9'])({'|'.join(map(re.escape, PERSON_WORDS))})(?![a-z0-9'])")
+PERSON_VERBS = frozenset({Verb.TAKE_FROM_HUMAN, Verb.HAND_OVER})
+"""Verbs that need the person, whatever object they name."""
 
 
 def normalize_instruction(text: str) -> str:
@@ -64,6 +80,14 @@ class Lexicon:
         """Nouns in a normalized instruction, left to right, longest match at each place."""
         return [Mention(self._forms[m.group(1)], m.start(), m.end()) for m in self._pattern.finditer(instruction)]
 
+    def mentions_person(self, instruction: str) -> bool:
+        """Whether a normalized instruction refers to a person outside its nouns (the "hand" of
+        "hand cream" is not one)."""
+        text = instruction
+        for m in self.mentions(instruction):
+            text = text[: m.start] + " " * (m.end - m.start) + text[m.end :]
+        return _PERSON_PATTERN.search(text) is not None
+
     def nouns(self, instruction: str) -> tuple[str, ...]:
         """The distinct canonical nouns mentioned, in order of first mention."""
         return tuple(dict.fromkeys(m.noun for m in self.mentions(instruction)))
@@ -78,14 +102,38 @@ def homes(objects: Iterable[str]) -> tuple[tuple[str, str], ...]:
     return tuple((obj, HOME_RECEPTACLES[obj]) for obj in objects if obj in HOME_RECEPTACLES)
 
 
-def allowed_nouns(nouns: Iterable[str], vocabulary: Vocabulary = VOCABULARY) -> frozenset[str]:
-    """What a plan for an instruction mentioning ``nouns`` may name."""
+def allowed_nouns(nouns: Iterable[str], vocabulary: Vocabulary = VOCABULARY, person: bool = True) -> frozenset[str]:
+    """What a plan for an instruction mentioning ``nouns`` may name; the human only when the
+    instruction refers to a ``person``."""
     nouns = tuple(nouns)
     movable = [n for n in nouns if Kind.MOVABLE in vocabulary.kinds_of(n)]
-    return frozenset((*nouns, HUMAN, *(home for _, home in homes(movable))))
+    return frozenset((*nouns, *((HUMAN,) if person else ()), *(home for _, home in homes(movable))))
 
 
-def ungrounded(plan: Plan, nouns: Iterable[str], vocabulary: Vocabulary = VOCABULARY) -> list[str]:
-    """Nouns of ``plan`` that the instruction gave no reason to name, in plan order."""
-    allowed = allowed_nouns(nouns, vocabulary)
-    return list(dict.fromkeys(arg for arg in plan.args if arg not in allowed))
+@dataclass(frozen=True)
+class Grounding:
+    """What a plan for one instruction may contain: the ``nouns`` it may name, and whether the
+    person verbs may appear (``person``)."""
+
+    nouns: frozenset[str]
+    person: bool
+
+    @classmethod
+    def of(cls, lexicon: Lexicon, instruction: str) -> Grounding:
+        """The grounding of a normalized instruction."""
+        person = lexicon.mentions_person(instruction)
+        return cls(allowed_nouns(lexicon.nouns(instruction), lexicon.vocabulary, person), person)
+
+    def allows_verb(self, verb: Verb) -> bool:
+        return self.person or verb not in PERSON_VERBS
+
+    def allows(self, call: SkillCall) -> bool:
+        return self.allows_verb(call.verb) and call.arg in self.nouns
+
+
+def ungrounded(plan: Plan, nouns: Iterable[str], vocabulary: Vocabulary = VOCABULARY, person: bool = True) -> list[str]:
+    """Nouns of ``plan`` that the instruction gave no reason to name, in plan order; a person
+    verb in an instruction that refers to no ``person`` counts as naming the human."""
+    allowed = allowed_nouns(nouns, vocabulary, person)
+    named = (HUMAN if not person and call.verb in PERSON_VERBS else call.arg for call in plan)
+    return list(dict.fromkeys(arg for arg in named if arg not in allowed))

@@ -11,9 +11,11 @@ Modes:
 
 Every call runs the input gate (``planner.gate``), then constrained decoding
 (``planner.decoding``) that verifies a drafted plan (``planner.drafting``) in
-one forward pass where it can, then checks the plan: it must name only what the
-instruction mentions, the homes of mentioned objects and the human
-(``planner.grounding``), and fit the vocabulary (``grammar.validate_plan``).
+one forward pass where it can. Decoding is restricted to what the instruction
+grounds: the nouns it mentions, the homes of mentioned objects, and the human
+and the person verbs only when it refers to a person (``planner.grounding``);
+the plan is then checked against the same grounding and the vocabulary
+(``grammar.validate_plan``).
 
 After a failure, ``recover`` asks the fine-tuned model for the calls still to do
 from a recovery case (`planner.recovery`): the failure's kind is in the prompt.
@@ -37,12 +39,13 @@ from planner.decoding import DEFAULT_MAX_CALLS, SkillCodec, decode_plan
 from planner.drafting import Drafter
 from planner.gate import GateConfig, PlannerInputError, check_similarity, screen
 from planner.grammar import Plan, SkillCall, SkillCodeError, plan_from_lines, validate_plan
-from planner.grounding import Lexicon, normalize_instruction, ungrounded
+from planner.grounding import Grounding, Lexicon, normalize_instruction, ungrounded
 from planner.llm import PRECISION_CHOICES, LoadedModel, build_inference_model
 from planner.lora import SHIPPED_ADAPTER, read_adapter_meta
 from planner.prompting import PromptBuilder, PromptTemplates
 from planner.recovery import RECOVERY_MAX_CALLS, Recovery, drafted_recovery
 from planner.retrieval import ExampleIndex
+from planner.vocabulary import Verb
 
 MODES = ("icl", "lora")
 EXAMPLE_SOURCES = ("similar", "oracle-family")
@@ -189,11 +192,13 @@ class Planner:
         """Constrained decoding after ``prompt``, then the plan checks (grounding, vocabulary)."""
         lm = self.model.lm
         cache = lm.new_cache()
+        grounding = Grounding.of(self.lexicon, text)
+        codec = self.codec.within(grounding.nouns, frozenset(v for v in Verb if grounding.allows_verb(v)))
         decoded = decode_plan(
-            self.codec, lambda ids, keep: lm.feed(cache, ids, keep), lm.scores, prompt, max_calls,
+            codec, lambda ids, keep: lm.feed(cache, ids, keep), lm.scores, prompt, max_calls,
             draft=draft, crop=lambda count: lm.crop(cache, count),
         )  # fmt: skip
-        invented = ungrounded(decoded.plan, nouns, self.codec.vocabulary)
+        invented = ungrounded(decoded.plan, nouns, self.codec.vocabulary, grounding.person)
         if invented:
             raise UngroundedPlanError(
                 f"the planner's plan for {text[:60]!r} names {', '.join(map(repr, invented))}, which the "

@@ -43,9 +43,9 @@ from planner.gate import (
     screen,
 )
 from planner.grammar import parse_plan, plan_from_lines, plan_problems
-from planner.grounding import Lexicon, normalize_instruction, ungrounded
+from planner.grounding import Grounding, Lexicon, normalize_instruction, ungrounded
 from planner.llm import ModelSetupError, resolve_precision
-from planner.llm_planner import Planner, PlannerConfig, UngroundedPlanError
+from planner.llm_planner import Planner, PlannerConfig
 from planner.lora import ADAPTER_WEIGHTS, PLANNER_FILE, LoraTrainConfig, TrainingData, merge_adapter, train_lora
 from planner.prompting import PromptBuilder, PromptTemplates
 from planner.recovery import GRASP_LOST, GRASP_MISSED, RECOVERY_MAX_CALLS, continuation, recovery_case
@@ -254,7 +254,48 @@ def test_every_generated_instruction_names_its_object_and_grounds_its_plan(cases
     for split, records in cases.items():
         for case in records:
             text, nouns = screen(case.instruction, lexicon, gate)
-            assert ungrounded(plan_from_lines(case.plan), nouns) == [], (split, case.instruction)
+            grounding = Grounding.of(lexicon, text)
+            plan = plan_from_lines(case.plan)
+            assert ungrounded(plan, nouns, person=grounding.person) == [], (split, case.instruction)
+            assert all(grounding.allows(call) for call in plan), (split, case.instruction)
+
+
+@pytest.mark.parametrize(("text", "person"), [
+    ("bring me the mug", True), ("pull the mug out of the drawer and hand it over", True),
+    ("the shelf is dirty; here's the sponge, wipe it", True), ("take the cup from the person", True),
+    ("i'm done with the bowl, put it in the sink", True), ("put away the bottle", False),
+    ("put the hand cream on the shelf", False), ("when you get a chance, move the mug to the table", False),
+])  # fmt: skip
+def test_the_human_is_grounded_only_by_words_for_a_person(text: str, person: bool) -> None:
+    lexicon = Lexicon()
+    grounding = Grounding.of(lexicon, text)
+    assert grounding.person is person
+    assert ("human" in grounding.nouns) is person
+    thing = lexicon.objects(lexicon.nouns(text))[0]
+    take = plan_from_lines([f'take_from_human("{thing}")'])
+    assert grounding.allows(take[0]) is person
+    assert ungrounded(take, lexicon.nouns(text), person=person) == ([] if person else ["human"])
+
+
+def test_put_away_grounds_the_home_but_nothing_else() -> None:
+    grounding = Grounding.of(Lexicon(), "put away the bottle")
+    assert grounding.nouns == {"bottle", "fridge"}
+
+
+@settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(seed=st.integers(0, 10_000))
+def test_a_restricted_codec_writes_only_grounded_plans_with_the_same_tokens(codec: SkillCodec, seed: int) -> None:
+    grounding = Grounding.of(Lexicon(), "move the book from the desk to the table")
+    verbs = frozenset(v for v in codec.open_ids if grounding.allows_verb(v))
+    within = codec.within(grounding.nouns, verbs)
+    assert set(within.noun_ids) == grounding.nouns == {"book", "desk", "table", "shelf"}  # the shelf: the book's home
+    # No receptacle, pour target or person: the verbs that need one cannot start a call.
+    assert {v.value for v in within.open_ids} == {"goto", "pick_up", "place_on", "wipe"}
+    rng = torch.Generator().manual_seed(seed)
+    decoded = decode_plan(within, lambda ids, keep: torch.zeros(keep, 1),
+                          lambda h, allowed: torch.rand(len(allowed), generator=rng), [1])  # fmt: skip
+    assert all(grounding.allows(call) for call in decoded.plan)
+    assert within.encode_plan(decoded.plan) == codec.encode_plan(decoded.plan)
 
 
 @pytest.mark.parametrize("text", ["", "   ", "asdf", "what is 2+2", "is the cup of coffee hot?", "x" * 400, None, 3])
@@ -381,12 +422,15 @@ def test_merging_the_adapter_matches_the_peft_model(tiny_model: Path, adapter: P
 
 def test_the_lora_planner_plans_valid_skill_code_or_refuses(lora_planner: Planner, cases) -> None:
     assert lora_planner.model.precision == resolve_precision("auto")
+    lexicon = Lexicon()
     for case in cases["test"][::9]:
         try:
             result = lora_planner.plan_with_details(case.instruction, family=case.family)
-        except PlannerInputError:
+        except NotHouseholdError:
             continue
         assert plan_problems(result.plan) == [] and 1 <= len(result.plan) <= 8
+        grounding = Grounding.of(lexicon, result.instruction)
+        assert all(grounding.allows(call) for call in result.plan), case.instruction
         assert result.forwards <= result.tokens
 
 
@@ -426,12 +470,10 @@ def test_only_an_adapter_trained_on_recovery_cases_replans_from_them(
     assert planner.can_recover
     with pytest.raises(PlannerInputError):
         planner.recover("asdf", recovery)
-    try:
-        result = planner.recover_with_details("put away the bottle", recovery)
-    except UngroundedPlanError:
-        return  # six training steps: an invented noun is refused, which is what must happen
+    # Six training steps make a poor model, but decoding cannot leave the instruction's nouns.
+    result = planner.recover_with_details("put away the bottle", recovery)
     assert plan_problems(result.plan) == [] and 1 <= len(result.plan) <= RECOVERY_MAX_CALLS
-    assert set(result.plan.args()) <= {"bottle", "fridge"}
+    assert set(result.plan.args) <= {"bottle", "fridge"}
 
 
 def test_the_icl_planner_runs_on_retrieved_examples(tiny_model: Path, index: ExampleIndex) -> None:
