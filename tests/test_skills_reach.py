@@ -117,6 +117,34 @@ def test_standoff_search_finds_free_reachable_poses_and_backs_off_for_high_point
         StandoffSearchConfig(distances=())
 
 
+def _out(pose, p) -> float:
+    """How far out along the arm (the base's -y) point p lies from a base pose."""
+    x, y, yaw = pose
+    return (p[0] - x) * math.sin(yaw) - (p[1] - y) * math.cos(yaw)
+
+
+def test_standoffs_the_arm_can_reach_from_come_before_all_others():
+    g = np.zeros((80, 80), dtype=bool)
+    g[0, :] = g[-1, :] = g[:, 0] = g[:, -1] = True
+    g[30:50, 30:50] = True  # a 1 x 1 m table, x and y from 1.5 to 2.5 m
+    planner = BasePlanner(GridMap(g, (0.0, 0.0), 0.05))
+    config = StandoffSearchConfig()
+    assert config.reach_band(0.8) == (0.0, config.top_reach) == config.reach_band(None)
+    assert config.reach_band(1.0) == config.side_reach
+    start = (0.5, 3.5, 0.0)
+    # 30 cm in from the table's edge: poses within the downward reach exist on every side.
+    ranked = rank_standoffs(planner, (2.0, 2.2), start, config, height=0.8, grasp=True)
+    reach = [_out(c.pose, (2.0, 2.2)) <= config.top_reach + 1e-9 for c in ranked]
+    assert reach[0] and any(not r for r in reach)
+    assert reach == sorted(reach, reverse=True), "every reachable standoff is ranked before every other"
+    # A surface's point is not grasped: the same candidates, ranked by the preferred distance alone.
+    surface = rank_standoffs(planner, (2.0, 2.2), start, config, height=0.8)
+    assert sorted(c.pose for c in surface) == sorted(c.pose for c in ranked)
+    # The table's centre is 0.5 m from every edge: no pose reaches it, the nearest are still offered.
+    centre = rank_standoffs(planner, (2.0, 2.0), start, config, height=0.8, grasp=True)
+    assert centre and all(_out(c.pose, (2.0, 2.0)) > config.top_reach for c in centre)
+
+
 def test_bottle_is_taken_from_the_side_and_put_down_upright():
     world = World(WorldConfig(render_gripper_camera=False), scene=tabletop("bottle", (0.2, -0.7)))
     with world:

@@ -4,8 +4,9 @@ Search is frontier exploration: look all around, and if X is not among the
 detections, drive to the nearest reachable frontier of the explored map and
 look again. Once X is mapped, the standoff pose puts X within the arm's reach
 on the arm side: `skills.motion.standoff.rank_standoffs` scores free poses
-around X by reach (farther out for high points, which are taken from the side),
-clearance and directness, and when the drive to the best one cannot be planned
+around X by reach (farther out for high points, which are taken from the side;
+for an object to be picked up, poses the arm cannot grasp it from come last), clearance and
+directness, and when the drive to the best one cannot be planned
 the next distinct ones are tried. A final look from there refines X's position
 for the skill that follows.
 
@@ -36,6 +37,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from perception.scan import HeadScanConfig
+from planner.vocabulary import VOCABULARY, Kind
 from skills.base import SkillContext, SkillFailure, SkillResult, timed_run
 from skills.heuristic.common import (
     NavigationConfig,
@@ -219,6 +221,12 @@ class GotoSkill:
         poses = [c.pose for c in _spread(candidates, self.config.standoff_tries)]
         return self._drive_to_first(ctx, planner, poses, target) is not None
 
+    @staticmethod
+    def _to_grasp(ctx: SkillContext, target: str) -> bool:
+        """Whether the robot goes to ``target`` to pick it up: an object, approached with an
+        empty gripper (holding something, it goes to an object to pour into it or put on it)."""
+        return ctx.state.held is None and Kind.MOVABLE in VOCABULARY.kinds_of(target)
+
     def _back_to_open_front(self, ctx: SkillContext, target: str) -> dict | None:
         """Stand before the front remembered from the visit that opened ``target`` (an open door
         hides the handle the front search looks for); None when no pose there can be reached."""
@@ -296,7 +304,8 @@ class GotoSkill:
                 break
             planner = base_planner(ctx, self.config.navigation.planner, pose_now)
             candidates = rank_standoffs(planner, (float(position[0]), float(position[1])), pose_now,
-                                        self.config.search, height=float(position[2]))
+                                        self.config.search, height=float(position[2]),
+                                        grasp=self._to_grasp(ctx, target))
             reason = ""
             for candidate in _spread(candidates, self.config.standoff_tries):
                 try:

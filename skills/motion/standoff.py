@@ -93,9 +93,17 @@ class StandoffSearchConfig:
     distances: candidate distances (m) of p from the axle, out along the arm; along_offsets: how far
     (m) p may lie ahead of (+) or behind (-) the axle along the heading (the IK's base correction
     and the arm's wrist take it up); directions: candidate directions around p.
-    high_point: a point above this height (m) is out of the downward gripper's reach (0.96 m), so it
-    will be taken from the side: the preferred distance is then ``side_distance`` (the level
-    gripper reaches 0.45-0.9 m out) instead of ``top_distance`` (0.12-0.69 m pointing down).
+    high_point: above this height (m) the preferred distance is ``side_distance`` (the level
+    gripper reaches 0.45-0.9 m out) instead of ``top_distance`` (0.13-0.68 m pointing down).
+    top_height, top_reach: the downward gripper reaches grasp points up to ``top_height`` (m)
+    high (0.96 m: the lift's top), at most ``top_reach`` (m) out from the axle (0.68 m at the
+    arm's full extension, less a margin for the object's size and the detector's error);
+    side_reach: how far out (m) the level gripper reaches a point above ``top_height``.
+    out_of_reach: for a point to be grasped, added to the score of a candidate from which the
+    arm cannot reach it (`reach_band`), so every candidate that can comes first: a standoff 0.75 m
+    from a flat sponge on a counter (side grasps need 5.5 cm of height) leaves the pick nothing to
+    do. A surface's point is its centre, where nothing is grasped: there the preferred distance
+    alone decides (placing an object held from the side needs room to extend the arm).
     wanted_clearance: clearance (m) beyond the planner's margin that a pose should keep from
     obstacles; less is penalised (tight spots make the drive and the final turn fragile).
     The weights score a candidate (lower is better): distance off the preferred one, along offset,
@@ -106,6 +114,10 @@ class StandoffSearchConfig:
     along_offsets: tuple[float, ...] = (0.0, 0.1, -0.1, 0.2, -0.2, 0.25, -0.25)
     directions: int = 36
     high_point: float = 0.85
+    top_height: float = 0.96
+    top_reach: float = 0.64
+    side_reach: tuple[float, float] = (0.45, 0.8)
+    out_of_reach: float = 10.0
     top_distance: float = 0.55
     side_distance: float = 0.62
     wanted_clearance: float = 0.1
@@ -120,6 +132,16 @@ class StandoffSearchConfig:
             raise ValueError("distances must be positive (at least one) and directions >= 4")
         if self.wanted_clearance < 0:
             raise ValueError("wanted_clearance must be >= 0")
+        if not 0 < self.side_reach[0] < self.side_reach[1] or self.top_reach <= 0:
+            raise ValueError("top_reach must be > 0 and side_reach an increasing pair of positive distances")
+
+    def reach_band(self, height: float | None) -> tuple[float, float]:
+        """How far out (m) from the axle the arm reaches a point at ``height`` (unknown: taken as
+        low): any distance a downward grasp reaches up to ``top_height``, the level gripper's
+        band above it."""
+        if height is not None and height > self.top_height:
+            return self.side_reach
+        return (0.0, self.top_reach)
 
 
 @dataclass(frozen=True)
@@ -135,13 +157,14 @@ class StandoffCandidate:
 
 
 def rank_standoffs(planner: BasePlanner, p, robot_pose: Pose, config: StandoffSearchConfig | None = None,
-                   height: float | None = None) -> list[StandoffCandidate]:
+                   height: float | None = None, grasp: bool = False) -> list[StandoffCandidate]:
     """Every free standoff pose around point p (x, y) that the robot can get to, best first.
 
     Candidates combine the directions around p, the distances and the along offsets; each must
     put the footprint on free floor with the planner's margin, in the robot's region. They are
     scored by how well the arm reaches p from there (the preferred distance depends on p's
-    ``height``: high points are taken from the side), clearance, and how directly the robot
+    ``height``: high points are taken from the side; when p is to be grasped (``grasp``),
+    candidates out of the arm's reach come last), clearance, and how directly the robot
     approaches. All checks are vectorized over the candidates.
     """
     config = config or StandoffSearchConfig()
@@ -177,8 +200,11 @@ def rank_standoffs(planner: BasePlanner, p, robot_pose: Pose, config: StandoffSe
     turn = np.abs((a - toward_angle + math.pi) % (2 * math.pi) - math.pi) / math.pi
     drive = np.hypot(x - robot_pose[0], y - robot_pose[1])
     shortfall = np.maximum(0.0, config.wanted_clearance - clearance)
+    near, far = config.reach_band(height)
+    unreachable = ((d < near) | (d > far)) & grasp
     score = (config.distance_weight * np.abs(d - preferred) + config.along_weight * np.abs(s)
-             + config.angle_weight * turn + config.clearance_weight * shortfall + config.drive_weight * drive)
+             + config.angle_weight * turn + config.clearance_weight * shortfall + config.drive_weight * drive
+             + config.out_of_reach * unreachable)
     order = np.flatnonzero(ok)[np.argsort(score[ok], kind="stable")]
     return [StandoffCandidate((float(x[k]), float(y[k]), float(_wrap(yaw[k]))), (float(vx[k]), float(vy[k])),
                               float(s[k]), float(clearance[k]), float(score[k])) for k in order]
