@@ -14,13 +14,19 @@ Success is always judged on the ground-truth plan's goal, so with ``plans="infer
 plan from the planner fails the episode even if it executes well. A plan that needs a verb with no
 available skill (heuristic-only runs have no learned skills) fails with that reason; it is not
 invalid, which is how the paper's end-to-end table compares heuristic-only and SLAP skills.
+
+An exception other than the skills' reported failures (a bug) fails its episode with the
+reason ``internal error: <type>: <message>`` and its traceback on stderr; the evaluation goes
+on, so one episode cannot discard hours of others.
 """
 
 from __future__ import annotations
 
 import json
 import statistics
+import sys
 import time
+import traceback
 from collections import Counter
 from dataclasses import asdict, dataclass, field
 from importlib import resources
@@ -36,6 +42,7 @@ from worlds.world import World, make
 
 PLAN_SOURCES = ("gt", "inferred")
 IN_HAND = "{in_hand}"
+INTERNAL_ERROR = "internal error"
 
 
 @dataclass(frozen=True)
@@ -146,7 +153,12 @@ def run_episode(config: E2EConfig, task: E2ETask, seed: int, planner=None) -> E2
         return E2ERecord(task.id, task.instruction, seed, False, False, f"apartment: {err}", [], {}, 0.0,
                          time.perf_counter() - t0)
     with world:
-        return _episode_in(world, config, task, seed, planner, t0)
+        try:
+            return _episode_in(world, config, task, seed, planner, t0)
+        except Exception as err:  # noqa: BLE001 - one episode's bug must not discard the evaluation
+            traceback.print_exc(file=sys.stderr)
+            return E2ERecord(task.id, task.instruction, seed, True, False,
+                             f"{INTERNAL_ERROR}: {type(err).__name__}: {err}", [], {}, 0.0, time.perf_counter() - t0)
 
 
 def _episode_in(world: World, config: E2EConfig, task: E2ETask, seed: int, planner, t0: float) -> E2ERecord:

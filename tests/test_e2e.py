@@ -4,6 +4,7 @@ import json
 
 import pytest
 
+from agent import e2e
 from agent.cli import main
 from agent.e2e import E2EConfig, _instantiate, load_tasks, run_episode
 from agent.skill_choice import SkillChoice
@@ -63,3 +64,17 @@ def test_bad_task_files_and_ids_exit_2(tmp_path, capsys):
     assert "unknown task id" in capsys.readouterr().err
     with pytest.raises(ValueError, match="plans must be"):
         E2EConfig(plans="oracle")
+
+
+def test_a_bug_in_one_episode_fails_it_with_the_error_instead_of_ending_the_evaluation(monkeypatch, capsys):
+    task = next(t for t in load_tasks() if t.id == "put-away-bottle")
+
+    def broken(*args, **kwargs):
+        raise TypeError("HandOverSkill._surface_points() takes 3 positional arguments but 4 were given")
+
+    monkeypatch.setattr(e2e, "_episode_in", broken)
+    record = run_episode(E2EConfig(plans="gt", split="seen"), task, 0)
+    assert record.valid and not record.success
+    assert record.reason == ("internal error: TypeError: HandOverSkill._surface_points() takes 3 positional "
+                             "arguments but 4 were given")
+    assert "Traceback" in capsys.readouterr().err
