@@ -36,7 +36,7 @@ from planner.vocabulary import HOME_RECEPTACLES, HUMAN, NOUN_ALIASES, VOCABULARY
 # Words by which an instruction refers to a person: the speaker ("bring me", "my keys", "i'm
 # holding"), someone named ("the person", "the user") or a hand-over ("hand it over", "here's the
 # sponge"). Every instruction of the generated dataset whose plan involves the human (all splits,
-# about 73,000 of them) has one outside its nouns, so requiring one refuses no dataset plan.
+# 77,218 of them) has one outside its nouns, so requiring one refuses no dataset plan.
 PERSON_WORDS: tuple[str, ...] = (
     "me", "my", "mine", "myself", "i", "i'm", "i'll", "i've", "i'd", "we", "us", "our",
     "person", "human", "user", "someone", "somebody", "hand", "hands", "here", "here's",
