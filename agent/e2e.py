@@ -24,15 +24,14 @@ from __future__ import annotations
 
 import json
 import statistics
-import sys
 import time
-import traceback
 from collections import Counter
 from dataclasses import asdict, dataclass, field
 from importlib import resources
 from pathlib import Path
 
 from agent.episode import BadTaskInput, TaskConfig, run_task
+from agent.errors import internal_error
 from agent.executor import ExecutorConfig, load_plan
 from agent.goals import ApartmentNouns, goal_conditions, judge
 from agent.skill_choice import SkillChoice
@@ -42,7 +41,6 @@ from worlds.world import World, make
 
 PLAN_SOURCES = ("gt", "inferred")
 IN_HAND = "{in_hand}"
-INTERNAL_ERROR = "internal error"
 
 
 @dataclass(frozen=True)
@@ -156,9 +154,8 @@ def run_episode(config: E2EConfig, task: E2ETask, seed: int, planner=None) -> E2
         try:
             return _episode_in(world, config, task, seed, planner, t0)
         except Exception as err:  # noqa: BLE001 - one episode's bug must not discard the evaluation
-            traceback.print_exc(file=sys.stderr)
-            return E2ERecord(task.id, task.instruction, seed, True, False,
-                             f"{INTERNAL_ERROR}: {type(err).__name__}: {err}", [], {}, 0.0, time.perf_counter() - t0)
+            return E2ERecord(task.id, task.instruction, seed, True, False, internal_error(err), [], {}, 0.0,
+                             time.perf_counter() - t0)
 
 
 def _episode_in(world: World, config: E2EConfig, task: E2ETask, seed: int, planner, t0: float) -> E2ERecord:

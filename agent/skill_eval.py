@@ -34,6 +34,7 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
+from agent.errors import internal_error
 from perception.detector import DetectorConfig, NoiseModel
 from skills.base import SkillContext, SkillResult
 from skills.context import context_for
@@ -144,7 +145,8 @@ def _record(config: SkillEvalConfig, seed: int, target: str, world: World, resul
 
 
 def run_episode(config: SkillEvalConfig, seed: int) -> EpisodeRecord:
-    """One evaluation episode; never raises for a skill failure (it is recorded)."""
+    """One evaluation episode; never raises for a skill failure (it is recorded), nor for a bug in
+    the episode (recorded as an internal error)."""
     detector = DetectorConfig(seed=seed) if config.detector_noise else DetectorConfig(noise=NoiseModel.off(), seed=seed)
     for attempt in range(config.max_attempts):
         world_seed = seed * 1000 + attempt
@@ -177,6 +179,9 @@ def run_episode(config: SkillEvalConfig, seed: int) -> EpisodeRecord:
                 return _run_skill(config, seed, target, world, ctx, rng)
             except PhysicsFault as fault:
                 return EpisodeRecord(config.skill, seed, target, False, True, f"physics fault: {fault}",
+                                     0.0, 0.0, world.collision_steps > 0, False)
+            except Exception as err:  # noqa: BLE001 - one episode's bug must not discard the evaluation
+                return EpisodeRecord(config.skill, seed, target, False, True, internal_error(err),
                                      0.0, 0.0, world.collision_steps > 0, False)
     return EpisodeRecord(config.skill, seed, "", False, False, "no valid setup found", 0.0, 0.0, False, False)
 

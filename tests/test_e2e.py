@@ -1,10 +1,10 @@
-"""The end-to-end task set and episode validity rules."""
+"""The end-to-end task set, episode validity rules, and how the evaluations record a bug."""
 
 import json
 
 import pytest
 
-from agent import e2e
+from agent import e2e, skill_eval
 from agent.cli import main
 from agent.e2e import E2EConfig, _instantiate, load_tasks, run_episode
 from agent.skill_choice import SkillChoice
@@ -77,4 +77,14 @@ def test_a_bug_in_one_episode_fails_it_with_the_error_instead_of_ending_the_eval
     assert record.valid and not record.success
     assert record.reason == ("internal error: TypeError: HandOverSkill._surface_points() takes 3 positional "
                              "arguments but 4 were given")
+    assert "Traceback" in capsys.readouterr().err
+
+
+def test_a_bug_in_a_skill_evaluation_episode_is_recorded_not_raised(monkeypatch, capsys):
+    def broken(*args, **kwargs):
+        raise KeyError("sponge")
+
+    monkeypatch.setattr(skill_eval, "_run_skill", broken)
+    record = skill_eval.run_episode(skill_eval.SkillEvalConfig(skill="goto", split="seen"), 0)
+    assert record.valid and not record.success and record.reason == "internal error: KeyError: 'sponge'"
     assert "Traceback" in capsys.readouterr().err
