@@ -124,16 +124,22 @@ class Grounding:
         person = lexicon.mentions_person(instruction)
         return cls(allowed_nouns(lexicon.nouns(instruction), lexicon.vocabulary, person), person)
 
-    def allows_verb(self, verb: Verb) -> bool:
-        return self.person or verb not in PERSON_VERBS
+    @property
+    def verbs(self) -> frozenset[Verb]:
+        """The verbs a plan may use: all but the person verbs when no person is referred to."""
+        return frozenset(Verb) if self.person else frozenset(Verb) - PERSON_VERBS
 
     def allows(self, call: SkillCall) -> bool:
-        return self.allows_verb(call.verb) and call.arg in self.nouns
+        return call.verb in self.verbs and call.arg in self.nouns
+
+    def invented(self, plan: Plan) -> list[str]:
+        """Nouns of ``plan`` the instruction gave no reason to name, in plan order; a person verb
+        where no person is referred to counts as naming the human."""
+        named = (HUMAN if call.verb not in self.verbs else call.arg for call in plan)
+        return list(dict.fromkeys(arg for arg in named if arg not in self.nouns))
 
 
 def ungrounded(plan: Plan, nouns: Iterable[str], vocabulary: Vocabulary = VOCABULARY, person: bool = True) -> list[str]:
-    """Nouns of ``plan`` that the instruction gave no reason to name, in plan order; a person
-    verb in an instruction that refers to no ``person`` counts as naming the human."""
-    allowed = allowed_nouns(nouns, vocabulary, person)
-    named = (HUMAN if not person and call.verb in PERSON_VERBS else call.arg for call in plan)
-    return list(dict.fromkeys(arg for arg in named if arg not in allowed))
+    """Nouns of ``plan`` that an instruction mentioning ``nouns`` (and referring to a ``person``
+    or not) gave no reason to name (`Grounding.invented`)."""
+    return Grounding(allowed_nouns(nouns, vocabulary, person), person).invented(plan)

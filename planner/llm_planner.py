@@ -39,13 +39,12 @@ from planner.decoding import DEFAULT_MAX_CALLS, SkillCodec, decode_plan
 from planner.drafting import Drafter
 from planner.gate import GateConfig, PlannerInputError, check_similarity, screen
 from planner.grammar import Plan, SkillCall, SkillCodeError, plan_from_lines, validate_plan
-from planner.grounding import Grounding, Lexicon, normalize_instruction, ungrounded
+from planner.grounding import Grounding, Lexicon, normalize_instruction
 from planner.llm import PRECISION_CHOICES, LoadedModel, build_inference_model
 from planner.lora import SHIPPED_ADAPTER, read_adapter_meta
 from planner.prompting import PromptBuilder, PromptTemplates
 from planner.recovery import RECOVERY_MAX_CALLS, Recovery, drafted_recovery
 from planner.retrieval import ExampleIndex
-from planner.vocabulary import Verb
 
 MODES = ("icl", "lora")
 EXAMPLE_SOURCES = ("similar", "oracle-family")
@@ -193,12 +192,12 @@ class Planner:
         lm = self.model.lm
         cache = lm.new_cache()
         grounding = Grounding.of(self.lexicon, text)
-        codec = self.codec.within(grounding.nouns, frozenset(v for v in Verb if grounding.allows_verb(v)))
+        codec = self.codec.within(grounding.nouns, grounding.verbs)
         decoded = decode_plan(
             codec, lambda ids, keep: lm.feed(cache, ids, keep), lm.scores, prompt, max_calls,
             draft=draft, crop=lambda count: lm.crop(cache, count),
         )  # fmt: skip
-        invented = ungrounded(decoded.plan, nouns, self.codec.vocabulary, grounding.person)
+        invented = grounding.invented(decoded.plan)
         if invented:
             raise UngroundedPlanError(
                 f"the planner's plan for {text[:60]!r} names {', '.join(map(repr, invented))}, which the "

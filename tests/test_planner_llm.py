@@ -286,8 +286,7 @@ def test_put_away_grounds_the_home_but_nothing_else() -> None:
 @given(seed=st.integers(0, 10_000))
 def test_a_restricted_codec_writes_only_grounded_plans_with_the_same_tokens(codec: SkillCodec, seed: int) -> None:
     grounding = Grounding.of(Lexicon(), "move the book from the desk to the table")
-    verbs = frozenset(v for v in codec.open_ids if grounding.allows_verb(v))
-    within = codec.within(grounding.nouns, verbs)
+    within = codec.within(grounding.nouns, grounding.verbs)
     assert set(within.noun_ids) == grounding.nouns == {"book", "desk", "table", "shelf"}  # the shelf: the book's home
     # No receptacle, pour target or person: the verbs that need one cannot start a call.
     assert {v.value for v in within.open_ids} == {"goto", "pick_up", "place_on", "wipe"}

@@ -117,12 +117,6 @@ def test_standoff_search_finds_free_reachable_poses_and_backs_off_for_high_point
         StandoffSearchConfig(distances=())
 
 
-def _out(pose, p) -> float:
-    """How far out along the arm (the base's -y) point p lies from a base pose."""
-    x, y, yaw = pose
-    return (p[0] - x) * math.sin(yaw) - (p[1] - y) * math.cos(yaw)
-
-
 def test_standoffs_the_arm_can_reach_from_come_before_all_others():
     g = np.zeros((80, 80), dtype=bool)
     g[0, :] = g[-1, :] = g[:, 0] = g[:, -1] = True
@@ -134,7 +128,7 @@ def test_standoffs_the_arm_can_reach_from_come_before_all_others():
     start = (0.5, 3.5, 0.0)
     # 30 cm in from the table's edge: poses within the downward reach exist on every side.
     ranked = rank_standoffs(planner, (2.0, 2.2), start, config, height=0.8, grasp=True)
-    reach = [_out(c.pose, (2.0, 2.2)) <= config.top_reach + 1e-9 for c in ranked]
+    reach = [in_reach(c.pose, (2.0, 2.2), (-math.inf, config.top_reach + 1e-9), math.inf) for c in ranked]
     assert reach[0] and any(not r for r in reach)
     assert reach == sorted(reach, reverse=True), "every reachable standoff is ranked before every other"
     # A surface's point is not grasped: the same candidates, ranked by the preferred distance alone.
@@ -142,7 +136,7 @@ def test_standoffs_the_arm_can_reach_from_come_before_all_others():
     assert sorted(c.pose for c in surface) == sorted(c.pose for c in ranked)
     # The table's centre is 0.5 m from every edge: no pose reaches it, the nearest are still offered.
     centre = rank_standoffs(planner, (2.0, 2.0), start, config, height=0.8, grasp=True)
-    assert centre and all(_out(c.pose, (2.0, 2.0)) > config.top_reach for c in centre)
+    assert centre and not any(in_reach(c.pose, (2.0, 2.0), (-math.inf, config.top_reach), math.inf) for c in centre)
 
 
 def test_bottle_is_taken_from_the_side_and_put_down_upright():
