@@ -78,3 +78,24 @@ def face_open_floor(world: World) -> None:
     kept clear of furniture by the apartment generator, whatever the seed."""
     door = world.apartment.layout.doorways[0]
     world.place_robot(door.x - 0.8, door.y_center, 0.0)
+
+
+def sponge_seen_from(viewer, yaw=0.3, spacing=0.003):
+    """A 10 x 6.6 x 3.8 cm box on a surface at z = 0.9, its top face and the side faces that look
+    toward ``viewer`` (x, y) sampled densely: what the head camera sees of a sponge."""
+    c, s = np.cos(yaw), np.sin(yaw)
+    rot = np.array([[c, -s], [s, c]])
+    u, v = np.meshgrid(np.arange(-0.05, 0.05, spacing), np.arange(-0.033, 0.033, spacing))
+    top = np.column_stack([u.ravel(), v.ravel(), np.full(u.size, 0.038)])
+    faces = [top]
+    for axis, half, other in ((0, 0.05, 0.033), (1, 0.033, 0.05)):
+        for sign in (-1, 1):
+            normal = rot[:, axis] * sign
+            if normal @ (np.asarray(viewer) - [1.0, 2.0]) <= 0:
+                continue
+            a, z = np.meshgrid(np.arange(-other, other, spacing), np.arange(0.0, 0.038, spacing))
+            face = np.zeros((a.size, 3))
+            face[:, axis], face[:, 1 - axis], face[:, 2] = sign * half, a.ravel(), z.ravel()
+            faces.append(face)
+    local = np.concatenate(faces)
+    return np.column_stack([local[:, :2] @ rot.T + [1.0, 2.0], local[:, 2] + 0.9])

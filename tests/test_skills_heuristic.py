@@ -17,6 +17,7 @@ from skills.heuristic.grasping import GRASP_CENTER_BEYOND_PADS, plan_top_down, u
 from skills.heuristic.pick import PickUpSkill
 from skills.heuristic.place import PlaceConfig, PlaceOnSkill, free_spots, surface_levels
 from skills.motion.standoff import standoff_pose
+from tests.helpers import sponge_seen_from
 from worlds import World, WorldConfig, make
 from worlds import success as S
 from worlds.kinematics import GRASP_FRAME, JointState, StretchKinematics
@@ -35,27 +36,6 @@ def test_grasp_closes_across_the_narrow_side_at_the_top():
     assert plan.position[:2] == pytest.approx([1.0, 2.0], abs=0.01)
     assert plan.position[2] == pytest.approx(plan.top - 0.03 - GRASP_CENTER_BEYOND_PADS, abs=1e-9)
     assert not plan.rim
-
-
-def sponge_seen_from(viewer, yaw=0.3, spacing=0.003):
-    """A 10 x 6.6 x 3.8 cm box on a surface at z = 0.9, its top face and the side faces that look
-    toward ``viewer`` (x, y) sampled densely: what the head camera sees of a sponge."""
-    c, s = np.cos(yaw), np.sin(yaw)
-    rot = np.array([[c, -s], [s, c]])
-    u, v = np.meshgrid(np.arange(-0.05, 0.05, spacing), np.arange(-0.033, 0.033, spacing))
-    top = np.column_stack([u.ravel(), v.ravel(), np.full(u.size, 0.038)])
-    faces = [top]
-    for axis, half, other in ((0, 0.05, 0.033), (1, 0.033, 0.05)):
-        for sign in (-1, 1):
-            normal = rot[:, axis] * sign
-            if normal @ (np.asarray(viewer) - [1.0, 2.0]) <= 0:
-                continue
-            a, z = np.meshgrid(np.arange(-other, other, spacing), np.arange(0.0, 0.038, spacing))
-            face = np.zeros((a.size, 3))
-            face[:, axis], face[:, 1 - axis], face[:, 2] = sign * half, a.ravel(), z.ravel()
-            faces.append(face)
-    local = np.concatenate(faces)
-    return np.column_stack([local[:, :2] @ rot.T + [1.0, 2.0], local[:, 2] + 0.9])
 
 
 def test_a_sponge_seen_from_the_side_is_pinched_across_its_narrow_side_at_its_middle():

@@ -1,5 +1,6 @@
-"""Reach-aware grasps and standoffs: silhouette centres of round objects, side grasps, the
-vectorized motion check, the standoff search, and a bottle taken from the side and put down."""
+"""Reach-aware grasps and standoffs: silhouette centres of round objects, side and tilted grasps,
+the vectorized motion check, the standoff search, a bottle taken from the side and put down, and
+objects beyond a downward gripper's reach taken tilted, set down nearer and taken again."""
 
 import math
 
@@ -10,15 +11,26 @@ from perception.detector import DetectorConfig
 from skills.context import context_for
 from skills.heuristic.common import PAYLOAD_SLACK, base_planner, carried_footprint
 from skills.heuristic.goto import GotoSkill
-from skills.heuristic.grasping import plan_side, plan_top_down, side_pointings, solve_side
-from skills.heuristic.pick import PickUpSkill
+from skills.heuristic.grasping import (
+    GRASP_CENTER_BEYOND_PADS,
+    TILT_MIN_HEIGHT,
+    plan_side,
+    plan_tilted,
+    plan_top_down,
+    side_pointings,
+    solve_downward,
+    solve_side,
+)
+from skills.heuristic.pick import PickUpSkill, support_height
 from skills.heuristic.place import PlaceOnSkill
+from skills.motion.arm import _SPHERES
 from skills.motion.base_planner import BasePlanner, GridMap, PlannerConfig, _turn
 from skills.motion.ik import IKConfig, StretchIK
 from skills.motion.standoff import StandoffSearchConfig, in_reach, rank_standoffs
+from tests.helpers import sponge_seen_from
 from worlds import World, WorldConfig
 from worlds import success as S
-from worlds.kinematics import JointState
+from worlds.kinematics import JointState, StretchKinematics
 from worlds.testbeds import tabletop
 
 
@@ -69,6 +81,97 @@ def test_side_grasp_reaches_above_the_downward_grippers_limit_without_moving_the
         assert np.linalg.norm(pose[:3, 3] - p) < 0.005
         assert result.state.base == start.base
         assert abs(result.state.wrist_pitch) < 0.06, "the gripper is level"
+
+
+def visible_ball(centre, radius, viewpoint, n=4000, seed=0):
+    """Points on the part of a sphere seen from ``viewpoint`` (x, y) at the head camera's height."""
+    rng = np.random.default_rng(seed)
+    d = rng.normal(size=(n, 3))
+    d /= np.linalg.norm(d, axis=1, keepdims=True)
+    toward = np.array([viewpoint[0], viewpoint[1], 1.3]) - np.asarray(centre)
+    return np.asarray(centre) + radius * d[d @ toward > 0]
+
+
+def test_tilted_grasp_of_a_ball_closes_across_the_line_at_its_middle_past_its_axis():
+    centre, robot = np.array([0.05, -0.8, 0.945]), np.array([0.0, 0.0])
+    plan = plan_tilted(visible_ball(centre, 0.045, robot), robot)
+    toward = (centre[:2] - robot) / np.linalg.norm(centre[:2] - robot)
+    assert plan.side and plan.tilt == pytest.approx(0.7) and plan.pointing is None
+    assert plan.position[:2] == pytest.approx(centre[:2] + 0.02 * toward, abs=0.008)
+    # The pads (13 mm back along the axis, tilted 0.7 rad) 5 mm below the middle.
+    assert plan.position[2] == pytest.approx(0.945 - 0.005 - GRASP_CENTER_BEYOND_PADS * math.sin(0.7), abs=0.004)
+    assert abs(plan.closing @ toward) < 0.01
+    # A small ball: the grasp centre keeps its height above the support instead.
+    low = plan_tilted(visible_ball((0.05, -0.8, 0.92), 0.02, robot), robot)
+    assert low.position[2] == pytest.approx(0.9 + TILT_MIN_HEIGHT, abs=0.003)
+
+
+def test_tilted_grasp_of_a_sponge_points_along_it_when_it_can_else_closes_across_the_line():
+    robot = np.array([1.0, 1.2])  # the sponge lies at (1, 2), 0.8 m out along +y
+    along = plan_tilted(sponge_seen_from(robot, yaw=math.pi / 2 + 0.3), robot)
+    assert along.pointing is not None
+    assert abs(along.pointing @ np.array([math.cos(math.pi / 2 + 0.3), math.sin(math.pi / 2 + 0.3)])) > 0.99
+    assert along.pointing @ np.array([0.0, 1.0]) > 0, "pointing away from the robot"
+    assert 0.066 <= along.width <= 0.08, "closing across the narrow side"
+    across = plan_tilted(sponge_seen_from(robot, yaw=0.2), robot)
+    assert across.pointing is None and abs(across.closing[0]) > 0.99
+    assert 0.1 <= across.width <= 0.13
+    with pytest.raises(ValueError, match="too wide"):
+        plan_tilted(box_seen((1.0, 2.0), (0.2, 0.066), robot), robot)
+
+
+def box_seen(centre, size, viewpoint, spacing=0.004):
+    """The top face (at z = 0.94) of an axis-aligned box on a surface at z = 0.9."""
+    u, v = np.meshgrid(np.arange(-size[0] / 2, size[0] / 2, spacing), np.arange(-size[1] / 2, size[1] / 2, spacing))
+    return np.column_stack([centre[0] + u.ravel(), centre[1] + v.ravel(), np.full(u.size, 0.94)])
+
+
+def test_tilted_gripper_reaches_past_the_downward_limit_with_its_housing_above_the_fingertips():
+    ik, kin = StretchIK(), StretchKinematics()
+    start = JointState((0.0, 0.0, 0.0), 0.9, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+    fixed = IKConfig(base_forward_limit=0.0, base_yaw_limit=0.0)
+    for out, z in ((0.75, 0.93), (0.82, 0.5)):
+        p = np.array([0.0, -out, z])
+        assert not solve_downward(ik, p, np.array([1.0, 0.0]), start, fixed).success
+        result = solve_side(ik, p, side_pointings(ik, start, p, tilt=0.7), start, fixed, tilt=0.7)
+        assert result.success, (out, z, result.reason)
+        pose = ik.forward(result.state)
+        assert np.linalg.norm(pose[:3, 3] - p) < 0.005
+        assert math.asin(-pose[2, 0]) == pytest.approx(0.7, abs=math.radians(3)), "the axis points 0.7 rad down"
+        frames = kin.frame_poses(result.state, tuple({f for f, _, _ in _SPHERES}))
+        for frame, offset, radius in _SPHERES:
+            if "fingertip" in frame or frame == "link_grasp_center":
+                continue
+            centre = frames[frame][:3, :3] @ np.array(offset) + frames[frame][:3, 3]
+            assert centre[2] - radius > p[2], f"{frame} hangs below the grasp centre"
+
+
+def test_support_height_is_the_surface_under_an_object_whose_bottom_was_estimated_high():
+    rng = np.random.default_rng(0)
+    table = np.column_stack([rng.uniform(-0.3, 0.3, (3000, 2)), np.full(3000, 0.5)])
+    wall = np.column_stack([np.full(200, 0.1), rng.uniform(-0.3, 0.3, 200), rng.uniform(0.5, 1.0, 200)])
+    scene = np.concatenate([table, wall])
+    assert support_height(scene, np.array([0.0, 0.0]), bottom=0.53) == pytest.approx(0.5, abs=1e-6)
+    assert support_height(scene, np.array([0.0, 0.0]), bottom=0.7) is None, "nothing 8 cm below"
+
+
+@pytest.mark.parametrize("category", ["apple", "sponge"])
+def test_objects_beyond_a_downward_reach_are_taken_tilted_set_down_nearer_and_taken_again(category):
+    """The table's far side lies 0.75 m out from the arm's side, beyond a downward gripper's reach
+    (about 0.69 m) and with the base where it stands (the table's ends leave no room beside it)."""
+    world = World(WorldConfig(render_gripper_camera=False), scene=tabletop(category, (0.0, -0.9)))
+    with world:
+        world.place_robot(0.0, -0.15, 0.0)
+        world.step(duration=0.5)
+        ctx = context_for(world, DetectorConfig(seed=3))
+        truth = world.ground_truth()
+        # Where a goto would have left its belief: a few centimetres off.
+        ctx.state.target, ctx.state.target_position = category, truth.object_position(category) + [0.01, 0.01, 0.03]
+        picked = PickUpSkill().run(ctx, category)
+        assert picked.success, picked.reason
+        assert picked.details["regrasped"] and picked.details["tilt"] == 0.0, "held from above in the end"
+        assert S.object_held(truth, category)
+        assert world.collision_steps == 0
 
 
 def _scalar_segment_problem(planner, a, b):

@@ -14,6 +14,13 @@ plus half the diameter the depth.
 Tall objects (a bottle) and objects too high for a downward gripper are taken
 from the side instead (`plan_side`): the gripper level, pointing along the arm,
 fingers closing horizontally around the object's lower part.
+
+Objects beyond a downward gripper's reach that are too short for a level one (an
+apple or a sponge at the back of a kitchen counter) are taken with the gripper
+tilted down (`plan_tilted`): pointing outward and below level, the wrist and the
+gripper's housing stand above the fingertips, so the pads can close low on a
+short object, and the grasp centre reaches about 0.2 m farther out than pointing
+straight down.
 """
 
 from __future__ import annotations
@@ -38,6 +45,11 @@ HIDDEN_BOTTOM_MAX = 0.05
 SIDE_MIN_HEIGHT = 0.055
 # link_grasp_center sits 13 mm beyond the fingertip pads' centres along the gripper's axis.
 GRASP_CENTER_BEYOND_PADS = 0.013
+# Tilted down by 0.4-1.0 rad, the gripper's lowest parts are its fingertips (the housing rises
+# above the grasp centre): their collision boxes reach 1.2-2.2 cm below the grasp centre, the
+# most half open (measured in the simulator, tilt 0.7). The grasp centre keeps this much (m)
+# above the support, so that the fingers open and close clear of it.
+TILT_MIN_HEIGHT = 0.025
 
 
 @dataclass(frozen=True)
@@ -62,6 +74,8 @@ class GraspConfig:
     side_first_height: float = 0.16
     side_max_width: float = 0.1
     side_depth: float = 0.02
+    tilt: float = 0.7
+    tilted: bool = True
 
     def __post_init__(self) -> None:
         if self.max_width <= 0 or self.pinch_depth <= 0 or self.approach_height <= 0:
@@ -70,6 +84,9 @@ class GraspConfig:
             raise ValueError("side-grasp sizes must be positive")
         if self.side_depth < 0:
             raise ValueError("side_depth must be >= 0")
+        if not 0.4 <= self.tilt <= 1.2:
+            raise ValueError(f"tilt must be within [0.4, 1.2] rad (the housing clears the support from 0.4 on; "
+                             f"the wrist pitches down to 1.57), got {self.tilt}")
 
 
 @dataclass(frozen=True)
@@ -78,7 +95,9 @@ class GraspPlan:
     fingers, the object's top and bottom heights, whether it is a rim grasp, and whether the
     gripper comes from the side (pointing along ``-closing`` turned by 90 degrees, level), and the
     object's width (m) across the fingers where they close (0 if unknown; a rim grasp: the wall),
-    and for a side grasp how far (m) past the object's axis its centre lies."""
+    for a side grasp how far (m) past the object's axis its centre lies, how far (rad) below
+    level the gripper points (0: level; `plan_tilted`) and, where the object's shape decides it
+    (an elongated object taken tilted), the horizontal direction it must point (else None)."""
 
     position: np.ndarray
     closing: np.ndarray
@@ -88,6 +107,8 @@ class GraspPlan:
     side: bool = False
     width: float = 0.0
     depth: float = 0.0
+    tilt: float = 0.0
+    pointing: np.ndarray | None = None
 
 
 # Footprints whose principal axes (standard deviations) are within this factor of each other are
@@ -278,6 +299,67 @@ def plan_side(points: np.ndarray, robot_xy: np.ndarray, config: GraspConfig | No
     return GraspPlan(position, closing, top, bottom, False, side=True, width=diameter, depth=config.side_depth)
 
 
+def plan_tilted(points: np.ndarray, robot_xy: np.ndarray, config: GraspConfig | None = None) -> GraspPlan:
+    """A tilted side grasp for an object seen as ``points`` (N x 3): the gripper pointing away from
+    ``robot_xy``, ``config.tilt`` below level, fingers closing horizontally; the pads at the
+    object's middle height (a ball's hidden lower half counted, as for a top-down grasp), the
+    grasp centre at least `TILT_MIN_HEIGHT` above its bottom and ``side_depth`` past its middle.
+    An object without a flat top (`flat_topped`: a fruit, a cup) is taken across the line from
+    the robot as a round one (any pointing the wrist allows); a flat-topped one (a sponge, a box)
+    across its narrow side, the gripper pointing along its length
+    (``pointing``) where that lies within `TILT_MAX_TURN` of the line, else across the line.
+    Raises ValueError when the object is wider than `TILT_MAX_WIDTH` where the fingers close."""
+    config = config or GraspConfig()
+    if len(points) < 10:
+        raise ValueError(f"too few object points ({len(points)}) to plan a grasp")
+    top = float(np.percentile(points[:, 2], 97))
+    bottom = float(np.percentile(points[:, 2], 1))
+    robot_xy = np.asarray(robot_xy, dtype=float)[:2]
+    xy = points[:, :2]
+    pointing = None
+    # Only a flat top tells a box from a ball here: seen from 0.8 m, a ball's visible half has a
+    # crescent footprint, as elongated as a sponge's.
+    if not flat_topped(points, top):
+        centre, width = silhouette_centre(xy, robot_xy, MASK_SHORTFALL_PX * point_spacing(points))
+        bottom = min(bottom, max(top - width, bottom - HIDDEN_BOTTOM_MAX))
+        toward = centre - robot_xy
+        pads = 0.5 * (top + bottom) - BELOW_MIDDLE
+    else:
+        # Its axes from its top face: the side faces seen with it turn them by up to 10 degrees.
+        face = points[points[:, 2] > top - TOP_FACE_BAND][:, :2]
+        face = face if len(face) >= 10 else xy
+        evals, evecs = np.linalg.eigh(np.cov((face - face.mean(axis=0)).T))
+        minor, major = evecs[:, 0], evecs[:, 1]
+        centre = face_centre(points, top, minor, major, np.median(xy, axis=0))
+        line = (centre - robot_xy) / max(np.linalg.norm(centre - robot_xy), 1e-9)
+        along = major if major @ line > 0 else -major
+        if math.acos(float(np.clip(along @ line, -1.0, 1.0))) <= TILT_MAX_TURN:
+            toward = pointing = along
+        else:
+            toward = line
+        closing = np.array([-toward[1], toward[0]])
+        extent = np.percentile((xy - centre) @ closing, [3, 97])
+        width = float(extent[1] - extent[0]) + MASK_SHORTFALL_PX * point_spacing(points)
+        pads = 0.5 * (top + bottom)
+    if width > TILT_MAX_WIDTH:
+        raise ValueError(f"object {width * 100:.0f} cm wide: too wide for a tilted grasp")
+    toward = toward / max(np.linalg.norm(toward), 1e-9)
+    z = max(bottom + TILT_MIN_HEIGHT, pads - GRASP_CENTER_BEYOND_PADS * math.sin(config.tilt))
+    position = np.array([*(centre + config.side_depth * toward), z])
+    return GraspPlan(position, np.array([-toward[1], toward[0]]), top, bottom, False, side=True, width=width,
+                     depth=config.side_depth, tilt=config.tilt, pointing=pointing)
+
+
+# Farthest (rad) a tilted gripper is turned from the line from the robot to point along an
+# elongated object: the wrist's yaw swings the grasp centre about 0.27 m around its axis, so the
+# arm's extension makes up for turns this large.
+TILT_MAX_TURN = 0.6
+# Widest (m) an object may be where a tilted grasp's fingers close. Wider than a level grasp
+# takes (the open pads' gap is 16.5 cm): the tilted hold only carries the object a few tens of
+# centimetres nearer the base, to be set down and taken again.
+TILT_MAX_WIDTH = 0.13
+
+
 def _rotation_z(angle: float) -> np.ndarray:
     c, s = math.cos(angle), math.sin(angle)
     return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
@@ -319,9 +401,9 @@ def solve_downward(ik: StretchIK, position: np.ndarray, closing: np.ndarray, sta
     return min(good, key=base_motion)
 
 
-def side_targets(ik: StretchIK, position: np.ndarray, pointing: np.ndarray) -> list[np.ndarray]:
-    """The two level gripper poses (4x4) at ``position`` pointing along the horizontal direction
-    ``pointing``, fingers closing horizontally (either way round)."""
+def side_targets(ik: StretchIK, position: np.ndarray, pointing: np.ndarray, tilt: float = 0.0) -> list[np.ndarray]:
+    """The two gripper poses (4x4) at ``position`` pointing along the horizontal direction
+    ``pointing`` turned ``tilt`` (rad) below level, fingers closing horizontally (either way round)."""
     reference = JointState((0.0, 0.0, 0.0), 0.6, 0.2, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
     frames = ik.kin.frame_poses(reference, ("link_grasp_center", "link_wrist_yaw"))
     level = frames["link_grasp_center"][:3, :3]
@@ -330,10 +412,12 @@ def side_targets(ik: StretchIK, position: np.ndarray, pointing: np.ndarray) -> l
     out_axis = np.array([axis0[0], axis0[1], 0.0]) / max(np.linalg.norm(axis0), 1e-9)
     local = level.T @ out_axis
     roll = _rotation_about(local, math.pi)
+    # Tilting turns the gripper about its (horizontal) closing axis, the pointing going down.
+    down = _rotation_about(np.array([-pointing[1], pointing[0], 0.0]), tilt) if tilt else np.eye(3)
     targets = []
     for flip in (np.eye(3), roll):
         pose = np.eye(4)
-        pose[:3, :3] = _rotation_z(angle) @ level @ flip
+        pose[:3, :3] = down @ _rotation_z(angle) @ level @ flip
         pose[:3, 3] = position
         targets.append(pose)
     return targets
@@ -346,12 +430,14 @@ def _rotation_about(axis: np.ndarray, angle: float) -> np.ndarray:
 
 
 def side_pointings(ik: StretchIK, start: JointState, position: np.ndarray,
-                   spread: tuple[float, ...] = (0.0, 0.1, -0.1, 0.2, -0.2, 0.35, -0.35)) -> list[np.ndarray]:
+                   spread: tuple[float, ...] = (0.0, 0.1, -0.1, 0.2, -0.2, 0.35, -0.35),
+                   tilt: float = 0.0) -> list[np.ndarray]:
     """Horizontal gripper directions worth trying for a side grasp at ``position`` from ``start``'s
-    base: first the one the wrist yaw needs to put the grasp centre there without moving the base
-    (the arm extends along the base's arm side; the grasp centre swings about the wrist's yaw axis),
-    then the arm's direction turned by each of ``spread`` (rad)."""
-    at_zero = replace(start, arm=0.0, wrist_yaw=0.0, wrist_pitch=0.0, wrist_roll=0.0)
+    base, the gripper ``tilt`` (rad) below level: first the one the wrist yaw needs to put the
+    grasp centre there without moving the base (the arm extends along the base's arm side; the
+    grasp centre swings about the wrist's yaw axis), then the arm's direction turned by each of
+    ``spread`` (rad)."""
+    at_zero = replace(start, arm=0.0, wrist_yaw=0.0, wrist_pitch=-tilt, wrist_roll=0.0)
     frames = ik.kin.frame_poses(at_zero, ("link_wrist_yaw", "link_grasp_center"))
     wrist = frames["link_wrist_yaw"][:2, 3]
     grasp = frames["link_grasp_center"][:2, 3]
@@ -371,14 +457,15 @@ def side_pointings(ik: StretchIK, start: JointState, position: np.ndarray,
 
 
 def solve_side(ik: StretchIK, position: np.ndarray, pointings, start: JointState,
-               config: IKConfig | None = None):
-    """The IK solution for a level side grasp at ``position``, trying the horizontal directions
-    ``pointings`` in order of preference (`side_pointings`); the first that succeeds, or the best
-    failure. ``config`` overrides the solver's limits (e.g. how far the base may move)."""
+               config: IKConfig | None = None, tilt: float = 0.0):
+    """The IK solution for a side grasp at ``position``, the gripper ``tilt`` (rad) below level,
+    trying the horizontal directions ``pointings`` in order of preference (`side_pointings`); the
+    first that succeeds, or the best failure. ``config`` overrides the solver's limits (e.g. how
+    far the base may move)."""
     solver = ik if config is None else StretchIK(config, ik.kin)
     best = None
     for d in pointings:
-        results = [solver.solve(t, start) for t in side_targets(ik, position, d)]
+        results = [solver.solve(t, start) for t in side_targets(ik, position, d, tilt)]
         good = [r for r in results if r.success]
         if good:
             return min(good, key=lambda r: abs(r.state.wrist_roll) + abs(r.state.wrist_yaw))

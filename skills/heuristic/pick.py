@@ -14,6 +14,7 @@ world's success check judges it in evaluations.
 
 from __future__ import annotations
 
+import contextlib
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, replace
@@ -30,6 +31,7 @@ from skills.heuristic.grasping import (
     GraspPlan,
     opening_for,
     plan_side,
+    plan_tilted,
     plan_top_down,
     side_pointings,
     solve_downward,
@@ -181,9 +183,11 @@ REPOSITION_ANGLES = (0.0, 0.3, -0.3, 0.6, -0.6, 0.9, -0.9)
 
 
 def solve_grasp(ctx: SkillContext, grasp: GraspPlan, start: JointState, config: IKConfig) -> IKResult:
-    """IK for a planned grasp from ``start`` (top-down or side), within ``config``'s base limits."""
+    """IK for a planned grasp from ``start`` (top-down, side or tilted), within ``config``'s base limits."""
     if grasp.side:
-        result = solve_side(ctx.ik, grasp.position, side_pointings(ctx.ik, start, grasp.position), start, config)
+        pointings = side_pointings(ctx.ik, start, grasp.position, tilt=grasp.tilt) if grasp.pointing is None \
+            else turned(grasp.pointing, POINTING_SPREAD)
+        result = solve_side(ctx.ik, grasp.position, pointings, start, config, tilt=grasp.tilt)
         if result.success and result.state.arm < SIDE_MIN_ARM:
             return IKResult(False, result.state, result.position_error, result.angle_error, result.iterations,
                             "too close for a side grasp: no room to approach along the arm")
@@ -191,21 +195,38 @@ def solve_grasp(ctx: SkillContext, grasp: GraspPlan, start: JointState, config: 
     return solve_downward(ctx.ik, grasp.position, grasp.closing, start, config)
 
 
+# Turns (rad) of a grasp's required pointing tried in turn: the fingers close within a few
+# degrees of the narrow side.
+POINTING_SPREAD = (0.0, 0.1, -0.1, 0.2, -0.2)
+
+
+def turned(direction: np.ndarray, angles: tuple[float, ...]) -> list[np.ndarray]:
+    """The horizontal unit vector ``direction`` turned by each of ``angles`` (rad)."""
+    base = math.atan2(direction[1], direction[0])
+    return [np.array([math.cos(base + a), math.sin(base + a)]) for a in angles]
+
+
 def plan_grasps(points: np.ndarray, joints: JointState, config: GraspConfig) -> list[GraspPlan]:
     """Grasps for an object's points in order of preference: top-down first, side first for
-    objects at least ``side_first_height`` tall. A side grasp comes twice: ``side_depth`` past the
-    axis (the firmer hold), then on the axis, which the fingers may reach past a close
-    neighbour when the deeper one would strike it."""
+    objects at least ``side_first_height`` tall, a tilted grasp last (when ``config.tilted``: it
+    reaches farther than a downward gripper, and what it holds is set down nearer and taken
+    again, `PickUpSkill`). A side grasp comes twice: ``side_depth`` past the axis (the firmer
+    hold), then on the axis, which the fingers may reach past a close neighbour when the deeper
+    one would strike it."""
     heading = np.array([math.cos(joints.base[2]), math.sin(joints.base[2])])
     robot_xy = np.array(joints.base[:2])
     plans = [plan_top_down(points, robot_xy, config, round_closing=heading)]
+    tilted = []
+    if config.tilted:
+        with contextlib.suppress(ValueError):  # too wide for it
+            tilted = [plan_tilted(points, robot_xy, config)]
     try:
         sides = [plan_side(points, robot_xy, config), plan_side(points, robot_xy, replace(config, side_depth=0.0))]
     except ValueError:
-        return plans
+        return [*plans, *tilted]
     if plans[0].top - plans[0].bottom >= config.side_first_height:
-        return [*sides, *plans]
-    return [*plans, *sides]
+        return [*sides, *plans, *tilted]
+    return [*plans, *sides, *tilted]
 
 
 def choose_grasp(ctx: SkillContext, plans: list[GraspPlan],
@@ -224,6 +245,12 @@ def choose_grasp(ctx: SkillContext, plans: list[GraspPlan],
     for grasp in plans:
         for config in (FIXED_BASE_IK, PICK_IK):
             result = solve_grasp(ctx, grasp, joints, config)
+            if result.success and config is PICK_IK:
+                planner = planner or base_planner(ctx, ADJUST_PLANNER, here)
+                problem = shift_problem(planner, here, result.state.base)
+                if problem is not None:
+                    reason = reason or f"the base cannot shift into position ({problem})"
+                    continue
             if result.success and clear(grasp, result.state):
                 move_base_to(ctx, result.state.base)
                 return grasp, result.state
@@ -250,6 +277,16 @@ def choose_grasp(ctx: SkillContext, plans: list[GraspPlan],
         # The arm reaches a grasp, but every approach to it runs into what was seen around the object.
         raise SkillFailure("blocked: every grasp the arm reaches has its approach blocked by what is around the object")
     raise SkillFailure(f"unreachable: no arm pose reaches there ({reason})")
+
+
+def shift_problem(planner, here: tuple[float, float, float], pose: tuple[float, float, float]) -> str | None:
+    """Why the short base adjustment `move_base_to` makes from ``here`` to ``pose`` would fail on
+    the map (None when it is clear or no move at all)."""
+    if math.hypot(pose[0] - here[0], pose[1] - here[1]) < 0.01 and abs(
+            (pose[2] - here[2] + math.pi) % (2 * math.pi) - math.pi) < math.radians(1):
+        return None
+    heading = planner.body_heading(here[0], here[1], here[2], pose[0], pose[1])
+    return planner.executable((here, (pose[0], pose[1], heading), pose))
 
 
 def reposition_poses(grasp: GraspPlan, here: tuple[float, float, float]) -> list[tuple[float, float, float]]:
@@ -346,7 +383,7 @@ def _approach(ctx: SkillContext, grasp: GraspPlan, target: JointState, clutter: 
               ) -> tuple[JointState, JointState | None, np.ndarray]:
     """The pre-grasp, the high unfolding pose of a side grasp (else None) and the clutter the
     approach must miss (without the final move's corridor)."""
-    pre = side_pre_grasp(target, config) if grasp.side else pre_grasp(
+    pre = side_pre_grasp(target, config, grasp.tilt) if grasp.side else pre_grasp(
         target, config, needed=grasp.top - grasp.position[2] + TOP_CLEARANCE)
     clutter = clutter[~_in_corridor(ctx, clutter, pre, target)]
     # A level gripper unfolding next to the support would sweep its fingertips over it (and over
@@ -431,7 +468,7 @@ def execute_grasp(ctx: SkillContext, name: str, grasp: GraspPlan, target: JointS
     ctx.state.held_top = float(max(0.0, grasp.top - grasp.position[2]))
     ctx.state.held_side = grasp.side
     return {"grasp": [float(v) for v in grasp.position], "rim": grasp.rim, "side": grasp.side,
-            "depth": grasp.depth, "bottom": grasp.bottom, "finger_gap": width}
+            "tilt": grasp.tilt, "depth": grasp.depth, "bottom": grasp.bottom, "finger_gap": width}
 
 
 def held_radius(points: np.ndarray, grasp: np.ndarray, low: float = 0.02, high: float = 0.2) -> float:
@@ -499,9 +536,17 @@ MIN_ABOVE = 0.045
 TOP_CLEARANCE = 0.008
 
 
-def side_pre_grasp(target: JointState, config: PickConfig) -> JointState:
-    """Where the gripper waits before a side grasp: level with it, pulled back along the arm."""
-    return replace(target, arm=max(0.0, target.arm - config.grasp.approach_height))
+def side_pre_grasp(target: JointState, config: PickConfig, tilt: float = 0.0) -> JointState:
+    """Where the gripper waits before a side grasp: pulled back along its axis, ``tilt`` (rad)
+    below level (level: along the arm at the grasp's height; tilted: back and up)."""
+    return back_along_axis(target, config.grasp.approach_height, tilt)
+
+
+def back_along_axis(state: JointState, distance: float, tilt: float) -> JointState:
+    """``state`` with the gripper moved ``distance`` (m) back along its axis when it points
+    ``tilt`` (rad) below level along the arm: the arm retracts, the lift rises (within limits)."""
+    return replace(state, arm=max(0.0, state.arm - distance * math.cos(tilt)),
+                   lift=min(LIFT_TOP, state.lift + distance * math.sin(tilt)))
 
 
 class PickUpSkill:
@@ -523,49 +568,101 @@ class PickUpSkill:
             # is taken from the side, as a person would, so that it can be poured from.
             config = replace(config, grasp=replace(config.grasp, side_first_height=SIDE_MIN_HEIGHT))
         details = pick_object(ctx, name, points, obstacles, config)
-        if details["side"] and details["depth"] < config.grasp.side_depth and self._reseat(ctx, details, obstacles):
+        if details["tilt"]:
+            # Held tilted, the object could not be put down level nor wiped with: it is set down
+            # within a downward gripper's reach and taken again, never tilted this time.
+            if self._reseat(ctx, name, details, obstacles, self._nearer_shifts(ctx, details)):
+                # Folded high over the base, the gripper hides the object from the head camera.
+                stow_arm(ctx)
+                ctx.arm.move_to(replace(ctx.robot.proprioception().joints, lift=LOOK_LIFT), None, gripper=GRIPPER_OPEN)
+                points, obstacles = locate(ctx, name)
+                untilted = replace(config, grasp=replace(config.grasp, tilted=False))
+                details = {**pick_object(ctx, name, points, obstacles, untilted), "regrasped": True}
+        elif details["side"] and details["depth"] < config.grasp.side_depth and self._reseat(
+                ctx, name, details, obstacles, (RESEAT_SHIFT,)):
             points, obstacles = locate(ctx, name)
             details = {**pick_object(ctx, name, points, obstacles, config), "reseated": True}
         stow_arm(ctx, holding=True)
         return details
 
-    def _reseat(self, ctx: SkillContext, details: dict, scene: np.ndarray) -> bool:
-        """Set an object taken from the side on its axis down again `RESEAT_SHIFT` nearer the base,
-        on its support and clear of what stood beside it, and let go; whether it did. Held on its
-        axis (a neighbour kept the fingers from going deeper), the pads squeeze the near half of
-        a bottle, which slides out of them on the way (traced: the finger gap shrank from 5.2 to
-        3.8 cm over a 2 m drive, and the bottle fell as the arm swung it into a fridge); moved
-        away from the neighbour, it is taken again past its axis."""
+    @staticmethod
+    def _nearer_shifts(ctx: SkillContext, details: dict) -> tuple[float, ...]:
+        """How far (m) toward the base to set down an object taken tilted, most first: to where a
+        downward gripper reaches comfortably (`REGRASP_REACH` out from the base), then by less."""
+        joints = ctx.robot.proprioception().joints
+        out = float((np.asarray(details["grasp"][:2]) - np.asarray(joints.base[:2])) @ arm_direction(joints.base[2]))
+        most = out - REGRASP_REACH
+        return tuple(float(v) for v in np.arange(most, RESEAT_SHIFT - 1e-9, -0.04)) or (RESEAT_SHIFT,)
+
+    def _reseat(self, ctx: SkillContext, name: str, details: dict, scene: np.ndarray,
+                shifts: tuple[float, ...]) -> bool:
+        """Set the object just taken down again nearer the base, by the first of ``shifts`` (m)
+        that puts it on its support and clear of what stood beside it, let go and back out along
+        the gripper's axis; whether it did. The belief of where the object is moves with it.
+        Held on its axis (a neighbour kept the fingers from going deeper), the pads squeeze the
+        near half of a bottle, which slides out of them on the way (traced: the finger gap shrank
+        from 5.2 to 3.8 cm over a 2 m drive, and the bottle fell as the arm swung it into a
+        fridge); moved away from the neighbour, it is taken again past its axis. Taken tilted
+        (`plan_tilted`), it is set down within a downward gripper's reach."""
         lifted = ctx.robot.proprioception().joints
-        if lifted.arm - RESEAT_SHIFT < RESEAT_BACK_OUT:
+        tilt = float(details.get("tilt", 0.0))
+        outward = arm_direction(lifted.base[2])
+        bottom = support_height(scene, np.asarray(details["grasp"][:2]), float(details["bottom"]))
+        if bottom is None:
             return False
-        spot = np.asarray(details["grasp"][:2]) - RESEAT_SHIFT * arm_direction(lifted.base[2])
-        bottom = float(details["bottom"])
-        near = np.linalg.norm(scene[:, :2] - spot, axis=1)
-        support = (near < 0.03) & (np.abs(scene[:, 2] - bottom) < 0.015)
-        in_way = (near < 0.04) & (scene[:, 2] > bottom + 0.02) & (scene[:, 2] < bottom + 0.3)
-        if support.sum() < 5 or in_way.any():
+        for shift in shifts:
+            if lifted.arm - shift < RESEAT_BACK_OUT * math.cos(tilt):
+                continue
+            spot = np.asarray(details["grasp"][:2]) - shift * outward
+            near = np.linalg.norm(scene[:, :2] - spot, axis=1)
+            support = (near < 0.03) & (np.abs(scene[:, 2] - bottom) < 0.015)
+            in_way = (near < 0.04) & (scene[:, 2] > bottom + 0.02) & (scene[:, 2] < bottom + 0.3)
+            if support.sum() >= 5 and not in_way.any():
+                break
+        else:
             return False
-        ctx.arm.move_to(replace(lifted, arm=lifted.arm - RESEAT_SHIFT), None, gripper=GRIPPER_CLOSED)
-        ctx.arm.move_to(replace(ctx.robot.proprioception().joints, lift=lifted.lift - self.config.lift), None,
-                        gripper=GRIPPER_CLOSED)
+        ctx.arm.move_to(replace(lifted, arm=lifted.arm - shift), None, gripper=GRIPPER_CLOSED)
+        # Down to the height it was taken at (plus a few millimetres): lower, the fingertips
+        # would meet the support as they open.
+        moved = ctx.robot.proprioception().joints
+        drop = float(ctx.ik.forward(moved)[2, 3]) - (float(details["grasp"][2]) + SET_DOWN_ABOVE)
+        ctx.arm.move_to(replace(moved, lift=moved.lift - drop), None, gripper=GRIPPER_CLOSED)
         ctx.robot.step(RobotCommand(gripper=GRIPPER_OPEN), duration=1.0)
         ctx.state.held, ctx.state.held_side = None, False
+        belief = believed_position(ctx, name)
+        ctx.state.target, ctx.state.target_position = name, np.array([*(belief[:2] - shift * outward), belief[2]])
         now = ctx.robot.proprioception().joints
-        ctx.arm.move_to(replace(now, arm=now.arm - RESEAT_BACK_OUT), None, gripper=GRIPPER_OPEN)
+        ctx.arm.move_to(back_along_axis(now, RESEAT_BACK_OUT, tilt), None, gripper=GRIPPER_OPEN)
         ctx.arm.move_to(replace(ctx.robot.proprioception().joints, lift=min(LIFT_TOP, now.lift + 0.1)), None,
                         gripper=GRIPPER_OPEN)
         return True
+
+
+def support_height(scene: np.ndarray, xy: np.ndarray, bottom: float) -> float | None:
+    """The height (m) of the surface an object stood on at ``xy``: the top of the scene's points
+    around it (within 12 cm) from 8 cm below its estimated ``bottom`` to 1 cm above it (a ball's
+    bottom is hidden from the camera and estimated a few centimetres high); None when too few
+    points show it."""
+    near = np.linalg.norm(scene[:, :2] - xy, axis=1) < 0.12
+    level = scene[near & (scene[:, 2] > bottom - 0.08) & (scene[:, 2] < bottom + 0.01), 2]
+    return float(np.percentile(level, 90)) if len(level) >= 10 else None
 
 
 # How far (m) toward the base an object held on its axis is set down to be taken again, and how
 # far the open fingers back out along the arm after letting it go.
 RESEAT_SHIFT = 0.08
 RESEAT_BACK_OUT = 0.12
+# How far (m) above the height it was taken at an object is set down again (it drops onto its support).
+SET_DOWN_ABOVE = 0.003
+# How far out (m) from the base an object taken tilted is set down: where a downward gripper
+# reaches comfortably (0.12-0.64 m).
+REGRASP_REACH = 0.55
+# Lift height (m) of the folded arm while the head looks at the object set down: a driving stow's.
+LOOK_LIFT = 0.35
 
 # In the person's cupped hand an object's lower part is hidden and the visible bottom is not a
 # support: the pads close lower, and a fingertip meeting the (soft) hand stops the descent.
-TAKE_CONFIG = PickConfig(grasp=GraspConfig(min_height=0.005))
+TAKE_CONFIG = PickConfig(grasp=GraspConfig(min_height=0.005, tilted=False))
 
 
 class TakeFromHumanSkill(PickUpSkill):
