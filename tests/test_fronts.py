@@ -3,7 +3,15 @@
 import numpy as np
 import pytest
 
-from skills.heuristic.fronts import FrontConfig, face_candidates, facing_yaw, receptacle_front, unseen_open_faces
+from skills.heuristic.fronts import (
+    FaceCandidate,
+    FrontConfig,
+    face_candidates,
+    facing_yaw,
+    receptacle_front,
+    unseen_open_faces,
+)
+from skills.heuristic.goto import look_poses_before
 from skills.motion.base_planner import GridMap
 
 
@@ -76,6 +84,28 @@ def test_a_face_seen_edge_on_is_not_judged_but_offered_for_a_look():
     looks = unseen_open_faces(faces)
     assert any(np.allclose(f.normal, (1.0, 0.0), atol=0.02) for f in looks)
     assert not any(np.allclose(f.normal, (-1.0, 0.0), atol=0.02) for f in looks)
+
+
+def test_a_face_with_a_handle_glimpsed_at_an_angle_is_looked_at_before_plainer_freer_ones():
+    def face(normal, free, handle):
+        return FaceCandidate((0.0, 0.0), normal, 0.7, free, handle, 5000, False)
+
+    plain, glimpsed, few = face((1.0, 0.0), 1.0, 0), face((0.0, 1.0), 0.8, 629), face((-1.0, 0.0), 0.9, 5)
+    walled = face((0.0, -1.0), 0.3, 900)
+    assert unseen_open_faces([plain, glimpsed, few, walled]) == [glimpsed, plain, few]
+
+
+def test_look_poses_before_a_face_point_the_arm_at_it_from_within_its_judging_angle():
+    centre, normal = (2.0, 1.0), (0.0, 1.0)
+    poses = look_poses_before(centre, normal)
+    assert poses[0] == pytest.approx((2.0, 2.0, facing_yaw(normal)))
+    assert len(poses) == 15
+    for x, y, yaw in poses:
+        out = np.array([x - centre[0], y - centre[1]])
+        assert 0.8 - 1e-9 <= np.linalg.norm(out) <= 1.2 + 1e-9
+        assert out @ np.asarray(normal) / np.linalg.norm(out) >= np.cos(0.7) - 1e-9, "judged face-on from there"
+        arm = np.array([np.sin(yaw), -np.cos(yaw)])
+        assert arm == pytest.approx(-out / np.linalg.norm(out), abs=1e-9), "the arm points at the centre"
 
 
 def test_facing_yaw_points_the_arm_at_the_face():

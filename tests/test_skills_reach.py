@@ -101,9 +101,13 @@ def test_tilted_grasp_of_a_ball_closes_across_the_line_at_its_middle_past_its_ax
     # The pads (13 mm back along the axis, tilted 0.7 rad) 5 mm below the middle.
     assert plan.position[2] == pytest.approx(0.945 - 0.005 - GRASP_CENTER_BEYOND_PADS * math.sin(0.7), abs=0.004)
     assert abs(plan.closing @ toward) < 0.01
-    # A small ball: the grasp centre keeps its height above the support instead.
-    low = plan_tilted(visible_ball((0.05, -0.8, 0.92), 0.02, robot), robot)
-    assert low.position[2] == pytest.approx(0.9 + TILT_MIN_HEIGHT, abs=0.003)
+    # A smaller ball: the grasp centre keeps its height above the support instead (its hidden
+    # bottom, estimated from the silhouette's padded width, a few millimetres low)...
+    low = plan_tilted(visible_ball((0.05, -0.8, 0.93), 0.03, robot), robot)
+    assert 0.9 + TILT_MIN_HEIGHT - 0.008 < low.position[2] < 0.9 + TILT_MIN_HEIGHT + 0.002
+    # ...and a lemon's pads would close above its middle, where it is squeezed out.
+    with pytest.raises(ValueError, match="too small"):
+        plan_tilted(visible_ball((0.05, -0.8, 0.92), 0.02, robot), robot)
 
 
 def test_tilted_grasp_of_a_sponge_points_along_it_when_it_can_else_closes_across_the_line():

@@ -169,11 +169,14 @@ def receptacle_front(xyz: np.ndarray, grid: GridMap, viewpoint, config: FrontCon
 
 
 def unseen_open_faces(faces: list[FaceCandidate], config: FrontConfig | None = None) -> list[FaceCandidate]:
-    """Sides not yet seen face-on that have free floor in front, most free first: where to look
-    for the front when the seen sides have no handle."""
+    """Sides not yet seen face-on that have free floor in front: where to look for the front
+    when the seen sides have no handle. Those with a handle glimpsed at an angle (at least
+    ``min_handle_points`` proud of them) come first, then the most free: seen from beside a
+    chest of drawers, its front showed 629 handle points and a plain side none, and looking at
+    the side first (as free) left the front edge-on in both looks."""
     config = config or FrontConfig()
     return sorted((f for f in faces if not f.seen and f.free_share >= config.min_free_share),
-                  key=lambda f: -f.free_share)
+                  key=lambda f: (f.handle_points < config.min_handle_points, -f.free_share))
 
 
 def facing_yaw(normal: tuple[float, float]) -> float:

@@ -172,9 +172,8 @@ class GotoSkill:
                         "normal": list(front.normal), "handle_points": front.handle_points, "looked_from": looked}
             if look == cfg.front_looks:
                 break
-            looks = ((f.centre, f.normal) for f in unseen_open_faces(faces, cfg.front))
-            pose = next((p for c, n in looks
-                         if (p := self._free_pose_before(ctx, planner, c, n, (1.0, 1.2, 0.8), target)) is not None),
+            looks = (look_poses_before(f.centre, f.normal) for f in unseen_open_faces(faces, cfg.front))
+            pose = next((p for poses in looks if (p := self._drive_to_first(ctx, planner, poses, target)) is not None),
                         None)
             if pose is None:
                 break
@@ -338,6 +337,21 @@ class GotoSkill:
         ctx.state.target = target
         ctx.state.target_position = np.array(final, dtype=float)
         return {"standoff": pose, "direction": direction, "target_position": [float(v) for v in final]}
+
+
+def look_poses_before(centre, normal, distances: tuple[float, ...] = (1.0, 1.2, 0.8),
+                      turns: tuple[float, ...] = (0.0, 0.4, -0.4, 0.7, -0.7)) -> list[tuple[float, float, float]]:
+    """Poses to look at a face from: ``distances`` out from its ``centre`` along its ``normal``
+    turned by each of ``turns`` (rad; within 0.7 the face is still seen face-on enough to judge,
+    `FaceCandidate.seen`), the arm toward the centre; straight out first. The floor straight out
+    may not be mapped yet (the planner takes unknown floor for blocked: a fridge approached
+    from its side had no look pose at all), while the floor to one side is."""
+    base = math.atan2(normal[1], normal[0])
+    poses = []
+    for turn in turns:
+        u = (math.cos(base + turn), math.sin(base + turn))
+        poses += [(float(centre[0] + d * u[0]), float(centre[1] + d * u[1]), facing_yaw(u)) for d in distances]
+    return poses
 
 
 def look_poses_around(body: np.ndarray, first_side: float, look: int, distance: float

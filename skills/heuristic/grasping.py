@@ -319,7 +319,8 @@ def plan_tilted(points: np.ndarray, robot_xy: np.ndarray, config: GraspConfig | 
     pointing = None
     # Only a flat top tells a box from a ball here: seen from 0.8 m, a ball's visible half has a
     # crescent footprint, as elongated as a sponge's.
-    if not flat_topped(points, top):
+    round_ = not flat_topped(points, top)
+    if round_:
         centre, width = silhouette_centre(xy, robot_xy, MASK_SHORTFALL_PX * point_spacing(points))
         bottom = min(bottom, max(top - width, bottom - HIDDEN_BOTTOM_MAX))
         toward = centre - robot_xy
@@ -345,11 +346,18 @@ def plan_tilted(points: np.ndarray, robot_xy: np.ndarray, config: GraspConfig | 
         raise ValueError(f"object {width * 100:.0f} cm wide: too wide for a tilted grasp")
     toward = toward / max(np.linalg.norm(toward), 1e-9)
     z = max(bottom + TILT_MIN_HEIGHT, pads - GRASP_CENTER_BEYOND_PADS * math.sin(config.tilt))
+    if round_ and z + GRASP_CENTER_BEYOND_PADS * math.sin(config.tilt) > pads + TILT_ROUND_SLACK:
+        # Pinched above its middle, a ball is squeezed out of the fingers (a 4 cm lemon slipped).
+        raise ValueError(f"object {(top - bottom) * 100:.0f} cm tall: too small for a tilted grasp "
+                         "(the pads would close above its middle)")
     position = np.array([*(centre + config.side_depth * toward), z])
     return GraspPlan(position, np.array([-toward[1], toward[0]]), top, bottom, False, side=True, width=width,
                      depth=config.side_depth, tilt=config.tilt, pointing=pointing)
 
 
+# How far (m) above where they should close on a round object a tilted grasp's pads may close:
+# a 7 cm apple's pads close 2 mm above that (4 mm below its middle), a 4 cm lemon's 1.8 cm.
+TILT_ROUND_SLACK = 0.008
 # Farthest (rad) a tilted gripper is turned from the line from the robot to point along an
 # elongated object: the wrist's yaw swings the grasp centre about 0.27 m around its axis, so the
 # arm's extension makes up for turns this large.
@@ -381,6 +389,13 @@ def downward_targets(ik: StretchIK, position: np.ndarray, closing: np.ndarray) -
         pose[:3, 3] = position
         targets.append(pose)
     return targets
+
+
+def highest_downward(ik: StretchIK) -> float:
+    """The highest (m) a downward gripper's grasp centre goes: the lift at its top (0.964 m on
+    the Stretch 3 model, below a kitchen counter's 0.9 m plus a mug)."""
+    state = JointState((0.0, 0.0, 0.0), ik.config.limits["lift"][1], 0.3, 0.0, -math.pi / 2, 0.0, 0.0, 0.0, 0.0)
+    return float(ik.forward(state)[2, 3])
 
 
 def solve_downward(ik: StretchIK, position: np.ndarray, closing: np.ndarray, start: JointState,

@@ -411,7 +411,13 @@ def side_opening(ctx: SkillContext, grasp: GraspPlan, pre: JointState, target: J
     its support, and more than 1.5 cm outside its width: the detector's eroded mask leaves the
     object's own rim among the scene points), else the pads opened `SIDE_MARGINS` wider than
     it (a bottle 8 cm from a cup), else None."""
-    outside = np.linalg.norm(obstacles[:, :2] - grasp.position[:2], axis=1) > grasp.width / 2 + 0.015
+    # Around the grasp centre and around the object's axis (``depth`` nearer the robot): a tilted
+    # gripper comes down over the object's near top, where its mask's eroded edge leaves points.
+    toward = np.array([grasp.closing[1], -grasp.closing[0]])
+    toward = toward if toward @ (grasp.position[:2] - np.asarray(pre.base[:2])) > 0 else -toward
+    keep = grasp.width / 2 + 0.015
+    outside = ((np.linalg.norm(obstacles[:, :2] - grasp.position[:2], axis=1) > keep)
+               & (np.linalg.norm(obstacles[:, :2] - (grasp.position[:2] - grasp.depth * toward), axis=1) > keep))
     beside = obstacles[(obstacles[:, 2] > grasp.bottom + 0.02) & outside]
     # The final move is slow and may end on contact: its spheres need not keep the approach's margin.
     touching = ArmMotion(ctx.arm.robot, replace(ctx.arm.config, clearance=0.0), ctx.arm.kin)

@@ -338,6 +338,23 @@ class KeyframeExecutor:
         if not motion.success:
             raise _Failed(("collision: " if "collision" in motion.reason else "blocked: ") + motion.reason)
 
+    def _joint_move(self, k: int, target: np.ndarray) -> None:
+        """To keyframe k in joint space, where the straight path to it leaves the arm's reach
+        (the orientations between two reachable keyframes need not be reachable on the way): the
+        base first if the keyframe needs it, then the arm."""
+        end = self.reach_ik.solve(target, self._joints())
+        if not end.success:
+            raise _Failed(f"unreachable: keyframe {k} ({end.reason})")
+        here = self._joints().base
+        if math.hypot(end.state.base[0] - here[0], end.state.base[1] - here[1]) > 0.005:
+            self._move_base(end.state.base)
+            end = self._solve(target, self._joints(), self.fixed)
+            if not end.success:
+                raise _Failed(f"unreachable: keyframe {k} after the base moved ({end.reason})")
+        motion = self.arm.move_to(replace(end.state, base=self._joints().base), None, gripper=self._gripper_value())
+        if not motion.success:
+            raise _Failed(f"blocked: {motion.reason}")
+
     def _move_base(self, pose: tuple[float, float, float]) -> None:
         here = self.robot.proprioception().base_pose
         # Along the heading (forwards or backwards), then turn: the motion the IK modelled.
@@ -388,6 +405,10 @@ class KeyframeExecutor:
                 result = self._solve(pose, state, self.sample_ik)
             if not result.success and (result.position_error > self.config.sample_tolerance
                                        or result.angle_error > math.radians(5.0)):
+                if not closed[k - 1]:
+                    # Nothing held or pulled: the way to the keyframe need not be straight.
+                    self._joint_move(k, targets[k])
+                    break
                 raise _Failed(f"unreachable: the path to keyframe {k} leaves the arm's reach ({result.reason})")
             now_state = self._joints()
             goal = np.array([getattr(result.state, j) for j in ARM_JOINTS])
