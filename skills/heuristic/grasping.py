@@ -356,7 +356,7 @@ def plan_tilted(points: np.ndarray, robot_xy: np.ndarray, config: GraspConfig | 
 
 
 # How far (m) above where they should close on a round object a tilted grasp's pads may close:
-# a 7 cm apple's pads close 2 mm above that (4 mm below its middle), a 4 cm lemon's 1.8 cm.
+# a 7 cm apple's pads close 3 mm above that (2 mm below its middle), a 4 cm lemon's 1.8 cm.
 TILT_ROUND_SLACK = 0.008
 # Farthest (rad) a tilted gripper is turned from the line from the robot to point along an
 # elongated object: the wrist's yaw swings the grasp centre about 0.27 m around its axis, so the
