@@ -15,14 +15,11 @@ from skills.heuristic.common import SEARCH_POSES, observe_views
 from skills.heuristic.goto import GotoSkill
 from skills.heuristic.grasping import (
     GRASP_CENTER_BEYOND_PADS,
-    highest_downward,
     plan_top_down,
-    solve_downward,
     under_pads,
 )
 from skills.heuristic.pick import PickUpSkill
-from skills.heuristic.place import PlaceConfig, PlaceOnSkill, free_spots, release_z, surface_levels
-from skills.motion.ik import IKConfig, StretchIK
+from skills.heuristic.place import PlaceConfig, PlaceOnSkill, free_spots, surface_levels
 from skills.motion.standoff import standoff_pose
 from tests.helpers import sponge_seen_from
 from worlds import World, WorldConfig, make
@@ -137,19 +134,6 @@ def fridge_context():
         state=SimpleNamespace(target="fridge", target_position=[1.5, 0.0, 0.8]),
         world_model=SimpleNamespace(occupancy=SimpleNamespace(self_mask=lambda xyz, _: np.zeros(len(xyz), bool))),
         robot=SimpleNamespace(proprioception=lambda: SimpleNamespace(joints=None)))
-
-
-def test_a_downward_gripper_releases_at_its_highest_when_asked_a_little_higher():
-    ik = StretchIK()
-    top = highest_downward(ik)
-    start = JointState((0.0, 0.0, 0.0), 0.8, 0.2, 0.0, -1.5, 0.0, 0.0, 0.0, 0.0)
-    fixed = IKConfig(base_forward_limit=0.0, base_yaw_limit=0.0)
-    assert solve_downward(ik, np.array([0.0, -0.5, top - 0.005]), np.array([1.0, 0.0]), start, fixed).success
-    assert not solve_downward(ik, np.array([0.0, -0.5, top + 0.01]), np.array([1.0, 0.0]), start, fixed).success
-    # A mug held from above over a kitchen counter: wanted 2 cm above the ceiling -> the ceiling.
-    assert release_z(0.98, 0.96, 0.04) == 0.96
-    assert release_z(0.90, 0.96, 0.04) == 0.90, "reachable: released where wanted"
-    assert release_z(1.05, 0.96, 0.04) == 1.05, "too far above: left for IK to refuse"
 
 
 def test_place_takes_a_second_look_where_the_surface_was_believed_before_the_first():

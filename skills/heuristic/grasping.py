@@ -391,13 +391,6 @@ def downward_targets(ik: StretchIK, position: np.ndarray, closing: np.ndarray) -
     return targets
 
 
-def highest_downward(ik: StretchIK) -> float:
-    """The highest (m) a downward gripper's grasp centre goes: the lift at its top (0.964 m on
-    the Stretch 3 model, below a kitchen counter's 0.9 m plus a mug)."""
-    state = JointState((0.0, 0.0, 0.0), ik.config.limits["lift"][1], 0.3, 0.0, -math.pi / 2, 0.0, 0.0, 0.0, 0.0)
-    return float(ik.forward(state)[2, 3])
-
-
 def solve_downward(ik: StretchIK, position: np.ndarray, closing: np.ndarray, start: JointState,
                    config: IKConfig | None = None):
     """The IK solution for a downward grasp that moves the base least, or the best failure.

@@ -27,7 +27,7 @@ from skills.heuristic.common import (
     observe_views,
     stow_arm,
 )
-from skills.heuristic.grasping import GraspConfig, highest_downward
+from skills.heuristic.grasping import GraspConfig
 from skills.heuristic.pick import PickConfig, pre_grasp, reach_first
 from skills.motion.arm import Payload
 from worlds.control import GRIPPER_CLOSED, GRIPPER_OPEN, RobotCommand
@@ -44,9 +44,7 @@ class PlaceConfig:
     held_above: how far (m) an object taken from the side is assumed to stand above the grasp
     (the skill knows its bottom, not its top) in the approach's collision check; looks: how many
     looks toward the surface may be taken before "no room" (a look whose detections missed the
-    fridge's inside, keeping only its door, showed no level to stand on); max_drop: how much
-    farther (m) than ``release_height`` an object held from above may fall where the lift cannot
-    lower it more (a mug held from above onto a kitchen counter: 2 cm)."""
+    fridge's inside, keeping only its door, showed no level to stand on)."""
 
     cell: float = 0.02
     footprint: float = 0.06
@@ -58,11 +56,8 @@ class PlaceConfig:
     standing: float = 0.015
     held_above: float = 0.1
     looks: int = 2
-    max_drop: float = 0.04
 
     def __post_init__(self) -> None:
-        if self.max_drop < 0:
-            raise ValueError(f"max_drop must be >= 0, got {self.max_drop}")
         if min(self.cell, self.footprint, self.reach) <= 0 or self.edge_margin < 0:
             raise ValueError("place sizes must be positive")
         if self.looks < 1:
@@ -129,8 +124,6 @@ class PlaceOnSkill:
         spots, height, scene = self._find_spots(ctx, surface)
         target_z = height + ctx.state.held_drop + self.config.release_height
         side = ctx.state.held_side
-        if not side:
-            target_z = release_z(target_z, highest_downward(ctx.ik) - CEILING_MARGIN, self.config.max_drop)
         goals = [np.array([x, y, target_z]) for x, y in spots]
         k, reached = reach_first(ctx, goals, side, None if side else finger_closing(ctx))
         check_still_held(ctx, "while moving into position")
@@ -218,17 +211,6 @@ class PlaceOnSkill:
             if len(spots):
                 return spots, height
         return None
-
-
-# How far (m) below its highest a downward gripper is asked to release (IK meets it within 5 mm).
-CEILING_MARGIN = 0.005
-
-
-def release_z(wanted: float, ceiling: float, max_drop: float) -> float:
-    """Where (m) a downward gripper lets go of a held object it should release at ``wanted``: there,
-    or at ``ceiling`` (the highest it goes) when ``wanted`` lies above it by at most ``max_drop``
-    (the object falls that much farther); beyond that ``wanted`` stays, and IK reports it unreachable."""
-    return ceiling if ceiling < wanted <= ceiling + max_drop else wanted
 
 
 def finger_closing(ctx: SkillContext) -> np.ndarray:
