@@ -575,8 +575,10 @@ class PickUpSkill:
             config = replace(config, grasp=replace(config.grasp, side_first_height=SIDE_MIN_HEIGHT))
         details = pick_object(ctx, name, points, obstacles, config)
         if details["tilt"]:
-            # Held tilted, the object could not be put down level nor wiped with: it is set down
-            # within a downward gripper's reach and taken again, never tilted this time.
+            # Held tilted, the object could not be wiped with nor poured from: it is set down
+            # within a downward gripper's reach and taken again, never tilted this time. Where no
+            # free support lies nearer, it stays held as taken from the side (place_on sets it
+            # down with the gripper level: a mug at the back of a counter was so delivered).
             if self._reseat(ctx, name, details, obstacles, self._nearer_shifts(ctx, details)):
                 # Folded high over the base, the gripper hides the object from the head camera.
                 stow_arm(ctx)
