@@ -17,7 +17,11 @@ How a sequence runs:
   base and arm together; the base never turns inside a segment) - and commanded at the joints'
   speed limits, the base's forward velocity with it. These moves are contact-rich (grasp a
   handle, pull, push) and are not collision-checked against the cloud; a base that touches
-  something stops the execution.
+  something stops the execution. Where a sample of that path has no IK solution while the
+  gripper is open (nothing held or pulled), the rest of the way to the keyframe is a joint-space
+  motion to its IK solution instead: two reachable keyframes can have unreachable orientations
+  between them (a top drawer's hook keyframe in one unseen apartment); with the gripper closed
+  the path is the motion, and the execution fails.
 * Arcs: when the gripper stays closed over consecutive keyframes whose chords turn gently (less
   than ``arc_max_turn``), the path follows the circle through three consecutive keyframes rather
   than their chords. A handle held while a door swings moves on a circle about the hinge; the
