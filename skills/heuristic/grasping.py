@@ -329,7 +329,7 @@ def plan_tilted(points: np.ndarray, robot_xy: np.ndarray, config: GraspConfig | 
         # Its axes from its top face: the side faces seen with it turn them by up to 10 degrees.
         face = points[points[:, 2] > top - TOP_FACE_BAND][:, :2]
         face = face if len(face) >= 10 else xy
-        evals, evecs = np.linalg.eigh(np.cov((face - face.mean(axis=0)).T))
+        _, evecs = np.linalg.eigh(np.cov((face - face.mean(axis=0)).T))
         minor, major = evecs[:, 0], evecs[:, 1]
         centre = face_centre(points, top, minor, major, np.median(xy, axis=0))
         line = (centre - robot_xy) / max(np.linalg.norm(centre - robot_xy), 1e-9)

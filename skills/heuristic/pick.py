@@ -111,8 +111,7 @@ def reach_first(ctx: SkillContext, positions: list[np.ndarray], side: bool,
         if not result.success:
             continue
         pose = result.state.base
-        heading = planner.body_heading(here[0], here[1], here[2], pose[0], pose[1])
-        if planner.executable((here, (pose[0], pose[1], heading), pose)) is not None:
+        if shift_problem(planner, here, pose) is not None:
             reason = "the base cannot shift into position"
             continue
         move_base_to(ctx, pose)
@@ -142,8 +141,7 @@ def reach_first(ctx: SkillContext, positions: list[np.ndarray], side: bool,
         for pose in reposition_poses(probe, here):
             if not planner.valid(*pose):
                 continue
-            heading = planner.body_heading(here[0], here[1], here[2], pose[0], pose[1])
-            straight = planner.executable((here, (pose[0], pose[1], heading), pose)) is None
+            straight = shift_problem(planner, here, pose) is None
             if not straight and planned >= REPOSITION_PLANS:
                 continue
             result = solve(position, replace(joints, base=pose), FIXED_BASE_IK)
@@ -258,8 +256,7 @@ def choose_grasp(ctx: SkillContext, plans: list[GraspPlan],
             reason = reason or result.reason
         planner = planner or base_planner(ctx, ADJUST_PLANNER, here)
         for pose in reposition_poses(grasp, here):
-            heading = planner.body_heading(here[0], here[1], here[2], pose[0], pose[1])
-            if planner.executable((here, (pose[0], pose[1], heading), pose)) is not None:
+            if shift_problem(planner, here, pose) is not None:
                 continue
             result = solve_grasp(ctx, grasp, replace(joints, base=pose), FIXED_BASE_IK)
             blocked |= result.success
@@ -279,14 +276,22 @@ def choose_grasp(ctx: SkillContext, plans: list[GraspPlan],
     raise SkillFailure(f"unreachable: no arm pose reaches there ({reason})")
 
 
+def already_there(here: tuple[float, float, float], pose: tuple[float, float, float]) -> bool:
+    """Whether ``pose`` is within 1 cm and 1 degree of ``here``: no base adjustment is made."""
+    return math.hypot(pose[0] - here[0], pose[1] - here[1]) < 0.01 and abs(
+        (pose[2] - here[2] + math.pi) % (2 * math.pi) - math.pi) < math.radians(1)
+
+
+def shift_waypoints(planner, here: tuple[float, float, float], pose: tuple[float, float, float]):
+    """The short base adjustment from ``here`` to ``pose``: turn toward it, drive, turn to its heading."""
+    heading = planner.body_heading(here[0], here[1], here[2], pose[0], pose[1])
+    return (here, (pose[0], pose[1], heading), pose)
+
+
 def shift_problem(planner, here: tuple[float, float, float], pose: tuple[float, float, float]) -> str | None:
     """Why the short base adjustment `move_base_to` makes from ``here`` to ``pose`` would fail on
     the map (None when it is clear or no move at all)."""
-    if math.hypot(pose[0] - here[0], pose[1] - here[1]) < 0.01 and abs(
-            (pose[2] - here[2] + math.pi) % (2 * math.pi) - math.pi) < math.radians(1):
-        return None
-    heading = planner.body_heading(here[0], here[1], here[2], pose[0], pose[1])
-    return planner.executable((here, (pose[0], pose[1], heading), pose))
+    return None if already_there(here, pose) else planner.executable(shift_waypoints(planner, here, pose))
 
 
 def reposition_poses(grasp: GraspPlan, here: tuple[float, float, float]) -> list[tuple[float, float, float]]:
@@ -346,12 +351,10 @@ def locate(ctx: SkillContext, name: str):
 def move_base_to(ctx: SkillContext, pose: tuple[float, float, float]) -> None:
     """A short base adjustment (drive along the heading, then turn), checked on the map."""
     here = ctx.robot.proprioception().base_pose
-    if math.hypot(pose[0] - here[0], pose[1] - here[1]) < 0.01 and abs(
-            (pose[2] - here[2] + math.pi) % (2 * math.pi) - math.pi) < math.radians(1):
+    if already_there(here, pose):
         return
     planner = base_planner(ctx, ADJUST_PLANNER, here)
-    heading = planner.body_heading(here[0], here[1], here[2], pose[0], pose[1])
-    waypoints = (here, (pose[0], pose[1], heading), pose)
+    waypoints = shift_waypoints(planner, here, pose)
     problem = planner.executable(waypoints)
     if problem is not None:
         raise SkillFailure(f"unreachable: the base cannot shift into position ({problem})")
