@@ -206,9 +206,10 @@ def grasp_for_setup(world, ik: StretchIK, arm: ArmMotion, name: str) -> str:
     world.step(duration=0.5)
     height = truth.object(name).height
     pos = truth.object_position(name)
-    # Well below the top (10 cm, at most 40% of the height): the fridge shelf is near the top of the
-    # lift's range, so a tall object held by its top could not be lowered onto it.
-    grasp = np.array([pos[0], pos[1], pos[2] + height - min(SETUP_GRASP_DEPTH, 0.4 * height)])
+    # Well below the top (10 cm, at most half the height, the middle of a lemon or an apple): the
+    # fridge shelf is near the top of the lift's range, so a tall object held by its top could not
+    # be lowered onto it.
+    grasp = np.array([pos[0], pos[1], pos[2] + height - min(SETUP_GRASP_DEPTH, 0.5 * height)])
     c, s = math.cos(yaw), math.sin(yaw)
     result = solve_downward(ik, grasp, np.array([c, s]), world.joint_state(),
                             IKConfig(base_forward_limit=0.0, base_yaw_limit=0.0))

@@ -11,6 +11,7 @@ ground truth besides the detector's sensor model). See `worlds.experts.base`.
 from __future__ import annotations
 
 from worlds.experts.base import Expert, ExpertPlan
+from worlds.experts.containers import PLACE_IN_BASKET, PLACE_IN_BOWL, TakeLemon
 from worlds.experts.doors import CloseDoor, OpenDoor
 from worlds.experts.drawers import CloseDrawer, OpenDrawer
 from worlds.experts.place import PlaceInDrawer, PlaceInFridge
@@ -21,6 +22,7 @@ _ALL: tuple[Expert, ...] = (
     OpenDrawer("top drawer"), OpenDrawer("bottom drawer"), CloseDrawer(), PlaceInDrawer(),
     OpenDoor("cabinet"), CloseDoor("cabinet"),
     TakeBottle(),
+    TakeLemon(), PLACE_IN_BOWL, PLACE_IN_BASKET,
 )
 EXPERTS: dict[str, Expert] = {e.skill: e for e in _ALL}
 

@@ -37,30 +37,36 @@ def _obstacles(world: World) -> np.ndarray:
     return np.concatenate([furniture_rects(world), wall_rects(world)])
 
 
-def _held_reaches(world: World, points_base: np.ndarray) -> list[Reach]:
-    """Keyframes keeping the current wrist orientation (pointing down, holding the object): the
-    base drives along its heading, the arm and lift put the grasp centre on each point."""
-    joints = world.joint_state()
+def wrist_reaches(points_base: np.ndarray, yaw: float, pitch: float, roll: float) -> list[Reach]:
+    """Keyframes with the wrist fixed at (yaw, pitch, roll): the base drives along its heading,
+    the arm and lift put the grasp centre on each point (base frame); raises when one is out of
+    the arm's or the lift's range."""
     kin = _kinematics()
-    zero = Reach(0.0, 0.0, joints.wrist_yaw, joints.wrist_pitch, joints.wrist_roll)
+    zero = Reach(0.0, 0.0, yaw, pitch, roll)
     g = kin.frame_pose(zero.state(), GRASP_FRAME)[:3, 3]
     out = []
     for p in points_base:
         arm, lift = float(g[1] - p[1]), float(p[2] - g[2])
         if not (0.0 <= arm <= 0.52 and 0.0 <= lift <= 1.1):
-            raise RuntimeError(f"a placing keyframe at {np.round(p, 3).tolist()} (base frame) is out of reach")
-        out.append(Reach(lift, arm, zero.yaw, zero.pitch, zero.roll, float(p[0] - g[0])))
+            raise RuntimeError(f"a keyframe at {np.round(p, 3).tolist()} (base frame) is out of reach")
+        out.append(Reach(lift, arm, yaw, pitch, roll, float(p[0] - g[0])))
     return out
 
 
-def _drop(world: World, name: str) -> float:
+def held_reaches(world: World, points_base: np.ndarray) -> list[Reach]:
+    """Keyframes keeping the current wrist orientation (pointing down, holding the object)."""
+    joints = world.joint_state()
+    return wrist_reaches(points_base, joints.wrist_yaw, joints.wrist_pitch, joints.wrist_roll)
+
+
+def hanging_drop(world: World, name: str) -> float:
     """How far the held object's bottom hangs below the grasp centre now (m)."""
     kin = _kinematics()
     grasp = kin.frame_pose(world.joint_state(), GRASP_FRAME)[:3, 3]
     return float(grasp[2] - world.ground_truth().object_position(name)[2])
 
 
-def _front_pose(world: World, spot: np.ndarray, normal: np.ndarray, arm: float, rng: np.random.Generator,
+def front_pose(world: World, spot: np.ndarray, normal: np.ndarray, arm: float, rng: np.random.Generator,
                 panel: tuple[np.ndarray, np.ndarray] | None = None) -> tuple[float, float, float]:
     """The base pose putting ``spot`` under the (downward) gripper at extension ``arm``, the arm
     pointing against ``normal`` (+-3 deg); raises when the base would hit furniture or the door."""
@@ -115,7 +121,7 @@ class PlaceInFridge:
             ly = float(rng.uniform(0.0, shelf.rect.y1 - 0.05))
             spot = pose[:3, :3] @ np.array([lx, ly, shelf.z]) + pose[:3, 3]
             try:
-                base = _front_pose(world, spot, door.normal(0.0), float(rng.uniform(0.30, 0.46)), rng,
+                base = front_pose(world, spot, door.normal(0.0), float(rng.uniform(0.30, 0.46)), rng,
                                    door.panel(theta))
             except RuntimeError:
                 continue
@@ -127,7 +133,7 @@ class PlaceInFridge:
         door = DoorGeometry.read(world, setup["articulation"])
         base = world.proprioception().base_pose
         spot = np.asarray(setup["spot"])
-        drop = _drop(world, HELD)
+        drop = hanging_drop(world, HELD)
         release = spot + np.array([0.0, 0.0, drop + 0.012])
         front = door.hinge + 0.10 * door.normal(0.0)
         # In front of the fridge: the spot moved out along the fridge's normal to 10 cm before it.
@@ -136,7 +142,7 @@ class PlaceInFridge:
         up = np.array([0.0, 0.0, 1.0])
         outside = release + out_dist * door.normal(0.0) + 0.01 * up
         points = np.array([outside, release + 0.01 * up, release, release + 0.02 * up, outside + 0.02 * up])
-        a, b, c, d, e = _held_reaches(world, to_base(points, base))
+        a, b, c, d, e = held_reaches(world, to_base(points, base))
         positions, quats, grip = keyframes([(a, True), (b, True), (c, True), (c, False), (d, False), (e, False)])
         return ExpertPlan(to_base(spot, base), positions, quats, grip,
                           {"articulation": door.name, "theta": setup["theta"], "drop": drop})
@@ -180,7 +186,7 @@ class PlaceInDrawer:
             ly = float(rng.uniform(volume.lo[1] + 0.06, volume.hi[1] - 0.06))
             spot = pose[:3, :3] @ np.array([lx, ly, volume.lo[2]]) + pose[:3, 3]
             try:
-                base = _front_pose(world, spot, normal, float(rng.uniform(0.30, 0.46)), rng)
+                base = front_pose(world, spot, normal, float(rng.uniform(0.30, 0.46)), rng)
             except RuntimeError:
                 continue
             world.place_robot(*base)
@@ -192,11 +198,11 @@ class PlaceInDrawer:
     def plan(self, world: World, rng: np.random.Generator, setup: dict) -> ExpertPlan:
         base = world.proprioception().base_pose
         spot = np.asarray(setup["spot"])
-        drop = _drop(world, HELD)
+        drop = hanging_drop(world, HELD)
         release = spot + np.array([0.0, 0.0, drop + 0.015])
         above = spot + np.array([0.0, 0.0, max(drop + 0.015 + 0.10, setup["front_top"] + 0.02 + drop - spot[2])])
         up = np.array([0.0, 0.0, 1.0])
-        a, b, c = _held_reaches(world, to_base(np.array([above, release, release + 0.12 * up]), base))
+        a, b, c = held_reaches(world, to_base(np.array([above, release, release + 0.12 * up]), base))
         positions, quats, grip = keyframes([(a, True), (b, True), (b, False), (c, False)])
         return ExpertPlan(to_base(spot, base), positions, quats, grip,
                           {"articulation": setup["articulation"], "open": setup["open"], "drop": drop})

@@ -30,7 +30,7 @@ from worlds.world import World
 PAD_OFFSET = 0.013
 
 
-def _support(world: World, point: np.ndarray):
+def support_sides(world: World, point: np.ndarray):
     """The furniture under ``point`` and its free sides as (outward normal (world, 2-D), distance
     from the point to that edge), nearest first: the front only for wall-standing furniture."""
     from worlds.apartment.furniture import FURNITURE_KINDS
@@ -76,7 +76,7 @@ class TakeBottle:
     def setup(self, world: World, rng: np.random.Generator) -> dict:
         truth = world.ground_truth()
         bottle = truth.object_position("bottle")
-        found = _support(world, bottle)
+        found = support_sides(world, bottle)
         if found is None:
             raise RuntimeError("the bottle does not stand on furniture")
         furniture, sides = found
