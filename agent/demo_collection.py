@@ -184,7 +184,8 @@ def grasp_for_setup(world, ik: StretchIK, arm: ArmMotion, name: str) -> str:
     """Set-up for place skills: the robot ends at its standoff holding ``name`` from above, as the
     heuristic pick leaves it. Done as a constructed start state: the robot backs off 35 cm from
     the standoff (away from the receptacle), ``name`` is stood on the floor 45 cm out on its arm
-    side and grasped physically from above, 10 cm below its top, and lifted; then robot and object are moved together,
+    side and grasped physically from above, 10 cm below its top (at its middle if it is shorter than
+    20 cm), and lifted; then robot and object are moved together,
     rigidly, to the standoff. Drawers are shut during the grasp and reopened after it. Returns a
     problem description, or ''."""
     from worlds.experts.base import BASE_RADIUS, furniture_rects, rect_distance, set_joint, set_object, wall_rects
