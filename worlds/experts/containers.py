@@ -38,9 +38,9 @@ def container_frame(world: World, name: str) -> tuple[np.ndarray, float]:
 
 
 def stand_at_support(world: World, spot: np.ndarray, rng: np.random.Generator, tries: int = 40) -> list[float]:
-    """Place the robot so ``spot`` (world) lies under the downward gripper, reaching across the
-    nearest free side of the furniture under it (arm extension 0.30-0.46 m, heading +-3 deg);
-    returns the pose. Raises RuntimeError when no side leaves room."""
+    """Place the robot so ``spot`` (world) lies under the downward gripper, reaching across a
+    free side of the furniture under it, the nearest first (arm extension 0.30-0.46 m, heading
+    +-3 deg); returns the pose. Raises RuntimeError when no side leaves room."""
     found = support_sides(world, spot)
     if found is None:
         raise RuntimeError("the container does not stand on furniture")

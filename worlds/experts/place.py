@@ -122,7 +122,7 @@ class PlaceInFridge:
             spot = pose[:3, :3] @ np.array([lx, ly, shelf.z]) + pose[:3, 3]
             try:
                 base = front_pose(world, spot, door.normal(0.0), float(rng.uniform(0.30, 0.46)), rng,
-                                   door.panel(theta))
+                                  door.panel(theta))
             except RuntimeError:
                 continue
             world.place_robot(*base)
