@@ -14,7 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from worlds import success as S
-from worlds.experts.base import ExpertPlan, keyframes, set_object, to_base
+from worlds.experts.base import ExpertPlan, keyframes, rot2, set_object, to_base
 from worlds.experts.place import front_pose, hanging_drop, held_reaches, wrist_reaches
 from worlds.experts.take import support_sides
 from worlds.world import World
@@ -32,7 +32,7 @@ EDGE_INSET = (0.12, 0.22)
 
 
 def container_frame(world: World, name: str) -> tuple[np.ndarray, float]:
-    """The container's base origin (world) and its yaw (rad)."""
+    """An object's base origin (world) and its yaw (rad): a container's, or what it carries."""
     pose = world.ground_truth().object_pose(name)
     return pose[:3, 3].copy(), float(math.atan2(pose[1, 0], pose[0, 0]))
 
@@ -79,11 +79,10 @@ def move_near_edge(world: World, name: str, rng: np.random.Generator, carried: t
         shift = (edge - float(rng.uniform(*EDGE_INSET))) * np.asarray(normal)
         new = origin[:2] + shift
         if all(np.linalg.norm(new - xy) > r + radius + 0.02 for xy, r in others):
-            moved = {o: truth.object_pose(o) for o in carried}
+            moved = {o: container_frame(world, o) for o in carried}
             set_object(world, name, (*new, origin[2] + 0.002), yaw)
-            for o, pose in moved.items():
-                o_yaw = float(math.atan2(pose[1, 0], pose[0, 0]))
-                set_object(world, o, (*(pose[:2, 3] + shift), pose[2, 3] + 0.004), o_yaw)
+            for o, (at, o_yaw) in moved.items():
+                set_object(world, o, (*(at[:2] + shift), at[2] + 0.004), o_yaw)
             world.step(duration=0.3)
             return
     raise RuntimeError(f"no free side of its furniture to move the {name} to")
@@ -95,15 +94,13 @@ def basket_free_spot(world: World, rng: np.random.Generator, radius: float) -> n
     truth = world.ground_truth()
     volume = truth.volume("basket")
     origin, yaw = container_frame(world, "basket")
-    c, s = math.cos(yaw), math.sin(yaw)
-    lemon = truth.object_position("lemon") - origin
-    lemon_x = c * lemon[0] + s * lemon[1]
+    lemon_x = float((rot2(yaw).T @ (truth.object_position("lemon") - origin)[:2])[0])
     side = -math.copysign(1.0, lemon_x) if abs(lemon_x) > 0.01 else float(rng.choice([-1.0, 1.0]))
     far = volume.hi[0] - radius - 0.01
     near = min(far, max(0.0, LEMON_RADIUS + radius + 0.01 + side * lemon_x))
     lx = side * float(rng.uniform(near, far))
     ly = float(rng.uniform(-0.02, 0.02))
-    return origin + np.array([c * lx - s * ly, s * lx + c * ly, volume.lo[2]])
+    return origin + np.array([*(rot2(yaw) @ [lx, ly]), volume.lo[2]])
 
 
 @dataclass(frozen=True)
@@ -134,8 +131,7 @@ class TakeLemon:
         origin, yaw = container_frame(world, "basket")
         volume = world.ground_truth().volume("basket")
         lx, ly = float(rng.uniform(-0.015, 0.015)), float(rng.uniform(-0.03, 0.03))
-        c, s = math.cos(yaw), math.sin(yaw)
-        lemon = origin + np.array([c * lx - s * ly, s * lx + c * ly, volume.lo[2] + 0.002])
+        lemon = origin + np.array([*(rot2(yaw) @ [lx, ly]), volume.lo[2] + 0.002])
         set_object(world, "lemon", lemon, float(rng.uniform(-math.pi, math.pi)))
         world.step(duration=0.3)
         pose = stand_at_support(world, world.ground_truth().object_position("lemon"), rng)
