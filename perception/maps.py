@@ -113,6 +113,9 @@ class OccupancyMap:
         self.log_odds = np.zeros(self.config.shape, dtype=np.float32)
         self.explored = np.zeros(self.config.shape, dtype=bool)
         self.top = np.full(self.config.shape, -np.inf, dtype=np.float32)
+        # The least camera distance (m) at which an obstacle point was seen in each cell: how
+        # closely a surface has been looked at, for the search's inspections of table tops.
+        self.nearest_view = np.full(self.config.shape, np.inf, dtype=np.float32)
         self.frames = 0
 
     @cached_property
@@ -181,6 +184,8 @@ class OccupancyMap:
         self.log_odds[hits] += cfg.hit_log_odds
         ix, iy, inside = self.cells(xyz[obstacle, :2])
         np.maximum.at(self.top, (ix[inside], iy[inside]), z[obstacle][inside].astype(np.float32))
+        ranges = np.linalg.norm(xyz[obstacle] - image.pose[:3, 3], axis=1)
+        np.minimum.at(self.nearest_view, (ix[inside], iy[inside]), ranges[inside].astype(np.float32))
         self.log_odds[seen_free] -= cfg.free_log_odds
         np.clip(self.log_odds, -cfg.clamp, cfg.clamp, out=self.log_odds)
         self.explored |= hits | seen_free

@@ -75,6 +75,12 @@ class WorldModel:
         occ = self.occupancy
         return GridMap(occ.occupied.copy(), (occ.config.bounds[0], occ.config.bounds[1]), occ.config.cell_size)
 
+    def walls(self, height: float) -> GridMap:
+        """The obstacles seen reaching ``height`` (m) or higher over the whole mapped area: what
+        the arm cannot reach over or through (walls, tall cupboards)."""
+        occ = self.occupancy
+        return GridMap(occ.occupied_above(height), (occ.config.bounds[0], occ.config.bounds[1]), occ.config.cell_size)
+
     def _under_base(self, base_pose: tuple[float, float, float], margin: float) -> np.ndarray:
         x0, x1, half = Footprint().box
         occ = self.occupancy
@@ -114,6 +120,28 @@ class WorldModel:
             return best[0]
         p = np.asarray(near, dtype=float)[:2]
         return min(best, key=lambda i: float(np.linalg.norm(i.position[:2] - p)))
+
+    def surfaces_to_inspect(self, close_range: float, heights: tuple[float, float],
+                            min_cells: int = 3) -> list[tuple[np.ndarray, float]]:
+        """Furniture tops never seen from within ``close_range`` (m): clusters of occupied cells
+        whose highest point lies in ``heights`` (m), each as (a cell of the cluster nearest its
+        centroid (x, y), the cluster's median top height), largest first. A small object on a
+        surface seen only from afar covers too few pixels for the detector, so a search that has
+        mapped all the floor may still have to look at these from nearer."""
+        occ = self.occupancy
+        lo, hi = heights
+        wanted = occ.occupied & (occ.top >= lo) & (occ.top <= hi) & (occ.nearest_view > close_range)
+        labels, n = ndimage.label(wanted, structure=np.ones((3, 3), bool))
+        out = []
+        for k in range(1, n + 1):
+            cells = np.argwhere(labels == k)
+            if len(cells) < min_cells:
+                continue
+            middle = cells[np.argmin(np.linalg.norm(cells - cells.mean(axis=0), axis=1))]
+            height = float(np.median(occ.top[cells[:, 0], cells[:, 1]]))
+            out.append((len(cells), occ.cell_centre(int(middle[0]), int(middle[1])), height))
+        out.sort(key=lambda c: -c[0])
+        return [(xy, height) for _, xy, height in out]
 
     def frontiers(self, min_cells: int = 8) -> list[np.ndarray]:
         """Centres (x, y) of frontier clusters: free explored cells next to unexplored ones."""

@@ -26,7 +26,7 @@ from skills.heuristic.place import PlaceOnSkill
 from skills.motion.arm import _SPHERES
 from skills.motion.base_planner import BasePlanner, GridMap, PlannerConfig, _turn
 from skills.motion.ik import IKConfig, StretchIK
-from skills.motion.standoff import StandoffSearchConfig, in_reach, rank_standoffs
+from skills.motion.standoff import StandoffSearchConfig, arm_path_blocked, in_reach, rank_standoffs
 from tests.helpers import sponge_seen_from
 from worlds import World, WorldConfig
 from worlds import success as S
@@ -244,6 +244,25 @@ def test_standoffs_the_arm_can_reach_from_come_before_all_others():
     # The table's centre is 0.5 m from every edge: no pose reaches it, the nearest are still offered.
     centre = rank_standoffs(planner, (2.0, 2.0), start, config, height=0.8, grasp=True)
     assert centre and not any(in_reach(c.pose, (2.0, 2.0), (-math.inf, config.top_reach), math.inf) for c in centre)
+
+
+def test_standoffs_behind_a_wall_are_left_out_when_the_walls_are_known():
+    g = np.zeros((80, 80), dtype=bool)
+    g[0, :] = g[-1, :] = g[:, 0] = g[:, -1] = True
+    g[30:50, 34:46] = True  # a 1 x 0.6 m table, x from 1.5 to 2.5 m, y from 1.7 to 2.3 m
+    g[28:29, 1:58] = True  # a wall along x = 1.40-1.45 m, by the table's -x edge, a door at y > 2.9 m
+    planner = BasePlanner(GridMap(g, (0.0, 0.0), 0.05))
+    walls = np.zeros_like(g)
+    walls[28:29, 1:58] = True
+    p, start = (1.6, 2.0), (1.0, 2.0, 0.0)  # 10 cm in from the table's edge by the wall
+    ranked = rank_standoffs(planner, p, start, height=0.8, grasp=True)
+    walled = rank_standoffs(planner, p, start, height=0.8, grasp=True, walls=GridMap(walls, (0.0, 0.0), 0.05))
+    behind = [c for c in ranked if c.pose[0] < 1.4]
+    assert behind, "without the walls the floor behind the wall, within reach across it, is offered"
+    assert walled and all(c.pose[0] > 1.45 for c in walled), "only from the table's side of the wall"
+    assert {c.pose for c in walled} <= {c.pose for c in ranked}
+    roots = np.array([[1.2, 2.0], [1.6, 1.4], [1.6, 2.6], [1.2, 3.2]])  # the last crosses x = 1.4 m at y = 2.6 m
+    assert arm_path_blocked(GridMap(walls, (0.0, 0.0), 0.05), roots, p, 0.1).tolist() == [True, False, False, True]
 
 
 def test_bottle_is_taken_from_the_side_and_put_down_upright():

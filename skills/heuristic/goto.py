@@ -2,7 +2,9 @@
 
 Search is frontier exploration: look all around, and if X is not among the
 detections, drive to the nearest reachable frontier of the explored map and
-look again. Once X is mapped, the standoff pose puts X within the arm's reach
+look again. When no frontier is left, it looks from nearer at the furniture tops
+seen only from afar (`skills.heuristic.inspection`), and instances whose approach
+was put off get one last try. Once X is mapped, the standoff pose puts X within the arm's reach
 on the arm side: `skills.motion.standoff.rank_standoffs` scores free poses
 around X by reach (farther out for high points, which are taken from the side;
 for an object to be picked up, poses the arm cannot grasp it from come last), clearance and
@@ -50,7 +52,8 @@ from skills.heuristic.common import (
 )
 from skills.heuristic.fronts import FrontConfig, face_candidates, facing_yaw, unseen_open_faces
 from skills.heuristic.handover import HandOverConfig, hand_spots
-from skills.motion.base_planner import BasePlanner
+from skills.heuristic.inspection import InspectionConfig, look_at_surface, next_inspection
+from skills.motion.base_planner import BasePlanner, GridMap
 from skills.motion.standoff import StandoffConfig, StandoffSearchConfig, in_reach, rank_standoffs
 
 
@@ -65,7 +68,8 @@ class GotoConfig:
     settings of `choose_standoff` (kept for callers; goto itself uses ``search``);
     min_frontier_distance: frontiers closer than this (m) are not worth a drive; search: the
     reach-aware standoff search; standoff_tries: how many of its best candidates are tried in
-    turn when the drive to one cannot be planned."""
+    turn when the drive to one cannot be planned; inspection: the look at furniture tops seen only
+    from afar once no frontier is left (`skills.heuristic.inspection`)."""
 
     max_frontiers: int = 12
     confirm_radius: float = 0.35
@@ -85,6 +89,7 @@ class GotoConfig:
     hand_looks: int = 3
     hand_look_distance: float = 1.1
     hand: HandOverConfig = HandOverConfig()
+    inspection: InspectionConfig = InspectionConfig()
 
     def __post_init__(self) -> None:
         if self.max_frontiers < 0:
@@ -111,10 +116,13 @@ class GotoSkill:
         look_around(ctx, [target])
         visited = 0
         tried: list[np.ndarray] = []
-        # Instances whose approach failed -> (frontiers visited then, why): passed over until
-        # ``retry_after`` more frontiers have been explored (a false detection in a corner must
+        # Instances whose approach failed -> (places looked from by then, why): passed over until
+        # ``retry_after`` more frontiers or surfaces have been looked from (a false detection in a corner must
         # not end the search; a real object's floor may be mapped by then).
         deferred: dict[int, tuple[int, str]] = {}
+        retried: set[int] = set()
+        surfaces: list[np.ndarray] = []
+        inspected = 0
         while True:
             skip = [i for i, (at, _) in deferred.items() if visited < at + self.config.retry_after]
             found = ctx.world_model.best_instance(target, np.array(ctx.robot.proprioception().base_pose[:2]), skip)
@@ -134,17 +142,34 @@ class GotoSkill:
                     return details
                 ctx.world_model.reject(found.id)
                 continue
-            goal = None if visited >= self.config.max_frontiers else self._next_frontier(ctx, tried)
+            explored = visited - inspected
+            goal = None if explored >= self.config.max_frontiers else self._next_frontier(ctx, tried)
+            surface = None
+            if goal is None and inspected < self.config.inspection.max_inspections:
+                planner = base_planner(ctx, self.config.navigation.planner)
+                goal, surface = next_inspection(ctx, planner, surfaces, self.config.inspection) or (None, None)
             if goal is None:
+                stale = [i for i, (at, _) in deferred.items() if at < visited and i not in retried]
+                if stale:
+                    # The map has grown since these were put off: each gets one last try.
+                    retried.update(stale)
+                    deferred.update({i: (visited - self.config.retry_after, deferred[i][1]) for i in stale})
+                    continue
                 if deferred:
                     raise SkillFailure(next(reversed(deferred.values()))[1])
-                if visited >= self.config.max_frontiers:
-                    raise SkillFailure(f"not found: {target!r} not seen after exploring {visited} frontiers")
-                raise SkillFailure(f"not found: {target!r} not seen and no reachable frontier is left")
+                if explored >= self.config.max_frontiers:
+                    raise SkillFailure(f"not found: {target!r} not seen after exploring {explored} frontiers"
+                                       f" and inspecting {inspected} surfaces")
+                raise SkillFailure(f"not found: {target!r} not seen and no reachable frontier or surface"
+                                   f" to inspect is left ({inspected} inspected)")
             with contextlib.suppress(SkillFailure):
                 drive_to(ctx, goal, self.config.navigation, [target])
             visited += 1
-            look_around(ctx, [target])
+            if surface is None:
+                look_around(ctx, [target])
+            else:
+                inspected += 1
+                look_at_surface(ctx, surface, [target], self.config.inspection)
 
     def _wants_front(self, target: str) -> bool:
         return target in self.config.front_targets or target.split()[-1] in self.config.front_targets
@@ -219,6 +244,14 @@ class GotoSkill:
                                     height=float(point[2]))
         poses = [c.pose for c in _spread(candidates, self.config.standoff_tries)]
         return self._drive_to_first(ctx, planner, poses, target) is not None
+
+    def _walls(self, ctx: SkillContext, target: str) -> GridMap | None:
+        """What the arm cannot reach through to ``target``, for an object (to take, or to pour
+        into or set something on); None for furniture and the person, whose mapped position lies
+        inside their own tall outline."""
+        if Kind.MOVABLE not in VOCABULARY.kinds_of(target):
+            return None
+        return ctx.world_model.walls(self.config.search.wall_height)
 
     @staticmethod
     def _to_grasp(ctx: SkillContext, target: str) -> bool:
@@ -304,7 +337,7 @@ class GotoSkill:
             planner = base_planner(ctx, self.config.navigation.planner, pose_now)
             candidates = rank_standoffs(planner, (float(position[0]), float(position[1])), pose_now,
                                         self.config.search, height=float(position[2]),
-                                        grasp=self._to_grasp(ctx, target))
+                                        grasp=self._to_grasp(ctx, target), walls=self._walls(ctx, target))
             reason = ""
             for candidate in _spread(candidates, self.config.standoff_tries):
                 try:

@@ -25,7 +25,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from skills.motion.base_planner import BasePlanner
+from skills.motion.base_planner import BasePlanner, GridMap
 
 ARM_SIDE = -math.pi / 2
 
@@ -108,6 +108,9 @@ class StandoffSearchConfig:
     obstacles; less is penalised (tight spots make the drive and the final turn fragile).
     The weights score a candidate (lower is better): distance off the preferred one, along offset,
     turn away from the robot's line of approach, clearance shortfall and the drive's length.
+    wall_height: m, obstacles reaching this high are walls to `rank_standoffs`'s ``walls`` (the
+    lift stows the arm lower; furniture tops with objects on them stay below); wall_margin: m,
+    the end of the arm's line at p that is not checked (the object's own cells).
     """
 
     distances: tuple[float, ...] = (0.45, 0.5, 0.55, 0.6, 0.65, 0.7, 0.75)
@@ -126,6 +129,8 @@ class StandoffSearchConfig:
     angle_weight: float = 0.3
     clearance_weight: float = 2.0
     drive_weight: float = 0.05
+    wall_height: float = 1.3
+    wall_margin: float = 0.1
 
     def __post_init__(self) -> None:
         if not self.distances or min(self.distances) <= 0 or self.directions < 4:
@@ -157,7 +162,8 @@ class StandoffCandidate:
 
 
 def rank_standoffs(planner: BasePlanner, p, robot_pose: Pose, config: StandoffSearchConfig | None = None,
-                   height: float | None = None, grasp: bool = False) -> list[StandoffCandidate]:
+                   height: float | None = None, grasp: bool = False,
+                   walls: GridMap | None = None) -> list[StandoffCandidate]:
     """Every free standoff pose around point p (x, y) that the robot can get to, best first.
 
     Candidates combine the directions around p, the distances and the along offsets; each must
@@ -165,7 +171,10 @@ def rank_standoffs(planner: BasePlanner, p, robot_pose: Pose, config: StandoffSe
     scored by how well the arm reaches p from there (the preferred distance depends on p's
     ``height``: high points are taken from the side; when p is to be grasped (``grasp``),
     candidates out of the arm's reach come last), clearance, and how directly the robot
-    approaches. All checks are vectorized over the candidates.
+    approaches. With ``walls`` (obstacles too tall to reach over: walls, tall cupboards), a
+    candidate whose arm would have to pass through one to get to p is left out: the other side
+    of a wall can be free floor within reach, and the map knows the wall. All checks are
+    vectorized over the candidates.
     """
     config = config or StandoffSearchConfig()
     px, py = float(p[0]), float(p[1])
@@ -196,6 +205,12 @@ def rank_standoffs(planner: BasePlanner, p, robot_pose: Pose, config: StandoffSe
         ok &= planner.valid_many(poses)
     ok[inside] &= region[ci[inside], cj[inside]]
     ok &= inside
+    if walls is not None:
+        # The arm leaves the mast where the base, driven along its heading as the IK asks, puts it
+        # abreast of p: neither that drive nor the arm may pass through a wall.
+        roots = np.column_stack([px - d * vx, py - d * vy])
+        ok &= ~arm_path_blocked(walls, np.column_stack([x, y]), roots)
+        ok &= ~arm_path_blocked(walls, roots, (px, py), config.wall_margin)
     preferred = config.side_distance if height is not None and height > config.high_point else config.top_distance
     turn = np.abs((a - toward_angle + math.pi) % (2 * math.pi) - math.pi) / math.pi
     drive = np.hypot(x - robot_pose[0], y - robot_pose[1])
@@ -208,6 +223,24 @@ def rank_standoffs(planner: BasePlanner, p, robot_pose: Pose, config: StandoffSe
     order = np.flatnonzero(ok)[np.argsort(score[ok], kind="stable")]
     return [StandoffCandidate((float(x[k]), float(y[k]), float(_wrap(yaw[k]))), (float(vx[k]), float(vy[k])),
                               float(s[k]), float(clearance[k]), float(score[k])) for k in order]
+
+
+def arm_path_blocked(walls: GridMap, starts: np.ndarray, ends, end_margin: float = 0.0) -> np.ndarray:
+    """For each of (N, 2) ``starts``, whether the straight line from it to its end ((N, 2), or
+    one (2,) for all), short of the last ``end_margin`` m, crosses a blocked cell of ``walls``."""
+    starts = np.asarray(starts, dtype=float).reshape(-1, 2)
+    ends = np.broadcast_to(np.asarray(ends, dtype=float)[..., :2], starts.shape)
+    span = np.linalg.norm(ends - starts, axis=1)
+    t = np.linspace(0.0, 1.0, int(np.ceil(float(span.max(initial=0.0)) / (walls.resolution / 2))) + 2)
+    reach = np.clip((span - end_margin) / np.maximum(span, 1e-9), 0.0, 1.0)
+    along = starts[:, None, :] + (t[None, :, None] * reach[:, None, None]) * (ends - starts)[:, None, :]
+    i = np.floor((along[..., 0] - walls.origin[0]) / walls.resolution).astype(int)
+    j = np.floor((along[..., 1] - walls.origin[1]) / walls.resolution).astype(int)
+    nx, ny = walls.blocked.shape
+    inside = (i >= 0) & (i < nx) & (j >= 0) & (j < ny)
+    hit = np.zeros(i.shape, dtype=bool)
+    hit[inside] = walls.blocked[i[inside], j[inside]]
+    return hit.any(axis=1)
 
 
 def _wrap(angle: float) -> float:
