@@ -1,13 +1,16 @@
 """Keyframe execution (skills.slap.execution): the way between keyframes when the straight path
 leaves the arm's reach."""
 
+import math
+from types import SimpleNamespace
+
 import numpy as np
 
 from perception.detector import DetectorConfig, NoiseModel
 from skills.context import context_for
 from skills.heuristic.grasping import downward_targets
 from skills.motion.ik import IKResult
-from skills.slap.execution import KeyframeExecutor, matrix_quaternion
+from skills.slap.execution import ExecutionConfig, KeyframeExecutor, matrix_quaternion, offset_pose
 from worlds import World, WorldConfig
 from worlds.testbeds import tabletop
 
@@ -45,3 +48,42 @@ def test_a_closed_gripper_keeps_to_the_straight_path_or_fails():
     result, _, _ = _run([1, 1])
     assert not result.success and result.reached == 1
     assert result.reason.startswith("unreachable: the path to keyframe 1 leaves the arm's reach")
+
+
+def test_a_hook_retry_turns_about_the_keyframe_and_shifts_along_the_closing_axis():
+    pose = np.eye(4)
+    pose[:3, 3] = [1.0, 0.0, 0.5]
+    pivot = np.array([0.0, 0.0, 0.9])
+    # A quarter turn about the vertical through the pivot: (1, 0) goes to (0, 1), the height stays.
+    turned = offset_pose(pose, pivot, np.array([0.0, 1.0, 0.0]), 0.0, math.pi / 2)
+    assert np.allclose(turned[:3, 3], [0.0, 1.0, 0.5])
+    assert np.allclose(turned[:3, 0], [0.0, 1.0, 0.0]) and np.allclose(turned[:3, 2], [0.0, 0.0, 1.0])
+    # The closing axis (the frame's y) now points along -x: 2 cm sideways moves the pose to x = -0.02.
+    shifted = offset_pose(pose, pivot, np.array([0.0, 1.0, 0.0]), 0.02, math.pi / 2)
+    assert np.allclose(shifted[:3, 3], [-0.02, 1.0, 0.5]) and np.allclose(shifted[:3, :3], turned[:3, :3])
+    # A closing axis with a vertical part is shifted along its horizontal part only, by the full amount.
+    tilted = offset_pose(pose, pivot, np.array([0.0, 0.6, 0.8]), 0.03, 0.0)
+    assert np.allclose(tilted[:3, 3], [1.0, 0.03, 0.5])
+
+
+def _pose_at(x: float) -> np.ndarray:
+    pose = np.eye(4)
+    pose[0, 3] = x
+    return pose
+
+
+def test_only_the_last_move_of_a_pull_before_one_release_may_let_go():
+    config = ExecutionConfig(let_go_radius=0.02)
+    executor = SimpleNamespace(config=config)
+    door = [_pose_at(x) for x in (0.0, 0.1, 0.3, 0.5, 0.6, 0.61)]  # approach, hook, arc, arc end, slide, release
+    door_closed = np.array([False, True, True, True, True, False])
+    lets_go = [KeyframeExecutor._lets_go_after(executor, k, door, door_closed) for k in range(len(door) - 1)]
+    assert lets_go == [False, False, False, False, True], "only the slide off the bar, right before the release"
+    far = [*door[:5], _pose_at(0.7)]  # the release 10 cm on: a move, not letting go where it stands
+    assert not KeyframeExecutor._lets_go_after(executor, 4, far, door_closed)
+    place = [_pose_at(x) for x in (0.0, 0.1, 0.1, 0.2)]  # above, release height, open, raised
+    place_closed = np.array([True, True, False, False])
+    assert not any(KeyframeExecutor._lets_go_after(executor, k, place, place_closed) for k in range(3)), \
+        "a held object is never let go short of where it is to be released"
+    assert not KeyframeExecutor._lets_go_after(SimpleNamespace(config=ExecutionConfig()), 4, door, door_closed), \
+        "the experts' executor never lets go early"

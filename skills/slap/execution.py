@@ -89,6 +89,15 @@ class ExecutionConfig:
             meet a keyframe's pose. The experts' exact keyframes use the IK's own 5 mm / 3 deg; a
             learned policy's keyframes are estimates, and a few degrees of wrist pitch the Stretch
             cannot reach from its base should not stop a drawer pull, so `SlapSkill` loosens them.
+        insertion_retries: (sideways m, turn rad) offsets tried in turn when the open gripper is
+            blocked short of a keyframe where it is to close (a finger meant for the slot behind
+            a handle struck the door or the bar); see `KeyframeExecutor._insert`. Empty: none
+            (the experts' exact keyframes need none); `SlapSkill` sets them. insertion_tolerance:
+            m; a retry counts when it ends this near its keyframe (a finger 1.5 cm short of it
+            has the bar at its tip, and the bar slips out on the pull).
+        let_go_radius: m; where the closed gripper is blocked on the move that ends a pull and
+            only an open keyframe within this of it follows, it lets go there and the sequence
+            counts as done (`KeyframeExecutor._lets_go_after`). 0: never (the experts).
     """
 
     spacing: float = 0.015
@@ -105,6 +114,9 @@ class ExecutionConfig:
     settle_seconds: float = 1.0
     keyframe_position_tolerance: float = 0.005
     keyframe_angle_tolerance: float = math.radians(3.0)
+    insertion_retries: tuple[tuple[float, float], ...] = ()
+    insertion_tolerance: float = 0.012
+    let_go_radius: float = 0.0
 
     def __post_init__(self) -> None:
         if self.spacing <= 0 or self.angle_step <= 0:
@@ -118,12 +130,14 @@ class ExecutionConfig:
 @dataclass(frozen=True)
 class ExecutionResult:
     """success; reason (empty on success, else prefixed 'unreachable', 'collision', 'blocked' or
-    'physics fault'); keyframes reached; the largest gripper position error (m) at a keyframe."""
+    'physics fault'); keyframes reached; the largest gripper position error (m) at a keyframe;
+    note: what a success did differently from the keyframes (it let go early), else empty."""
 
     success: bool
     reason: str
     reached: int
     max_error: float = 0.0
+    note: str = ""
 
 
 class _Failed(Exception):
@@ -215,6 +229,22 @@ def arc_points(p0: np.ndarray, p1: np.ndarray, circle: tuple[np.ndarray, float, 
     return out
 
 
+def offset_pose(pose: np.ndarray, pivot: np.ndarray, closing_local: np.ndarray, sideways: float,
+                 turn: float) -> np.ndarray:
+    """``pose`` turned by ``turn`` about the vertical through ``pivot``, then moved ``sideways``
+    along its own closing axis (``closing_local``, in the pose's frame), made horizontal."""
+    out = pose.copy()
+    R = _rot_z(turn)
+    out[:3, :3] = R @ pose[:3, :3]
+    out[:3, 3] = pivot + R @ (pose[:3, 3] - pivot)
+    axis = out[:3, :3] @ closing_local
+    axis[2] = 0.0
+    norm = float(np.linalg.norm(axis))
+    if norm > 1e-6:
+        out[:3, 3] += sideways * axis / norm
+    return out
+
+
 def _turn(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> float:
     u, v = b - a, c - b
     nu, nv = np.linalg.norm(u), np.linalg.norm(v)
@@ -261,6 +291,7 @@ class KeyframeExecutor:
         targets = [world_T @ pose_matrix(p, q) for p, q in zip(positions, quaternions, strict=True)]
         closed = gripper >= 0.5
         self._heading = float(start_base[2])
+        self._notes: list[str] = []
         reached, worst = 0, 0.0
         try:
             for k, target in enumerate(targets):
@@ -270,7 +301,14 @@ class KeyframeExecutor:
                 else:
                     self._cartesian(k, targets, closed)
                 err = self._error(target)
+                if err > self.config.track_tolerance and k > 0 and not closed[k - 1] and closed[k]:
+                    err = self._insert(k, targets, closed, err)
                 worst = max(worst, err)
+                if err > self.config.track_tolerance and self._lets_go_after(k, targets, closed):
+                    # The pull is done; sliding off the handle is what was blocked: let go here.
+                    self._set_gripper(False)
+                    self._notes.append(f"let go {err * 1000:.0f} mm short of keyframe {k} (blocked)")
+                    return ExecutionResult(True, "", len(targets), worst, note="; ".join(self._notes))
                 if err > self.config.track_tolerance:
                     raise _Failed(f"blocked: keyframe {k} missed by {err * 1000:.0f} mm")
                 self._set_gripper(bool(closed[k]))
@@ -279,7 +317,7 @@ class KeyframeExecutor:
             return ExecutionResult(False, failure.reason, reached, worst)
         except PhysicsFault as fault:
             return ExecutionResult(False, f"physics fault: {fault}", reached, worst)
-        return ExecutionResult(True, "", reached, worst)
+        return ExecutionResult(True, "", reached, worst, note="; ".join(self._notes))
 
     # ---- pieces --------------------------------------------------------------------------------
     def _joints(self) -> JointState:
@@ -341,6 +379,51 @@ class KeyframeExecutor:
         motion = self.arm.move_to(result.state, obstacles, gripper=self._gripper_value())
         if not motion.success:
             raise _Failed(("collision: " if "collision" in motion.reason else "blocked: ") + motion.reason)
+
+    def _lets_go_after(self, k: int, targets: list[np.ndarray], closed: np.ndarray) -> bool:
+        """Whether keyframe k ends a pull and only letting go is left: the gripper closed over the
+        last three keyframes up to k, and one open keyframe after k within ``let_go_radius`` of
+        it (a door's slide off the bar, a drawer's lift off the handle). Where the closed
+        gripper is blocked on that last move, the door or drawer has been pulled, and letting
+        go where the arm stopped leaves it open; holding on would leave the arm on the handle."""
+        if self.config.let_go_radius <= 0 or k < 2 or k != len(targets) - 2:
+            return False
+        ending = float(np.linalg.norm(targets[k + 1][:3, 3] - targets[k][:3, 3]))
+        return bool(closed[k - 2] and closed[k - 1] and closed[k] and not closed[k + 1]
+                    and ending <= self.config.let_go_radius)
+
+    def _insert(self, k: int, targets: list[np.ndarray], closed: np.ndarray, err: float) -> float:
+        """Retry the open gripper's approach to grasp keyframe k from keyframe k-1, the pair
+        shifted along the fingers' closing axis and turned about the vertical through keyframe
+        k by each of ``insertion_retries`` in turn, until the keyframe is reached within
+        ``insertion_tolerance`` (a learned hook keyframe 1-2 cm or 10-15 degrees off puts a
+        finger into the door instead of the slot behind the bar; the arm stopping short is all
+        the robot senses of it). The reached pair replaces keyframes k-1 and k; returns the
+        remaining error at keyframe k."""
+        closing, first = self._closing_axis(), err
+        for sideways, turn in self.config.insertion_retries:
+            shifted = [offset_pose(targets[i], targets[k][:3, 3], closing, sideways, turn) for i in (k - 1, k)]
+            here = self.kin.frame_pose(self._joints(), "link_grasp_center")
+            try:
+                self._cartesian(1, [here, shifted[0]], np.array([False, False]))
+                self._cartesian(1, shifted, np.array([False, True]))
+            except _Failed:
+                continue
+            err = self._error(shifted[1])
+            if err <= self.config.insertion_tolerance:
+                targets[k - 1], targets[k] = shifted
+                self._notes.append(f"keyframes {k - 1}-{k} shifted {sideways * 1000:+.0f} mm along the closing axis, "
+                                   f"turned {math.degrees(turn):+.0f} deg (blocked {first * 1000:.0f} mm short)")
+                return err
+        return err
+
+    def _closing_axis(self) -> np.ndarray:
+        """The axis the fingers close along, in the grasp-centre frame (from the fingertips now)."""
+        poses = self.kin.frame_poses(self._joints(), ("link_grasp_center", "link_gripper_fingertip_left",
+                                                      "link_gripper_fingertip_right"))
+        axis = poses["link_gripper_fingertip_left"][:3, 3] - poses["link_gripper_fingertip_right"][:3, 3]
+        local = poses["link_grasp_center"][:3, :3].T @ axis
+        return local / max(float(np.linalg.norm(local)), 1e-9)
 
     def _joint_move(self, k: int, target: np.ndarray) -> None:
         """To keyframe k in joint space, where the straight path to it leaves the arm's reach

@@ -36,7 +36,13 @@ from worlds.kinematics import JointState
 from worlds.observation import Observation
 
 # Learned keyframes are estimates: the IK may meet them within 2 cm and 8 degrees (see ExecutionConfig).
-LEARNED_EXECUTION = ExecutionConfig(keyframe_position_tolerance=0.02, keyframe_angle_tolerance=math.radians(8.0))
+# Hook retries: 1.5 and 3 cm either way along the closing axis, 12 degrees either way, and the
+# 1.5 cm shifts with the turns.
+_RETRIES = tuple((side, math.radians(turn)) for side, turn in
+                 ((0.015, 0.0), (-0.015, 0.0), (0.0, 12.0), (0.0, -12.0), (0.03, 0.0), (-0.03, 0.0),
+                  (0.015, 12.0), (0.015, -12.0), (-0.015, 12.0), (-0.015, -12.0)))
+LEARNED_EXECUTION = ExecutionConfig(keyframe_position_tolerance=0.02, keyframe_angle_tolerance=math.radians(8.0),
+                                    insertion_retries=_RETRIES, let_go_radius=0.02)
 
 VERB_PREFIX = {"open_object": "open", "close_object": "close", "place_in": "place_in", "pour_into": "pour_into",
                "wipe": "wipe", "hand_over": "hand_over", "pick_up": "take", "take_from_human": "take_from_human"}
@@ -207,7 +213,7 @@ class SlapSkill:
         result = execute_keyframes(ctx.robot, ctx.ik, ctx.arm, prediction.positions, prediction.quaternions,
                                    prediction.gripper_closed.astype(float), seen.base_pose, obstacles, self.execution)
         details = {**_prediction_details(name, prediction, seen.base_pose), "keyframes_reached": result.reached,
-                   "approach": approach}
+                   "approach": approach, "execution_note": result.note}
         if not result.success:
             raise SkillFailure(result.reason, **details)
         self._update_state(ctx, argument)
