@@ -59,6 +59,8 @@ class OccupancyConfig:
             are free. A box, not a disk: furniture a hand's width in front of the base is real.
         arm_radius: m; points within this of the arm's kinematic chain are the robot's own
             (0 turns the arm filter off).
+        layer_height: m; the height bands in which each cell records whether an obstacle point
+            was seen (`OccupancyMap.occupied_between`).
     """
 
     cell_size: float = 0.05
@@ -71,6 +73,7 @@ class OccupancyConfig:
     free_log_odds: float = 0.4
     clamp: float = 4.0
     max_range: float = 3.5
+    layer_height: float = 0.1
     base_box: tuple[float, float, float] = (-0.36, 0.12, 0.24)
     arm_radius: float = 0.12
 
@@ -90,8 +93,8 @@ class OccupancyConfig:
         x0, x1, half = self.base_box
         if not (x0 < 0.0 < x1 and half > 0):
             raise ValueError(f"base_box must be (x from < 0 < x to, half width > 0), got {self.base_box}")
-        if self.max_range <= 0 or self.arm_radius < 0:
-            raise ValueError("max_range must be positive and arm_radius non-negative")
+        if self.max_range <= 0 or self.arm_radius < 0 or self.layer_height <= 0:
+            raise ValueError("max_range and layer_height must be positive and arm_radius non-negative")
 
     @property
     def shape(self) -> tuple[int, int]:
@@ -116,6 +119,12 @@ class OccupancyMap:
         # The least camera distance (m) at which an obstacle point was seen in each cell: how
         # closely a surface has been looked at, for the search's inspections of table tops.
         self.nearest_view = np.full(self.config.shape, np.inf, dtype=np.float32)
+        # Which height bands (``layer_height`` m each, from the obstacle floor up) of each cell
+        # held an obstacle point: a wall fills them all, a counter under wall cupboards leaves
+        # a gap where an arm passes.
+        n_layers = math.ceil((self.config.obstacle_max_height - self.config.obstacle_min_height)
+                             / self.config.layer_height - 1e-9)
+        self.layers = np.zeros((n_layers, *self.config.shape), dtype=bool)
         self.frames = 0
 
     @cached_property
@@ -129,6 +138,16 @@ class OccupancyMap:
     @property
     def free(self) -> np.ndarray:
         return self.explored & (self.log_odds <= 0.0)
+
+    def occupied_between(self, low: float, high: float) -> np.ndarray:
+        """Occupied cells where an obstacle point was seen in a height band that overlaps
+        [low, high] (m)."""
+        cfg = self.config
+        first = max(0, math.floor((low - cfg.obstacle_min_height) / cfg.layer_height))
+        last = min(len(self.layers) - 1, math.floor((high - cfg.obstacle_min_height) / cfg.layer_height))
+        if last < first:
+            return np.zeros(cfg.shape, dtype=bool)
+        return self.occupied & self.layers[first:last + 1].any(axis=0)
 
     def occupied_above(self, height: float) -> np.ndarray:
         """Occupied cells where an obstacle was seen at or above ``height`` (m)."""
@@ -186,6 +205,8 @@ class OccupancyMap:
         np.maximum.at(self.top, (ix[inside], iy[inside]), z[obstacle][inside].astype(np.float32))
         ranges = np.linalg.norm(xyz[obstacle] - image.pose[:3, 3], axis=1)
         np.minimum.at(self.nearest_view, (ix[inside], iy[inside]), ranges[inside].astype(np.float32))
+        band = np.floor((z[obstacle][inside] - cfg.obstacle_min_height) / cfg.layer_height).astype(np.int64)
+        self.layers[np.clip(band, 0, len(self.layers) - 1), ix[inside], iy[inside]] = True
         self.log_odds[seen_free] -= cfg.free_log_odds
         np.clip(self.log_odds, -cfg.clamp, cfg.clamp, out=self.log_odds)
         self.explored |= hits | seen_free

@@ -75,11 +75,13 @@ class WorldModel:
         occ = self.occupancy
         return GridMap(occ.occupied.copy(), (occ.config.bounds[0], occ.config.bounds[1]), occ.config.cell_size)
 
-    def walls(self, height: float) -> GridMap:
-        """The obstacles seen reaching ``height`` (m) or higher over the whole mapped area: what
-        the arm cannot reach over or through (walls, tall cupboards)."""
+    def walls(self, height: float, band: tuple[float, float]) -> GridMap:
+        """What the arm cannot reach over or through, over the whole mapped area: cells whose
+        obstacles reach ``height`` (m) and also fill the height ``band`` (m) the arm passes at
+        (walls, tall cupboards; not a counter under wall cupboards, nor a pot beside the object)."""
         occ = self.occupancy
-        return GridMap(occ.occupied_above(height), (occ.config.bounds[0], occ.config.bounds[1]), occ.config.cell_size)
+        blocked = occ.occupied_above(height) & occ.occupied_between(*band)
+        return GridMap(blocked, (occ.config.bounds[0], occ.config.bounds[1]), occ.config.cell_size)
 
     def _under_base(self, base_pose: tuple[float, float, float], margin: float) -> np.ndarray:
         x0, x1, half = Footprint().box

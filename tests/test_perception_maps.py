@@ -8,6 +8,7 @@ import pytest
 from perception.detector import Detection
 from perception.maps import InstanceMap, InstanceMapConfig, OccupancyConfig, OccupancyMap
 from perception.pointcloud import deproject
+from skills.world_model import WorldModel
 from worlds import RobotCommand, World, WorldConfig, make
 from worlds.kinematics import JointState
 from worlds.observation import CameraImage, frozen_array
@@ -234,3 +235,25 @@ def test_the_best_instance_is_the_best_supported_and_never_a_doubtful_one():
     assert model.instances.doubtful(centre) and centre.support == -3
     model.reject(side.id)
     assert model.best_instance("apple").id == far[0], "the doubtful one is never chosen"
+
+
+def test_height_bands_tell_a_wall_from_a_counter_under_wall_cupboards():
+    grid = OccupancyMap(OccupancyConfig(bounds=(0.0, 0.0, 4.0, 4.0)))
+    assert grid.layers.shape == (16, 80, 80), "1.55 m of obstacle heights in 10 cm bands"
+    grid.update(looking_down(1.5), FAR_AWAY)  # a surface at 0.5 m: the band 0.45-0.55 m
+    cell = np.array([[1.0, 1.0]])
+    assert grid.value_at(grid.occupied_between(0.4, 0.5), cell)[0]
+    assert not grid.value_at(grid.occupied_between(0.6, 1.0), cell)[0]
+    assert not grid.occupied_between(1.0, 0.6).any() and not grid.occupied_between(2.0, 3.0).any()
+    assert np.array_equal(grid.occupied_between(0.0, 2.0), grid.occupied), "every band: every obstacle"
+    model = WorldModel(detector=None)
+    model.occupancy = grid
+    wall, counter = (slice(10, 12), slice(0, 80)), (slice(40, 52), slice(0, 80))
+    for region, bands in ((wall, range(16)), (counter, [*range(9), 14, 15])):  # cupboards 1.45-1.6 m
+        grid.log_odds[region] = 2.0
+        grid.top[region] = 1.6
+        for b in bands:
+            grid.layers[b][region] = True
+    walls = model.walls(1.3, (0.97, 1.17)).blocked  # the arm over an apple on a 0.9 m counter
+    assert walls[wall].all() and not walls[counter].any()
+    assert model.walls(1.3, (0.5, 0.7)).blocked[counter].all(), "the counter's body blocks lower down"

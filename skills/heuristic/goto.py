@@ -245,13 +245,14 @@ class GotoSkill:
         poses = [c.pose for c in _spread(candidates, self.config.standoff_tries)]
         return self._drive_to_first(ctx, planner, poses, target) is not None
 
-    def _walls(self, ctx: SkillContext, target: str) -> GridMap | None:
+    def _walls(self, ctx: SkillContext, target: str, z: float) -> GridMap | None:
         """What the arm cannot reach through to ``target``, for an object (to take, or to pour
         into or set something on); None for furniture and the person, whose mapped position lies
         inside their own tall outline."""
         if Kind.MOVABLE not in VOCABULARY.kinds_of(target):
             return None
-        return ctx.world_model.walls(self.config.search.wall_height)
+        search = self.config.search
+        return ctx.world_model.walls(search.wall_height, search.wall_heights(z))
 
     @staticmethod
     def _to_grasp(ctx: SkillContext, target: str) -> bool:
@@ -337,7 +338,8 @@ class GotoSkill:
             planner = base_planner(ctx, self.config.navigation.planner, pose_now)
             candidates = rank_standoffs(planner, (float(position[0]), float(position[1])), pose_now,
                                         self.config.search, height=float(position[2]),
-                                        grasp=self._to_grasp(ctx, target), walls=self._walls(ctx, target))
+                                        grasp=self._to_grasp(ctx, target),
+                                        walls=self._walls(ctx, target, float(position[2])))
             reason = ""
             for candidate in _spread(candidates, self.config.standoff_tries):
                 try:

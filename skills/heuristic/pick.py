@@ -24,7 +24,15 @@ import numpy as np
 from perception.pointcloud import deproject, voxelize
 from planner.vocabulary import VOCABULARY
 from skills.base import SkillContext, SkillFailure, SkillResult, timed_run
-from skills.heuristic.common import arm_direction, base_planner, believed_position, find_in_view, stow_arm
+from skills.heuristic.common import (
+    NavigationConfig,
+    arm_direction,
+    base_planner,
+    believed_position,
+    drive_to,
+    find_in_view,
+    stow_arm,
+)
 from skills.heuristic.grasping import (
     SIDE_MIN_HEIGHT,
     GraspConfig,
@@ -37,6 +45,7 @@ from skills.heuristic.grasping import (
     solve_downward,
     solve_side,
 )
+from skills.heuristic.other_sides import other_side_standoffs
 from skills.motion.arm import ArmMotion
 from skills.motion.base_planner import BasePath, PlannerConfig
 from skills.motion.follower import FollowerConfig, PathFollower
@@ -312,7 +321,10 @@ class PickConfig:
     close; side_contact_tolerance: the same along the arm for a side grasp (the pads straddle a
     bottle's axis while they are less than its radius short).
     A failed grasp backs the gripper off (open, out along the approach, stowed) before it reports,
-    so that a retry, or the next skill, starts from a safe pose.
+    so that a retry, or the next skill, starts from a safe pose. other_sides: when every grasp
+    from where the base stands is blocked or out of reach, how many standoffs on other sides of the object
+    are driven to and tried (0: none), each turned at least ``other_side_turn`` (rad) from the
+    sides tried before; navigation: how the base drives there.
     The approach keeps clear of everything seen, the object included; only the final move onto
     the grasp (straight down, or straight along the arm) goes unchecked."""
 
@@ -322,6 +334,9 @@ class PickConfig:
     obstacle_voxel: float = 0.02
     contact_tolerance: float = 0.015
     side_contact_tolerance: float = 0.025
+    other_sides: int = 2
+    other_side_turn: float = math.radians(60.0)
+    navigation: NavigationConfig = NavigationConfig()
 
     def __post_init__(self) -> None:
         if self.lift <= 0 or self.held_width < 0:
@@ -576,7 +591,12 @@ class PickUpSkill:
             # Held from above, the gripper's palm would cover the mouth: a container of something
             # is taken from the side, as a person would, so that it can be poured from.
             config = replace(config, grasp=replace(config.grasp, side_first_height=SIDE_MIN_HEIGHT))
-        details = pick_object(ctx, name, points, obstacles, config)
+        try:
+            details = pick_object(ctx, name, points, obstacles, config)
+        except SkillFailure as failure:
+            if not failure.reason.startswith(("blocked", "unreachable")) or self.config.other_sides <= 0:
+                raise
+            details = self._from_other_sides(ctx, name, config, failure.reason)
         if details["tilt"]:
             # Held tilted, the object could not be wiped with nor poured from: it is set down
             # within a downward gripper's reach and taken again, never tilted this time. Where no
@@ -595,6 +615,25 @@ class PickUpSkill:
             details = {**pick_object(ctx, name, points, obstacles, config), "reseated": True}
         stow_arm(ctx, holding=True)
         return details
+
+    def _from_other_sides(self, ctx: SkillContext, name: str, config: PickConfig, reason: str) -> dict:
+        """No grasp from here could be made (blocked or out of reach): drive to standoffs on
+        other sides of the object (`skills.heuristic.other_sides`) and try from each in turn;
+        the first pick's details, with the pose it was made from."""
+        poses = other_side_standoffs(ctx, believed_position(ctx, name), self.config.other_sides,
+                                     self.config.other_side_turn, self.config.navigation.planner)
+        tried = []
+        for pose in poses:
+            stow_arm(ctx)
+            try:
+                drive_to(ctx, pose, self.config.navigation, [name])
+                points, obstacles = locate(ctx, name)
+                return {**pick_object(ctx, name, points, obstacles, config), "other_side": list(pose)}
+            except SkillFailure as again:
+                if not again.reason.startswith(("blocked", "unreachable", "not found")):
+                    raise
+                tried.append(again.reason)
+        raise SkillFailure(f"{reason} (and from {len(tried)} other side(s): {'; '.join(tried) or 'no free standoff'})")
 
     @staticmethod
     def _nearer_shifts(ctx: SkillContext, details: dict) -> tuple[float, ...]:
@@ -672,8 +711,9 @@ REGRASP_REACH = 0.55
 LOOK_LIFT = 0.35
 
 # In the person's cupped hand an object's lower part is hidden and the visible bottom is not a
-# support: the pads close lower, and a fingertip meeting the (soft) hand stops the descent.
-TAKE_CONFIG = PickConfig(grasp=GraspConfig(min_height=0.005, tilted=False))
+# support: the pads close lower, and a fingertip meeting the (soft) hand stops the descent. The
+# hand is held out where the person stands: no other side of it is driven to.
+TAKE_CONFIG = PickConfig(grasp=GraspConfig(min_height=0.005, tilted=False), other_sides=0)
 
 
 class TakeFromHumanSkill(PickUpSkill):

@@ -108,9 +108,11 @@ class StandoffSearchConfig:
     obstacles; less is penalised (tight spots make the drive and the final turn fragile).
     The weights score a candidate (lower is better): distance off the preferred one, along offset,
     turn away from the robot's line of approach, clearance shortfall and the drive's length.
-    wall_height: m, obstacles reaching this high are walls to `rank_standoffs`'s ``walls`` (the
-    lift stows the arm lower; furniture tops with objects on them stay below); wall_margin: m,
-    the end of the arm's line at p that is not checked (the object's own cells).
+    wall_height, wall_band: obstacles reaching ``wall_height`` (m) that also fill the band
+    ``wall_band`` (m above p) where the arm passes are walls to `rank_standoffs`'s ``walls``
+    (furniture tops with objects on them stay lower; wall cupboards over a counter leave the
+    band free); wall_margin: m, the end of the arm's line at p that is not checked (the
+    object's own cells).
     """
 
     distances: tuple[float, ...] = (0.45, 0.5, 0.55, 0.6, 0.65, 0.7, 0.75)
@@ -130,6 +132,7 @@ class StandoffSearchConfig:
     clearance_weight: float = 2.0
     drive_weight: float = 0.05
     wall_height: float = 1.3
+    wall_band: tuple[float, float] = (0.05, 0.25)
     wall_margin: float = 0.1
 
     def __post_init__(self) -> None:
@@ -139,6 +142,10 @@ class StandoffSearchConfig:
             raise ValueError("wanted_clearance must be >= 0")
         if not 0 < self.side_reach[0] < self.side_reach[1] or self.top_reach <= 0:
             raise ValueError("top_reach must be > 0 and side_reach an increasing pair of positive distances")
+
+    def wall_heights(self, z: float) -> tuple[float, float]:
+        """The band (m) the arm passes at for a point at height ``z``."""
+        return z + self.wall_band[0], z + self.wall_band[1]
 
     def reach_band(self, height: float | None) -> tuple[float, float]:
         """How far out (m) from the axle the arm reaches a point at ``height`` (unknown: taken as
