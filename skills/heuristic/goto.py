@@ -4,12 +4,13 @@ Search is frontier exploration: look all around, and if X is not among the
 detections, drive to the nearest reachable frontier of the explored map and
 look again. When no frontier is left, it looks from nearer at the furniture tops
 seen only from afar (`skills.heuristic.inspection`), and instances whose approach
-was put off get one last try. Once X is mapped, the standoff pose puts X within the arm's reach
-on the arm side: `skills.motion.standoff.rank_standoffs` scores free poses
-around X by reach (farther out for high points, which are taken from the side;
-for an object to be picked up, poses the arm cannot grasp it from come last), clearance and
-directness, and when the drive to the best one cannot be planned
-the next distinct ones are tried. A final look from there refines X's position
+was put off get one last try. Once X is mapped, the standoff pose puts X within
+the arm's reach on the arm side (never through a wall, for an object):
+`skills.motion.standoff.rank_standoffs` scores free poses around X by reach
+(farther out for high points, which are taken from the side; for an object to be
+picked up, poses the arm cannot grasp it from come last), clearance and
+directness, and when the drive to the best one cannot be planned the next
+distinct ones are tried. A final look from there refines X's position
 for the skill that follows.
 
 For box-like receptacles (``front_targets``: fridge, cabinet, drawers) the standoff is then
@@ -117,8 +118,8 @@ class GotoSkill:
         visited = 0
         tried: list[np.ndarray] = []
         # Instances whose approach failed -> (places looked from by then, why): passed over until
-        # ``retry_after`` more frontiers or surfaces have been looked from (a false detection in a corner must
-        # not end the search; a real object's floor may be mapped by then).
+        # ``retry_after`` more frontiers or surfaces have been looked from (a false detection in a
+        # corner must not end the search; a real object's floor may be mapped by then).
         deferred: dict[int, tuple[int, str]] = {}
         retried: set[int] = set()
         surfaces: list[np.ndarray] = []
