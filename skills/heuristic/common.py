@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -199,7 +199,7 @@ def drive_to(ctx: SkillContext, goal: tuple[float, float, float], config: Naviga
     for _ in range(config.replans + 1):
         planner = base_planner(ctx, config.planner)
         start = ctx.robot.proprioception().base_pose
-        if not planner.valid(*start) and _step_clear(ctx, planner):
+        if not planner.valid(*start) and (_step_clear(ctx, planner) or _escape(ctx, config.planner)):
             start = ctx.robot.proprioception().base_pose
         path = planner.plan(start, goal)
         if not path.ok:
@@ -233,6 +233,41 @@ def _step_clear(ctx: SkillContext, planner: BasePlanner) -> bool:
         if planner.valid(*poses[-1]) and np.all(np.diff(planner.clearance_many(poses)) >= -1e-9):
             return PathFollower(ctx.robot).follow(BasePath((here, tuple(poses[-1])))).reached
     return False
+
+
+# The escape from a start pose within the planner's margin: plans with no margin beyond the
+# footprint, to the nearest pose the full margin accepts, this far (m) away at most, in rings.
+ESCAPE_RADII = (0.15, 0.3, 0.45)
+ESCAPE_DIRECTIONS = 16
+ESCAPE_TRIES = 6
+
+
+def _escape(ctx: SkillContext, config: PlannerConfig) -> bool:
+    """Drive `escape_path`, if there is one; whether the robot moved."""
+    path = escape_path(ctx, config)
+    return path is not None and PathFollower(ctx.robot).follow(path).reached
+
+
+def escape_path(ctx: SkillContext, config: PlannerConfig) -> BasePath | None:
+    """Where no straight step clears the margin (a counter along the arm side: driving along
+    the heading keeps the same clearance), a short way out planned with no margin beyond the
+    footprint, which the pose the robot stands in still has, to the nearest pose that the full
+    margin accepts (`ESCAPE_RADII`, facing as now or along the way out); None if there is none."""
+    here = ctx.robot.proprioception().base_pose
+    relaxed = base_planner(ctx, replace(config, margin=0.0, solve_time=min(config.solve_time, 1.0)), here)
+    strict = base_planner(ctx, config, here)
+    if not relaxed.valid(*here):
+        return None
+    goals = []
+    for radius in ESCAPE_RADII:
+        for angle in np.linspace(0.0, 2 * math.pi, ESCAPE_DIRECTIONS, endpoint=False):
+            x, y = here[0] + radius * math.cos(angle), here[1] + radius * math.sin(angle)
+            goals += [pose for pose in ((x, y, here[2]), (x, y, float(angle))) if strict.valid(*pose)]
+    for goal in goals[:ESCAPE_TRIES]:
+        path = relaxed.plan(here, goal)
+        if path.ok:
+            return path
+    return None
 
 
 def masked_scan(ctx: SkillContext, target: str, scan: HeadScanConfig) -> tuple[np.ndarray, PointCloud]:
