@@ -184,6 +184,10 @@ class PlaceOnSkill:
                     break
         return np.array(chosen), height, scene
 
+    def _usable_level(self, points: np.ndarray, level: np.ndarray, height: float) -> bool:
+        """Any level of a surface will do for place_on."""
+        return True
+
     def _surface_points(self, ctx: SkillContext, surface: str, guess: np.ndarray
                         ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """The surface's points and the rest of the scene (odometry frame) from a look toward
@@ -205,7 +209,7 @@ class PlaceOnSkill:
             if height > self.config.max_level_height:
                 continue
             level = points[np.abs(points[:, 2] - height) < 0.015]
-            if len(level) < 30:
+            if len(level) < 30 or not self._usable_level(points, level, height):
                 continue
             spots = free_spots(level, everything, height, self.config)
             if len(spots):
@@ -253,11 +257,19 @@ def approach_obstacles(ctx: SkillContext, scene: np.ndarray, spot: np.ndarray) -
     return sparse[~own & ~held & far]
 
 
+# A receptacle's inner level: at least INNER_MIN_POINTS of its points lie over the level's extent
+# (plus INNER_MARGIN, m) and more than INNER_CLEARANCE (m) above it.
+INNER_MARGIN = 0.02
+INNER_CLEARANCE = 0.05
+INNER_MIN_POINTS = 30
+
+
 class PlaceInSkill(PlaceOnSkill):
     """place_in(Y) for a fridge or cabinet the agent opened: the held object goes onto the free
     flat space of one of Y's inner levels (its shelf or floor), exactly as place_on puts it on a
     surface. The levels come from Y's mask seen through the open door; a level above
-    ``max_level_height`` (the top of a fridge) is not used. Unlike the learned place_in skills,
+    ``max_level_height`` (the top of a fridge) is not used, nor one with nothing of Y above it
+    (the top of a cabinet). Unlike the learned place_in skills,
     demonstrated with objects held from above, it sets down objects taken from the side too."""
 
     verb = "place_in"
@@ -265,6 +277,15 @@ class PlaceInSkill(PlaceOnSkill):
 
     def handles(self, argument: str) -> bool:
         return argument in self.receptacles
+
+    def _usable_level(self, points: np.ndarray, level: np.ndarray, height: float) -> bool:
+        """An inner level has the receptacle above it (its top, a shelf); the carcass's top has
+        nothing of it above, and an object set there is on the cabinet, not in it (traced: a
+        0.86 m cabinet's top was the highest level in view, below ``max_level_height``). Only
+        points over the level count: the open door stands beside the carcass."""
+        lo, hi = level[:, :2].min(axis=0) - INNER_MARGIN, level[:, :2].max(axis=0) + INNER_MARGIN
+        over = np.all((points[:, :2] >= lo) & (points[:, :2] <= hi), axis=1) & (points[:, 2] > height + INNER_CLEARANCE)
+        return int(over.sum()) >= INNER_MIN_POINTS
 
     def _run(self, ctx: SkillContext, surface: str) -> dict:
         if surface not in self.receptacles:
