@@ -322,9 +322,9 @@ class PickConfig:
     bottle's axis while they are less than its radius short).
     A failed grasp backs the gripper off (open, out along the approach, stowed) before it reports,
     so that a retry, or the next skill, starts from a safe pose. other_sides: when every grasp
-    from where the base stands is blocked or out of reach, how many standoffs on other sides of the object
-    are driven to and tried (0: none), each turned at least ``other_side_turn`` (rad) from the
-    sides tried before; navigation: how the base drives there.
+    from where the base stands is blocked or out of reach, how many standoffs on other sides of
+    the object are driven to and tried (0: none), each turned at least ``other_side_turn`` (rad)
+    from the sides tried before; navigation: how the base drives there.
     The approach keeps clear of everything seen, the object included; only the final move onto
     the grasp (straight down, or straight along the arm) goes unchecked."""
 
