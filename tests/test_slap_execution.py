@@ -11,6 +11,7 @@ from skills.context import context_for
 from skills.heuristic.grasping import downward_targets
 from skills.motion.ik import IKResult
 from skills.slap.execution import ExecutionConfig, KeyframeExecutor, matrix_quaternion, offset_pose
+from skills.slap.skill import LEARNED_EXECUTION
 from worlds import World, WorldConfig
 from worlds.testbeds import tabletop
 
@@ -87,3 +88,46 @@ def test_only_the_last_move_of_a_pull_before_one_release_may_let_go():
         "a held object is never let go short of where it is to be released"
     assert not KeyframeExecutor._lets_go_after(SimpleNamespace(config=ExecutionConfig()), 4, door, door_closed), \
         "the experts' executor never lets go early"
+
+
+def _door_opening_with_hook_moved_toward_the_door(config: ExecutionConfig):
+    """The cabinet expert's opening (seen seed 0) with its approach and hook keyframes 1.5 cm
+    nearer the door, as SLAP's predictions lie: (the execution's result, the door's open fraction)."""
+    from skills.slap.execution import execute_keyframes
+    from worlds.experts import expert_for
+    from worlds.experts.base import to_base
+    from worlds.experts.doors import DoorGeometry
+    from worlds.experts.feasibility import setup_rng
+    from worlds.world import make
+
+    expert = expert_for("open_cabinet")
+    rng = setup_rng("open_cabinet", 0)
+    world = make(seed=0, split="seen", render_gripper_camera=False)
+    with world:
+        setup = expert.setup(world, rng)
+        world.step(duration=0.5)
+        plan = expert.plan(world, rng, setup)
+        base = world.proprioception().base_pose
+        door = DoorGeometry.read(world, setup["articulation"])
+        toward = to_base(door.handle(0.0) - 0.015 * door.normal(0.0), base) - to_base(door.handle(0.0), base)
+        positions = plan.positions.copy()
+        positions[:2] += toward
+        ctx = context_for(world, DetectorConfig(noise=NoiseModel.off(), seed=0))
+        result = execute_keyframes(world, ctx.ik, ctx.arm, positions, plan.quaternions, plan.gripper, base,
+                                   None, config)
+        world.step(duration=1.0)
+        return result, world.ground_truth().open_fraction(setup["articulation"])
+
+
+def test_hook_retries_put_the_finger_into_the_slot_behind_the_bar():
+    """Without retries the finger meets the door and nothing opens; with them the shifted hook
+    is reached and the pull moves the door. (The pull's later keyframes then start from a base
+    the blocked first try pushed aside: the arc's end may be out of reach, so only the hook and
+    the door's motion are asserted.)"""
+    plain, plain_open = _door_opening_with_hook_moved_toward_the_door(ExecutionConfig())
+    assert not plain.success and plain.reason.startswith("blocked: keyframe 1 missed"), plain.reason
+    assert plain.reached == 1 and plain_open < 0.05
+    retried, retried_open = _door_opening_with_hook_moved_toward_the_door(LEARNED_EXECUTION)
+    assert retried.reached >= 3, (retried.reason, retried.note)
+    assert retried.note.startswith(("keyframes 0-1 shifted +15 mm", "keyframes 0-1 shifted -15 mm")), retried.note
+    assert retried_open > plain_open + 0.2, (retried_open, plain_open)

@@ -131,7 +131,8 @@ class ExecutionConfig:
 class ExecutionResult:
     """success; reason (empty on success, else prefixed 'unreachable', 'collision', 'blocked' or
     'physics fault'); keyframes reached; the largest gripper position error (m) at a keyframe;
-    note: what a success did differently from the keyframes (it let go early), else empty."""
+    note: what the execution did differently from the keyframes (a hook retry, letting go
+    early), else empty."""
 
     success: bool
     reason: str
@@ -314,9 +315,9 @@ class KeyframeExecutor:
                 self._set_gripper(bool(closed[k]))
                 reached = k + 1
         except _Failed as failure:
-            return ExecutionResult(False, failure.reason, reached, worst)
+            return ExecutionResult(False, failure.reason, reached, worst, note="; ".join(self._notes))
         except PhysicsFault as fault:
-            return ExecutionResult(False, f"physics fault: {fault}", reached, worst)
+            return ExecutionResult(False, f"physics fault: {fault}", reached, worst, note="; ".join(self._notes))
         return ExecutionResult(True, "", reached, worst, note="; ".join(self._notes))
 
     # ---- pieces --------------------------------------------------------------------------------
