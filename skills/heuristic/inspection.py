@@ -65,8 +65,9 @@ def in_sight(occupancy: OccupancyMap, eye: np.ndarray, point: np.ndarray, near_e
     step = occupancy.config.cell_size / 2
     t = np.arange(0.0, span - near_end, step) / span
     along = eye[None, :] + t[:, None] * (point - eye)[None, :]
-    top = occupancy.value_at(np.where(occupancy.occupied, occupancy.top, -np.inf), along[:, :2])
-    return bool(np.all(top < along[:, 2]))
+    occupied = occupancy.value_at(occupancy.occupied, along[:, :2])
+    top = occupancy.value_at(occupancy.top, along[:, :2])
+    return not bool(np.any(occupied & (top >= along[:, 2])))
 
 
 def viewing_pose(planner: BasePlanner, region: np.ndarray, point: np.ndarray, here: Sequence[float],
