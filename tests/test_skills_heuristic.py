@@ -2,6 +2,7 @@
 real episodes judged by the world's success checks."""
 
 import math
+from dataclasses import replace
 from pathlib import Path
 from types import SimpleNamespace
 
@@ -15,10 +16,11 @@ from skills.heuristic.common import SEARCH_POSES, observe_views
 from skills.heuristic.goto import GotoSkill
 from skills.heuristic.grasping import (
     GRASP_CENTER_BEYOND_PADS,
+    across_arm,
     plan_top_down,
     under_pads,
 )
-from skills.heuristic.pick import PickUpSkill
+from skills.heuristic.pick import PickConfig, PickUpSkill, pre_grasp, pushes_ahead
 from skills.heuristic.place import PlaceConfig, PlaceOnSkill, free_spots, surface_levels
 from skills.motion.standoff import standoff_pose
 from tests.helpers import sponge_seen_from
@@ -50,6 +52,30 @@ def test_a_sponge_seen_from_the_side_is_pinched_across_its_narrow_side_at_its_mi
     assert abs(plan.closing @ narrow) > 0.99, "not the base heading: the box has a flat top, it is not round"
     assert plan.position[:2] == pytest.approx([1.0, 2.0], abs=0.005), "the top face's middle, not toward the viewer"
     assert plan.width == pytest.approx(0.066, abs=0.01)
+
+
+def test_under_a_low_lift_top_the_fingers_slide_in_across_the_arm_not_along_it():
+    # A sponge (10 x 6.6 cm) turned 0.3 rad: its narrow side lies nearly along the arm of a base
+    # heading +x (the arm reaches out along -y), so the grasp that slides in along the arm at
+    # grasp height must close along the heading instead, across the sponge's length.
+    viewer = np.array([0.4, 2.1])
+    pts = sponge_seen_from(viewer)
+    heading = np.array([1.0, 0.0])
+    plan = plan_top_down(pts, viewer, round_closing=heading)
+    across = across_arm(plan, pts, heading)
+    assert across is not None and across.closing @ heading == pytest.approx(1.0)
+    # Its extent along x about the centre is 0.10 cos 0.3 + 0.066 sin 0.3 = 0.115 m; the 3rd-97th
+    # percentiles trim the corners, which few points reach.
+    assert 0.095 < across.width <= 0.116
+    assert across.position == pytest.approx(plan.position)
+    target = JointState((0.0, 0.0, 0.0), 1.07, 0.4, 0.0, -1.57, 0.0, 0.0, 0.0, 0.0)
+    level = pre_grasp(target, PickConfig(), needed=0.033)
+    assert level.lift == target.lift and level.arm < target.arm, "no room above: along the arm"
+    assert pushes_ahead(plan, level, target), "the narrow side's closing runs along the arm"
+    assert not pushes_ahead(across, level, target)
+    above = replace(target, lift=0.6)
+    assert not pushes_ahead(plan, pre_grasp(above, PickConfig()), above), "from above nothing is pushed"
+    assert across_arm(plan, box_points((1.0, 2.0, 0.5), (0.2, 0.05, 0.04)), heading) is None, "20 cm: too wide"
 
 
 def test_a_ball_seen_from_one_side_is_still_round():

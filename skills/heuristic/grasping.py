@@ -272,6 +272,27 @@ def plan_top_down(points: np.ndarray, robot_xy: np.ndarray, config: GraspConfig 
                      width=RIM_WIDTH)
 
 
+def across_arm(plan: GraspPlan, points: np.ndarray, heading: np.ndarray, config: GraspConfig | None = None
+               ) -> GraspPlan | None:
+    """``plan`` (top-down, not a rim grasp) with the fingers closing along the base's ``heading``,
+    across the arm, or None when the object is wider than ``max_width`` that way. Where the lift
+    has no room above the grasp the gripper slides in along the arm at grasp height
+    (`pre_grasp`); only fingers closing across the arm straddle the object on the way, one
+    closing along the arm pushes it ahead (traced: a sponge on a 0.92 m counter slid 8 cm off
+    its grasp, twice)."""
+    config = config or GraspConfig()
+    if plan.side or plan.rim:
+        return None
+    closing = np.asarray(heading, dtype=float) / np.linalg.norm(heading)
+    upper = points[points[:, 2] > plan.bottom + 0.3 * (plan.top - plan.bottom)]
+    xy = (upper if len(upper) >= 10 else points)[:, :2]
+    extent = np.percentile((xy - plan.position[:2]) @ closing, [3, 97])
+    width = 2 * float(np.max(np.abs(extent)))
+    if width > config.max_width:
+        return None
+    return replace(plan, closing=closing, width=width)
+
+
 def plan_side(points: np.ndarray, robot_xy: np.ndarray, config: GraspConfig | None = None) -> GraspPlan:
     """A side grasp for an object seen as ``points`` (N x 3): the grasp centre ``side_depth`` past
     the object's vertical axis (its silhouette centre seen from ``robot_xy``), ``side_height`` above

@@ -37,6 +37,7 @@ from skills.heuristic.grasping import (
     SIDE_MIN_HEIGHT,
     GraspConfig,
     GraspPlan,
+    across_arm,
     opening_for,
     plan_side,
     plan_tilted,
@@ -223,6 +224,10 @@ def plan_grasps(points: np.ndarray, joints: JointState, config: GraspConfig) -> 
     heading = np.array([math.cos(joints.base[2]), math.sin(joints.base[2])])
     robot_xy = np.array(joints.base[:2])
     plans = [plan_top_down(points, robot_xy, config, round_closing=heading)]
+    # For where the lift leaves no room above and the gripper slides in along the arm
+    # (`pushes_ahead`): the fingers then close across it.
+    if (across := across_arm(plans[0], points, heading, config)) is not None:
+        plans.append(across)
     tilted = []
     if config.tilted:
         with contextlib.suppress(ValueError):  # too wide for it
@@ -416,10 +421,26 @@ def approach_clear(ctx: SkillContext, grasp: GraspPlan, target: JointState, poin
     pose) to the grasp's pre-grasp, through the high pose for a side grasp, and a side grasp's
     final move has a finger opening that clears what stands beside the object (`side_opening`)."""
     pre, high, clutter = _approach(ctx, grasp, target, np.concatenate([obstacles, points]), config)
+    if pushes_ahead(grasp, pre, target):
+        return False
     legs = [replace(ctx.robot.proprioception().joints, base=target.base), *([high] if high is not None else []), pre]
     if not all(ctx.arm.first_clear_order(a, b, clutter) is not None for a, b in zip(legs, legs[1:], strict=False)):
         return False
     return not grasp.side or side_opening(ctx, grasp, pre, target, obstacles) is not None
+
+
+# Most |cos| between a downward grasp's closing direction and the arm for the fingers to slide in
+# along the arm at grasp height and straddle the object (about 25 degrees off square).
+LEVEL_CLOSING_MAX = 0.42
+
+
+def pushes_ahead(grasp: GraspPlan, pre: JointState, target: JointState) -> bool:
+    """Whether a top-down grasp's final move runs along the arm at grasp height (no room above,
+    `pre_grasp`) with the fingers closing along the arm: the leading finger then pushes the object
+    ahead of it instead of passing beside it (`across_arm` is the grasp that does not)."""
+    if grasp.side or grasp.rim or pre.lift >= target.lift + 0.01:
+        return False
+    return abs(float(grasp.closing @ arm_direction(target.base[2]))) > LEVEL_CLOSING_MAX
 
 
 def side_opening(ctx: SkillContext, grasp: GraspPlan, pre: JointState, target: JointState,
