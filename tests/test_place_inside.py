@@ -1,8 +1,17 @@
-"""place_in uses a receptacle's inner levels, never its top."""
+"""place_in uses a receptacle's inner levels, never its top, and brings the object in under
+what is above them."""
+
+from dataclasses import replace
+from types import SimpleNamespace
 
 import numpy as np
+import pytest
 
-from skills.heuristic.place import PlaceInSkill, PlaceOnSkill
+from skills.heuristic.pick import PickConfig, pre_grasp
+from skills.heuristic.place import INNER_CLEARANCE, TILTED_RAISE, PlaceInSkill, PlaceOnSkill
+from skills.motion.arm import ArmMotion, Payload
+from skills.motion.ik import StretchIK
+from worlds.kinematics import JointState, StretchKinematics
 
 
 def _plane(x, y, z, step=0.01):
@@ -35,3 +44,47 @@ def test_with_no_inner_level_in_view_there_is_no_spot_inside():
     points = _cabinet(with_floor=False)
     assert PlaceOnSkill()._level_spots(points, points) is not None
     assert PlaceInSkill()._level_spots(points, points) is None, "the top is not inside, the door beside it no roof"
+
+
+def test_the_receptacle_above_the_level_is_an_obstacle_and_the_object_comes_in_under_it():
+    points = _cabinet()
+    structure = PlaceInSkill()._structure(points, 0.45)
+    assert len(structure) and structure[:, 2].min() > 0.45 + INNER_CLEARANCE, "not the floor it is set on"
+    assert np.any(np.abs(structure[:, 2] - 0.86) < 0.02), "the top over it"
+    assert len(PlaceOnSkill()._structure(points, 0.86)) == 0
+
+    # A downward gripper over a spot, and a ceiling 5.5 cm above its highest sphere: the usual
+    # 10 cm approach (and 7 cm) would strike it, 4.5 cm passes under.
+    kin = StretchKinematics()
+    target = JointState((0.0, 0.0, 0.0), 0.6, 0.4, 0.0, -1.57, 0.0, 0.0, 0.0, 0.0)
+    start = replace(target, lift=0.645, arm=0.05)
+    arm = ArmMotion(SimpleNamespace(proprioception=lambda: SimpleNamespace(joints=start)), kinematics=kin)
+    centres, radii = arm.spheres(target)
+    top = float(np.max(centres[:, 2] + radii))
+    grasp = kin.frame_pose(target, "link_grasp_center")[:3, 3]
+    xs, ys = np.meshgrid(np.arange(grasp[0] - 0.25, grasp[0] + 0.25, 0.02),
+                         np.arange(grasp[1] - 0.2, grasp[1] + 0.1, 0.02))
+    ceiling = np.column_stack([xs.ravel(), ys.ravel(), np.full(xs.size, top + 0.055)])
+    payload = Payload(0.03, 0.0)
+    ctx = SimpleNamespace(robot=arm.robot, arm=arm)
+    height, above = PlaceInSkill()._approach_pose(ctx, target, ceiling, payload)
+    assert height == 0.045 and above.lift == 0.645 and above.arm == target.arm
+    tall = pre_grasp(target, PickConfig())
+    assert arm.first_clear_order(start, replace(tall, lift=target.lift + 0.1), ceiling, payload) is None
+    assert PlaceOnSkill()._approach_pose(ctx, target, ceiling, payload) is None
+    fallback = PlaceOnSkill()._lowered(ctx, grasp, target, ceiling, payload)
+    assert fallback[1][0] == 0.1 and not fallback[2], "on a surface: the 10 cm approach, whose move reports it blocked"
+
+    # 2 cm over the downward arm's top no approach is clear: the gripper turns toward level
+    # (pointing along the arm) and the object comes in under the ceiling.
+    low = ceiling - np.array([0.0, 0.0, 0.035])
+    start = replace(target, lift=0.5, arm=0.05)
+    arm = ArmMotion(SimpleNamespace(proprioception=lambda: SimpleNamespace(joints=start)), kinematics=kin)
+    ctx = SimpleNamespace(robot=arm.robot, arm=arm, ik=StretchIK(kinematics=kin))
+    inside = PlaceInSkill()
+    assert inside._approach_pose(ctx, target, low, payload) is None
+    tilted, (height, above), turned = inside._lowered(ctx, grasp, target, low, payload)
+    assert turned and tilted.wrist_pitch > -1.2, "pointing out along the arm, not down"
+    assert arm.first_clear_order(start, above, low, payload) is not None
+    reached = kin.frame_pose(tilted, "link_grasp_center")[:3, 3]
+    assert reached == pytest.approx(grasp + [0.0, 0.0, TILTED_RAISE], abs=0.01)

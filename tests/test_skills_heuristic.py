@@ -169,8 +169,9 @@ def test_place_takes_a_second_look_where_the_surface_was_believed_before_the_fir
     door = np.column_stack([np.full(3000, 1.2), rng.uniform(-0.3, 0.3, 3000), rng.uniform(0.2, 1.6, 3000)])
     shelf = np.column_stack([rng.uniform(1.3, 1.7, 3000), rng.uniform(-0.3, 0.3, 3000), np.full(3000, 0.8)])
     skill = ScriptedLooks([door, shelf], looks=2)
-    spots, height, _ = skill._find_spots(fridge_context(), "fridge")
+    spots, height, _, structure = skill._find_spots(fridge_context(), "fridge")
     assert height == pytest.approx(0.8, abs=0.005)
+    assert len(structure) == 0, "on a surface, the surface is no obstacle to the arm"
     assert len(spots) and np.all((spots[:, 0] > 1.3) & (spots[:, 0] < 1.7))
     assert len(skill.aims) == 2 and np.allclose(skill.aims[1], [1.5, 0.0, 0.8])
     with pytest.raises(SkillFailure, match="no room"):

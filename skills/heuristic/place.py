@@ -27,10 +27,11 @@ from skills.heuristic.common import (
     observe_views,
     stow_arm,
 )
-from skills.heuristic.grasping import GraspConfig
-from skills.heuristic.pick import PickConfig, pre_grasp, reach_first
+from skills.heuristic.grasping import GraspConfig, side_pointings, solve_side
+from skills.heuristic.pick import FIXED_BASE_IK, LIFT_TOP, PickConfig, pre_grasp, reach_first
 from skills.motion.arm import Payload
 from worlds.control import GRIPPER_CLOSED, GRIPPER_OPEN, RobotCommand
+from worlds.kinematics import JointState
 
 
 @dataclass(frozen=True)
@@ -44,7 +45,13 @@ class PlaceConfig:
     held_above: how far (m) an object taken from the side is assumed to stand above the grasp
     (the skill knows its bottom, not its top) in the approach's collision check; looks: how many
     looks toward the surface may be taken before "no room" (a look whose detections missed the
-    fridge's inside, keeping only its door, showed no level to stand on)."""
+    fridge's inside, keeping only its door, showed no level to stand on); approach_heights: how
+    far (m) above its target the object is brought before it is lowered, the first whose way
+    there is clear (inside a cabinet the shelf or top above leaves less room than over a
+    table); rise: how far (m) the open gripper rises after letting go, at most the approach's
+    height plus 2 cm (the room it came down through); tilts: how far (rad below level) a gripper
+    holding an object from above may be turned toward level where the downward gripper does not
+    fit over a spot inside a receptacle (`PlaceInSkill`), tried in order."""
 
     cell: float = 0.02
     footprint: float = 0.06
@@ -56,12 +63,17 @@ class PlaceConfig:
     standing: float = 0.015
     held_above: float = 0.1
     looks: int = 2
+    approach_heights: tuple[float, ...] = (0.1,)
+    rise: float = 0.12
+    tilts: tuple[float, ...] = (0.9, 0.6, 0.3, 0.0)
 
     def __post_init__(self) -> None:
         if min(self.cell, self.footprint, self.reach) <= 0 or self.edge_margin < 0:
             raise ValueError("place sizes must be positive")
         if self.looks < 1:
             raise ValueError(f"looks must be at least 1, got {self.looks}")
+        if not self.approach_heights or min(self.approach_heights) <= 0 or self.rise <= 0:
+            raise ValueError(f"approach heights and rise must be positive, got {self.approach_heights}, {self.rise}")
 
 
 def surface_levels(points: np.ndarray, min_share: float = 0.08) -> list[float]:
@@ -121,7 +133,7 @@ class PlaceOnSkill:
         if ctx.state.held is None:
             raise SkillFailure("nothing held: pick something up first")
         check_still_held(ctx, "before placing")
-        spots, height, scene = self._find_spots(ctx, surface)
+        spots, height, scene, structure = self._find_spots(ctx, surface)
         target_z = height + ctx.state.held_drop + self.config.release_height
         side = ctx.state.held_side
         goals = [np.array([x, y, target_z]) for x, y in spots]
@@ -129,11 +141,16 @@ class PlaceOnSkill:
         check_still_held(ctx, "while moving into position")
         spot = spots[k]
         target = replace(reached, gripper=ctx.robot.proprioception().joints.gripper)
-        above = pre_grasp(target, PickConfig(grasp=GraspConfig(approach_height=0.1)))
         # The held object swings with the gripper: a column from its bottom to (taken from the
         # side) ``held_above`` over the grasp, so that it does not strike a shelf's edge or a wall.
         payload = Payload(ctx.state.held_drop, self.config.held_above if side else 0.0)
-        approach = ctx.arm.move_to(above, approach_obstacles(ctx, scene, spot), gripper=GRIPPER_CLOSED, payload=payload)
+        obstacles = np.concatenate([approach_obstacles(ctx, scene, spot), structure])
+        tilted = False
+        found = self._approach_pose(ctx, target, obstacles, payload)
+        if found is None:
+            target, found, tilted = self._lowered(ctx, goals[k], target, obstacles, payload)
+        height_used, above = found
+        approach = ctx.arm.move_to(above, obstacles, gripper=GRIPPER_CLOSED, payload=payload)
         if not approach.success:
             raise SkillFailure(f"unreachable: {approach.reason}")
         # A side grasp can give way while the arm swings the object over (a bottle slid out of the
@@ -149,18 +166,24 @@ class PlaceOnSkill:
         held = ctx.state.held
         ctx.state.held = None
         ctx.state.held_side = False
-        if side:
+        if side or tilted:
             backed = replace(ctx.robot.proprioception().joints, arm=max(0.0, target.arm - 0.12))
             ctx.arm.move_to(backed, None, gripper=GRIPPER_OPEN)
-        raised = replace(ctx.robot.proprioception().joints, lift=min(1.1, target.lift + 0.12))
+        rise = min(self.config.rise, height_used + 0.02)
+        raised = replace(ctx.robot.proprioception().joints, lift=min(1.1, target.lift + rise))
         ctx.arm.move_to(raised, None, gripper=GRIPPER_OPEN)
+        if len(structure):
+            # Inside a receptacle: out along the arm before the wrist folds, which would sweep
+            # its sides.
+            ctx.arm.move_to(replace(ctx.robot.proprioception().joints, arm=0.0), None, gripper=GRIPPER_OPEN)
         stow_arm(ctx)
         return {"placed": held, "spot": [float(spot[0]), float(spot[1]), float(height)]}
 
     def _find_spots(self, ctx: SkillContext, surface: str, count: int = 8, spacing: float = 0.06
-                    ) -> tuple[np.ndarray, float, np.ndarray]:
+                    ) -> tuple[np.ndarray, float, np.ndarray, np.ndarray]:
         """Up to ``count`` free spots on the surface (at least ``spacing`` apart, nearest the arm's
-        comfortable reach first), their height, and the rest of the scene's points. Each look is
+        comfortable reach first), their height, the rest of the scene's points, and the surface's
+        own points the arm must keep clear of (`_structure`). Each look is
         aimed where the surface was believed to be before the first (a look's detections move
         that belief, toward a fridge's door when they missed its inside)."""
         guess = believed_position(ctx, surface)
@@ -182,7 +205,31 @@ class PlaceOnSkill:
                 chosen.append(spots[k])
                 if len(chosen) == count:
                     break
-        return np.array(chosen), height, scene
+        return np.array(chosen), height, scene, self._structure(points, height)
+
+    def _structure(self, points: np.ndarray, height: float) -> np.ndarray:
+        """The surface's points that are obstacles to the arm: none for a surface (what stands
+        on it is in the scene)."""
+        return np.zeros((0, 3))
+
+    def _approach_pose(self, ctx: SkillContext, target: JointState, obstacles: np.ndarray, payload: Payload
+                       ) -> tuple[float, JointState] | None:
+        """The first of the approach heights (m) whose pose over the target the arm reaches
+        clear of ``obstacles`` from where it is, and that pose; None when none is clear."""
+        now = ctx.robot.proprioception().joints
+        for h in self.config.approach_heights:
+            above = pre_grasp(target, PickConfig(grasp=GraspConfig(approach_height=h)))
+            if ctx.arm.first_clear_order(now, above, obstacles, payload) is not None:
+                return h, above
+        return None
+
+    def _lowered(self, ctx: SkillContext, goal: np.ndarray, target: JointState, obstacles: np.ndarray,
+                 payload: Payload) -> tuple[JointState, tuple[float, JointState], bool]:
+        """Where no approach over ``target`` is clear: the target, its approach and whether the
+        gripper is tilted. On a surface, the lowest approach as it is (its move reports the
+        blocked motion)."""
+        h = self.config.approach_heights[-1]
+        return target, (h, pre_grasp(target, PickConfig(grasp=GraspConfig(approach_height=h)))), False
 
     def _usable_level(self, points: np.ndarray, level: np.ndarray, height: float) -> bool:
         """Any level of a surface will do for place_on."""
@@ -262,6 +309,12 @@ def approach_obstacles(ctx: SkillContext, scene: np.ndarray, spot: np.ndarray) -
 INNER_MARGIN = 0.02
 INNER_CLEARANCE = 0.05
 INNER_MIN_POINTS = 30
+# Inside a receptacle the object is brought lower over its spot when the level above leaves no
+# room for 10 cm (a cabinet's shelf: the downward gripper stands about 25 cm over its grasp).
+# How much higher (m) a tilted gripper brings its object (its bottom lies lower under the grasp
+# centre than when held from above: about 1 cm for an apple turned to 0.3 rad).
+TILTED_RAISE = 0.02
+INSIDE_CONFIG = PlaceConfig(approach_heights=(0.1, 0.07, 0.045, 0.03))
 
 
 class PlaceInSkill(PlaceOnSkill):
@@ -275,8 +328,43 @@ class PlaceInSkill(PlaceOnSkill):
     verb = "place_in"
     receptacles = ("fridge", "cabinet")
 
+    def __init__(self, config: PlaceConfig | None = None) -> None:
+        super().__init__(config or INSIDE_CONFIG)
+
     def handles(self, argument: str) -> bool:
         return argument in self.receptacles
+
+    def _lowered(self, ctx: SkillContext, goal: np.ndarray, target: JointState, obstacles: np.ndarray,
+                 payload: Payload) -> tuple[JointState, tuple[float, JointState], bool]:
+        """Under a low shelf or top the downward gripper does not fit (it stands 33 cm from its
+        grasp centre to the top of the arm: a 0.86 m cabinet's top meets the arm over its 0.48 m
+        shelf): the gripper is turned toward level, pointing along the arm, the object still in
+        it, as far as needed (``tilts``, rad below level, in order) for an approach to be clear.
+        The object's bottom then lies lower under the grasp centre than held from above; it is
+        brought ``TILTED_RAISE`` higher, and the lowering stops on contact."""
+        now = ctx.robot.proprioception().joints
+        position = np.asarray(goal, dtype=float) + np.array([0.0, 0.0, TILTED_RAISE])
+        for tilt in self.config.tilts:
+            result = solve_side(ctx.ik, position, side_pointings(ctx.ik, now, position, tilt=tilt), now,
+                                FIXED_BASE_IK, tilt=tilt)
+            if not result.success:
+                continue
+            tilted = replace(result.state, gripper=now.gripper)
+            for h in self.config.approach_heights:
+                above = replace(tilted, lift=min(LIFT_TOP, tilted.lift + h))
+                if ctx.arm.first_clear_order(now, above, obstacles, payload) is not None:
+                    return tilted, (h, above), True
+        return super()._lowered(ctx, goal, target, obstacles, payload)
+
+    def _structure(self, points: np.ndarray, height: float) -> np.ndarray:
+        """The receptacle's points above the chosen level (the shelf or top over it, its sides,
+        its door): traced, a cabinet's top was left out of the arm's check with the rest of its
+        points, and the wrist struck it on the way over the shelf."""
+        above = points[points[:, 2] > height + INNER_CLEARANCE]
+        if not len(above):
+            return np.zeros((0, 3))
+        return voxelize(PointCloud(above, np.zeros_like(above, dtype=np.uint8), "odom"), 0.02,
+                        backend="numpy").xyz.astype(float)
 
     def _usable_level(self, points: np.ndarray, level: np.ndarray, height: float) -> bool:
         """An inner level has the receptacle above it (its top, a shelf); the carcass's top has

@@ -25,7 +25,8 @@ import numpy as np
 from perception.pointcloud import deproject
 from planner.vocabulary import CORE_WIPE_TOOLS
 from skills.base import SkillContext, SkillFailure, SkillResult, timed_run
-from skills.heuristic.common import arm_direction, believed_position, look_at, stow_arm
+from skills.heuristic.common import NavigationConfig, arm_direction, believed_position, drive_to, look_at, stow_arm
+from skills.heuristic.other_sides import other_side_standoffs
 from skills.heuristic.pick import move_base_to, reach_first
 from skills.heuristic.place import approach_obstacles, check_still_held
 from skills.motion.arm import Payload
@@ -47,7 +48,9 @@ class WipeConfig:
     surface was expected; passes: most passes over the stain;
     done_share: the share of the stain's first seen area that may still be seen at the end;
     area_cell: cell (m) in which the stain's seen area is counted; level_band: how far (m) from
-    the surface's level stain points may lie."""
+    the surface's level stain points may lie; standoffs: when the stain is beyond the arm's reach
+    from where goto left the base (a table's stain at its far side), how many standoffs around
+    the stain's middle are driven to and tried; navigation: how the base drives there."""
 
     lane_spacing: float = 0.045
     overshoot: float = 0.03
@@ -58,6 +61,8 @@ class WipeConfig:
     max_press: float = 0.03
     passes: int = 2
     done_share: float = 0.15
+    standoffs: int = 2
+    navigation: NavigationConfig = NavigationConfig()
     area_cell: float = 0.02
     level_band: float = 0.03
 
@@ -221,7 +226,7 @@ class WipeSkill:
         middle = 0.5 * (stain.min(axis=0) + stain.max(axis=0))
         hover_z = level + drop + cfg.hover
         over_middle = np.array([middle[0], middle[1], hover_z])
-        _, reached = reach_first(ctx, [over_middle], False, self._along_arm(ctx))
+        reached = self._reach_over(ctx, over_middle)
         if self._step_aside(ctx, stain, reached):
             _, reached = reach_first(ctx, [over_middle], False, self._along_arm(ctx))
         reached = replace(reached, gripper=ctx.robot.proprioception().joints.gripper)
@@ -247,6 +252,30 @@ class WipeSkill:
             self._stroke(ctx, stance, self._arm_for(stance, grip_uv, v_from), self._arm_for(stance, grip_uv, v_to))
             made += 1
         return made, skipped
+
+    def _reach_over(self, ctx: SkillContext, over_middle: np.ndarray) -> JointState:
+        """The arm's pose over the stain's middle (`reach_first`, the base moved as it needs);
+        out of reach from here, from the best standoffs around the middle in turn (traced: goto
+        stood at a table's near edge, its stain 0.5 m beyond the arm)."""
+        try:
+            return reach_first(ctx, [over_middle], False, self._along_arm(ctx))[1]
+        except SkillFailure as failure:
+            if not failure.reason.startswith("unreachable") or self.config.standoffs <= 0:
+                raise
+            reason = failure.reason
+        poses = other_side_standoffs(ctx, over_middle, self.config.standoffs, 0.0, self.config.navigation.planner)
+        tried = []
+        for pose in poses:
+            try:
+                stow_arm(ctx, holding=True)
+                drive_to(ctx, pose, self.config.navigation, [STAIN])
+                return reach_first(ctx, [over_middle], False, self._along_arm(ctx))[1]
+            except SkillFailure as again:
+                if not again.reason.startswith(("unreachable", "blocked")):
+                    raise
+                tried.append(again.reason)
+        raise SkillFailure(f"{reason} (and from {len(tried)} standoff(s) by the stain: "
+                           f"{'; '.join(tried) or 'none free'})")
 
     @staticmethod
     def _along_arm(ctx: SkillContext) -> np.ndarray:
