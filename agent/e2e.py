@@ -173,7 +173,9 @@ def _episode_in(world: World, config: E2EConfig, task: E2ETask, seed: int, plann
     except BadTaskInput as err:
         return E2ERecord(task.id, instruction, seed, True, False, f"rejected: {err}", [], {}, 0.0,
                          time.perf_counter() - t0)
-    reason = "" if record.success else (record.stop_reason or "the goal does not hold at the end")
+    unmet = [c["condition"] for c in record.verdict if not c["satisfied"]]
+    reason = "" if record.success else (record.stop_reason or "the goal does not hold at the end"
+                                        + (f" (not: {', '.join(unmet)})" if unmet else ""))
     return E2ERecord(task.id, instruction, seed, True, record.success, reason, record.steps,
                      record.failures_by_verb, record.sim_seconds, time.perf_counter() - t0)
 

@@ -7,6 +7,7 @@ import pytest
 from agent import e2e, skill_eval
 from agent.cli import main
 from agent.e2e import E2EConfig, _instantiate, load_tasks, run_episode
+from agent.episode import TaskRecord
 from agent.skill_choice import SkillChoice
 from planner.grammar import parse_plan
 from planner.vocabulary import Verb
@@ -88,3 +89,15 @@ def test_a_bug_in_a_skill_evaluation_episode_is_recorded_not_raised(monkeypatch,
     record = skill_eval.run_episode(skill_eval.SkillEvalConfig(skill="goto", split="seen"), 0)
     assert record.valid and not record.success and record.reason == "internal error: KeyError: 'sponge'"
     assert "Traceback" in capsys.readouterr().err
+
+
+def test_a_failed_goal_names_the_conditions_that_do_not_hold(monkeypatch):
+    task = next(t for t in load_tasks() if t.id == "sponge-into-top-drawer")
+    verdict = [{"condition": "sponge inside the top drawer", "satisfied": False, "reason": ""},
+               {"condition": "top drawer closed", "satisfied": True, "reason": ""}]
+    finished = TaskRecord(task.instruction, 0, "seen", [list(task.plan)], [], True, "", verdict, False,
+                          0.0, 1.0, 1.0)
+    monkeypatch.setattr(e2e, "run_task", lambda *args, **kwargs: finished)
+    record = run_episode(E2EConfig(plans="gt", split="seen"), task, 0)
+    assert record.valid and not record.success
+    assert record.reason == "the goal does not hold at the end (not: sponge inside the top drawer)"
