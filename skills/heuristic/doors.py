@@ -299,7 +299,7 @@ class OpenHingedDoorSkill(_HingedDoorSkill):
             raise SkillFailure(f"the gripper holds the {ctx.state.held}: opening a door needs it empty")
         cfg = self.config
         rng = np.random.default_rng(cfg.seed)
-        door, _ = self._door(ctx, argument)
+        door, cloud = self._door(ctx, argument)
         stow_arm(ctx)
         geometry = door.geometry(cfg.door_thickness)
         obstacles = obstacle_rects(ctx.world_model.obstacles(), door.hinge, cfg.obstacle_radius)
@@ -307,10 +307,18 @@ class OpenHingedDoorSkill(_HingedDoorSkill):
         standoff = _drive_to_first(ctx, argument, cfg, lambda: arc_standoff(geometry, cfg.open_angle, obstacles, rng),
                                    lambda pose: moving_reaches(path[:5], directions[:5], pose) is not None,
                                    f"no base pose reaches the {argument} door's swing")
-        # From close by, the handle is measured again and the keyframes come from where the base stopped.
-        door, cloud = self._door(ctx, argument)
+        # From close by, the handle is measured again and the keyframes come from where the base
+        # stopped. Beside the door's swing the front can be in view too obliquely to be judged a
+        # front again (traced: 67 degrees off a fridge's front, whose handle the first look had
+        # found); the first look's door and cloud, in the same odometry frame, are then used.
+        remeasured = True
+        try:
+            door, cloud = self._door(ctx, argument)
+        except SkillFailure:
+            remeasured = False
         base = ctx.robot.proprioception().base_pose
-        details = {"standoff": list(standoff), "bar": door.bar.tolist(), "hinge": door.hinge.tolist()}
+        details = {"standoff": list(standoff), "bar": door.bar.tolist(), "hinge": door.hinge.tolist(),
+                   "remeasured": remeasured}
         _execute(ctx, cloud, level_keyframes(*open_path(door.geometry(cfg.door_thickness), cfg.open_angle), base),
                  base, cfg.execution, details)
         if cfg.verify:
