@@ -8,7 +8,10 @@ place_in on a hinged-door receptacle (fridge, cabinet) run heuristic skills
 opened no door in the unseen evaluation (BENCHMARKS.md), the learned closing needs a face fit
 that an open door in front of the robot often spoils, and the learned placing was demonstrated
 with objects held from above while the heuristic pick takes tall ones from the side;
-`open_object=slap` (or `open_object(fridge)=slap`) brings the learned one back. hand_over,
+and place_in on a drawer runs `skills.heuristic.drawer_place`, because the learned one let the
+object go over the drawer's front instead of its opening in two of three end-to-end episodes
+(BENCHMARKS.md, session 14). `open_object=slap` (or `open_object(fridge)=slap`,
+`place_in(top drawer)=slap`) brings the learned one back. hand_over,
 pour_into and wipe, learned in the SKILLS.md table, have heuristic skills (`skills.heuristic.handover`,
 `skills.heuristic.pour`, `skills.heuristic.wipe`) and no learned ones yet, so they run heuristic. A choice for a
 whole verb overrides the per-call defaults of that verb. A learned skill is available only when
@@ -38,6 +41,7 @@ def _default_choice() -> dict[str, str]:
 # Calls whose default differs from their verb's (see the module docstring).
 DEFAULT_CALLS = {f"{verb}({door})": "heuristic"
                  for verb in ("open_object", "close_object", "place_in") for door in ("fridge", "cabinet")}
+DEFAULT_CALLS |= {f"place_in({drawer})": "heuristic" for drawer in ("top drawer", "bottom drawer")}
 
 
 def split_call(key: str) -> tuple[str, str | None]:

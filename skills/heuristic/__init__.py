@@ -1,6 +1,7 @@
 """Heuristic skills: search and goto, top-down pick, place on a surface, take from the person, hand
 over to the person, pour into a container, wipe a surface's stain, and
-opening, closing and filling hinged-door receptacles (for some arguments of a verb that is otherwise learned)."""
+opening, closing and filling hinged-door receptacles and filling open drawers (for some arguments
+of a verb that is otherwise learned)."""
 
 from skills.base import SkillRegistry
 
@@ -20,7 +21,8 @@ def heuristic_registry() -> SkillRegistry:
 
 def argument_heuristics() -> dict:
     """Heuristic skills that serve a verb for some arguments only (``skill.handles(argument)``),
-    keyed by verb: open_object, close_object and place_in on hinged-door receptacles."""
+    keyed by verb: open_object, close_object and place_in on hinged-door receptacles, place_in
+    on open drawers."""
     from skills.heuristic.doors import CloseHingedDoorSkill, OpenHingedDoorSkill
     from skills.heuristic.place import PlaceInSkill
 

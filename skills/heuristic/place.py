@@ -320,13 +320,14 @@ INSIDE_CONFIG = PlaceConfig(approach_heights=(0.1, 0.07, 0.045, 0.03))
 class PlaceInSkill(PlaceOnSkill):
     """place_in(Y) for a fridge or cabinet the agent opened: the held object goes onto the free
     flat space of one of Y's inner levels (its shelf or floor), exactly as place_on puts it on a
-    surface. The levels come from Y's mask seen through the open door; a level above
+    surface; into an open drawer it is let go over the opening (`skills.heuristic.drawer_place`).
+    The levels come from Y's mask seen through the open door; a level above
     ``max_level_height`` (the top of a fridge) is not used, nor one with nothing of Y above it
     (the top of a cabinet). Unlike the learned place_in skills,
     demonstrated with objects held from above, it sets down objects taken from the side too."""
 
     verb = "place_in"
-    receptacles = ("fridge", "cabinet")
+    receptacles = ("fridge", "cabinet", "top drawer", "bottom drawer")
 
     def __init__(self, config: PlaceConfig | None = None) -> None:
         super().__init__(config or INSIDE_CONFIG)
@@ -380,4 +381,12 @@ class PlaceInSkill(PlaceOnSkill):
             raise SkillFailure(f"this skill places into {', '.join(self.receptacles)}, not {surface!r}")
         if surface not in ctx.state.opened:
             raise SkillFailure(f"blocked: the {surface} is not open (open_object it first)")
+        if surface.endswith("drawer"):
+            # An open drawer's floor is hidden behind its front: the object is let go over the opening.
+            from skills.heuristic.drawer_place import place_in_drawer
+
+            if ctx.state.held is None:
+                raise SkillFailure("nothing held: pick something up first")
+            check_still_held(ctx, "before placing")
+            return place_in_drawer(ctx, surface)
         return super()._run(ctx, surface)
