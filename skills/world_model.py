@@ -107,13 +107,15 @@ class WorldModel:
         j = (np.arange(ny) + 0.5) * cfg.cell_size + y0
         return (i[:, None] - base_pose[0]) ** 2 + (j[None, :] - base_pose[1]) ** 2 <= radius ** 2
 
-    def best_instance(self, category: str, near: np.ndarray | None = None, skip: Collection[int] = ()):
+    def best_instance(self, category: str, near: np.ndarray | None = None, skip: Collection[int] = (),
+                      doubted: bool = False):
         """The mapped instance of ``category`` most likely real: the most sightings less misses
         (a false detection rarely repeats, and looks that had it in view and saw nothing count
         against it), ties going to the one nearest ``near``; doubtful ones (missed more often
-        than seen, `InstanceMap.doubtful`) never, nor those in ``skip``. None if none is left."""
-        found = [i for i in self.instances.instances(category)
-                 if i.id not in self.rejected and i.id not in skip and not self.instances.doubtful(i)]
+        than seen, `InstanceMap.doubtful`) and rejected ones only when ``doubted`` (a search's
+        last resort), never those in ``skip``. None if none is left."""
+        found = [i for i in self.instances.instances(category) if i.id not in skip and (
+            doubted or (i.id not in self.rejected and not self.instances.doubtful(i)))]
         if not found:
             return None
         most = max(i.support for i in found)

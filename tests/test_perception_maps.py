@@ -235,6 +235,9 @@ def test_the_best_instance_is_the_best_supported_and_never_a_doubtful_one():
     assert model.instances.doubtful(centre) and centre.support == -3
     model.reject(side.id)
     assert model.best_instance("apple").id == far[0], "the doubtful one is never chosen"
+    # A search's last resort takes doubted and rejected ones too, best supported first.
+    assert model.best_instance("apple", doubted=True).id == side.id
+    assert model.best_instance("apple", skip=[side.id, far[0]], doubted=True).id == centre.id
 
 
 def test_height_bands_tell_a_wall_from_a_counter_under_wall_cupboards():

@@ -248,6 +248,23 @@ def test_goto_passes_over_a_mapped_instance_it_cannot_approach():
         assert np.linalg.norm(np.array(result.details["target_position"][:2]) - [0.2, -0.7]) < 0.05
 
 
+def test_goto_revisits_a_rejected_instance_when_nothing_is_left_to_search():
+    """The apple's instance was rejected (a closer look missed it, as the noisy detector does):
+    every new sighting merges into it, so the search finds nothing else; before giving up it
+    approaches the rejected instance again, and the closer look confirms it."""
+    world = World(WorldConfig(render_gripper_camera=False), scene=tabletop("apple", (0.2, -0.7)))
+    with world:
+        world.step(duration=0.5)
+        ctx = context_for(world, DetectorConfig(noise=NoiseModel.off()))
+        seen = Detection("apple", 0.9, np.zeros((2, 2), bool), np.array([0.2, -0.7, 0.8]), 0, 100, "head_camera")
+        (apple,) = ctx.world_model.instances.update([seen], time=0.0)
+        ctx.world_model.reject(apple)
+        result = GotoSkill().run(ctx, "apple")
+        assert result.success, result.reason
+        assert result.details.get("revisited_doubtful") is True
+        assert np.linalg.norm(np.array(result.details["target_position"][:2]) - [0.2, -0.7]) < 0.05
+
+
 @pytest.mark.slow
 def test_apartment_fetch_mug_to_the_table():
     world = make(seed=1, split="seen", render_gripper_camera=False)

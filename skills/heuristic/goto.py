@@ -123,6 +123,7 @@ class GotoSkill:
         deferred: dict[int, tuple[int, str]] = {}
         retried: set[int] = set()
         surfaces: list[np.ndarray] = []
+        revisited: list[int | None] = []
         inspected = 0
         while True:
             skip = [i for i, (at, _) in deferred.items() if visited < at + self.config.retry_after]
@@ -156,6 +157,11 @@ class GotoSkill:
                     retried.update(stale)
                     deferred.update({i: (visited - self.config.retry_after, deferred[i][1]) for i in stale})
                     continue
+                details = self._revisit_doubted(ctx, target, revisited)
+                if details is not None:
+                    return details
+                if revisited and revisited[-1] is not None:
+                    continue
                 if deferred:
                     raise SkillFailure(next(reversed(deferred.values()))[1])
                 if explored >= self.config.max_frontiers:
@@ -171,6 +177,34 @@ class GotoSkill:
             else:
                 inspected += 1
                 look_at_surface(ctx, surface, [target], self.config.inspection)
+
+    def _revisit_doubted(self, ctx: SkillContext, target: str, revisited: list[int | None]) -> dict | None:
+        """With nothing left to search: approach the best instance of ``target`` not yet
+        revisited that the map doubts or had rejected (traced: a sponge beside which two picks
+        were blocked was missed in the looks around them, became doubtful, and the search that
+        followed found it nowhere). Appends its id to ``revisited`` (None when there is none
+        left); goto's details when the closer look confirms it, else None."""
+        here = np.array(ctx.robot.proprioception().base_pose[:2])
+        candidate = ctx.world_model.best_instance(target, here, skip=[i for i in revisited if i is not None],
+                                                  doubted=True)
+        revisited.append(None if candidate is None else candidate.id)
+        if candidate is None:
+            return None
+        ctx.world_model.rejected.discard(candidate.id)
+        try:
+            details = self._approach(ctx, target, candidate.position)
+        except SkillFailure as failure:
+            if not failure.reason.startswith("unreachable"):
+                raise
+            return None
+        if details is None:
+            ctx.world_model.reject(candidate.id)
+            return None
+        if self._wants_front(target):
+            details["front"] = self._stand_before_front(ctx, target)
+        if target == self.config.person_target:
+            details["hand"] = self._stand_before_hand(ctx, target)
+        return {**details, "revisited_doubtful": True}
 
     def _wants_front(self, target: str) -> bool:
         return target in self.config.front_targets or target.split()[-1] in self.config.front_targets
