@@ -68,6 +68,9 @@ def test_under_a_low_lift_top_the_fingers_slide_in_across_the_arm_not_along_it()
     # percentiles trim the corners, which few points reach.
     assert 0.095 < across.width <= 0.116
     assert across.position == pytest.approx(plan.position)
+    # Slid in, the open fingers turn back around it to its narrow side before they close: its
+    # corners lie sqrt(0.05^2 + 0.033^2) = 0.06 m from the centre.
+    assert across.turn_to == pytest.approx(plan.closing) and 0.05 < across.reach_radius <= 0.061
     target = JointState((0.0, 0.0, 0.0), 1.07, 0.4, 0.0, -1.57, 0.0, 0.0, 0.0, 0.0)
     level = pre_grasp(target, PickConfig(), needed=0.033)
     assert level.lift == target.lift and level.arm < target.arm, "no room above: along the arm"

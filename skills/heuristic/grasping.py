@@ -97,7 +97,10 @@ class GraspPlan:
     object's width (m) across the fingers where they close (0 if unknown; a rim grasp: the wall),
     for a side grasp how far (m) past the object's axis its centre lies, how far (rad) below
     level the gripper points (0: level; `plan_tilted`) and, where the object's shape decides it
-    (an elongated object taken tilted), the horizontal direction it must point (else None)."""
+    (an elongated object taken tilted), the horizontal direction it must point (else None);
+    turn_to: a closing direction the open fingers turn to, in place around the object, before
+    they close (`across_arm`), and reach_radius: how far (m) the object reaches from the grasp
+    centre, which the open fingers must clear to turn."""
 
     position: np.ndarray
     closing: np.ndarray
@@ -109,6 +112,8 @@ class GraspPlan:
     depth: float = 0.0
     tilt: float = 0.0
     pointing: np.ndarray | None = None
+    turn_to: np.ndarray | None = None
+    reach_radius: float = 0.0
 
 
 # Footprints whose principal axes (standard deviations) are within this factor of each other are
@@ -279,7 +284,9 @@ def across_arm(plan: GraspPlan, points: np.ndarray, heading: np.ndarray, config:
     has no room above the grasp the gripper slides in along the arm at grasp height
     (`pre_grasp`); only fingers closing across the arm straddle the object on the way, one
     closing along the arm pushes it ahead (traced: a sponge on a 0.92 m counter slid 8 cm off
-    its grasp, twice)."""
+    its grasp, twice). Closed across the sponge's length, the pads held it by two corners
+    (finger gap 12 cm) and it slipped out on the drive that followed: the fingers first turn,
+    around it, back to ``plan``'s closing (``turn_to``) where they clear it (``reach_radius``)."""
     config = config or GraspConfig()
     if plan.side or plan.rim:
         return None
@@ -290,7 +297,8 @@ def across_arm(plan: GraspPlan, points: np.ndarray, heading: np.ndarray, config:
     width = 2 * float(np.max(np.abs(extent)))
     if width > config.max_width:
         return None
-    return replace(plan, closing=closing, width=width)
+    radius = float(np.percentile(np.linalg.norm(xy - plan.position[:2], axis=1), 97))
+    return replace(plan, closing=closing, width=width, turn_to=plan.closing, reach_radius=radius)
 
 
 def plan_side(points: np.ndarray, robot_xy: np.ndarray, config: GraspConfig | None = None) -> GraspPlan:

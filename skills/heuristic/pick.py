@@ -39,6 +39,7 @@ from skills.heuristic.grasping import (
     GraspPlan,
     across_arm,
     opening_for,
+    pad_gap,
     plan_side,
     plan_tilted,
     plan_top_down,
@@ -499,6 +500,8 @@ def execute_grasp(ctx: SkillContext, name: str, grasp: GraspPlan, target: JointS
         _back_off(ctx, pre)
         raise SkillFailure(f"blocked: could not {'reach around' if grasp.side else 'descend to'} the grasp, "
                            f"stopped {short * 1000:.0f} mm short ({final.reason})")
+    if grasp.turn_to is not None:
+        _turn_fingers(ctx, grasp, opening)
     ctx.robot.step(RobotCommand(gripper=GRIPPER_CLOSED), duration=1.5)
     width = ctx.robot.proprioception().gripper_width
     lifted = replace(ctx.robot.proprioception().joints, lift=min(1.1, target.lift + config.lift))
@@ -514,6 +517,21 @@ def execute_grasp(ctx: SkillContext, name: str, grasp: GraspPlan, target: JointS
     ctx.state.held_side = grasp.side
     return {"grasp": [float(v) for v in grasp.position], "rim": grasp.rim, "side": grasp.side,
             "tilt": grasp.tilt, "depth": grasp.depth, "bottom": grasp.bottom, "finger_gap": width}
+
+
+def _turn_fingers(ctx: SkillContext, grasp: GraspPlan, opening: float) -> None:
+    """Turn the open fingers, in place around the object, to close along ``grasp.turn_to``
+    (`across_arm`), when their pads clear the object's reach (`TURN_CLEARANCE` to spare) and
+    the arm reaches that closing without moving the base; else they close as they are."""
+    if pad_gap(ctx.ik, opening) / 2 < grasp.reach_radius + TURN_CLEARANCE:
+        return
+    turned = solve_downward(ctx.ik, grasp.position, grasp.turn_to, ctx.robot.proprioception().joints, FIXED_BASE_IK)
+    if turned.success:
+        ctx.arm.move_to(replace(turned.state, gripper=opening), None, gripper=opening)
+
+
+# How much room (m) the open pads must leave beyond an object's reach to turn around it.
+TURN_CLEARANCE = 0.01
 
 
 def held_radius(points: np.ndarray, grasp: np.ndarray, low: float = 0.02, high: float = 0.2) -> float:
