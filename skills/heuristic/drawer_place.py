@@ -33,8 +33,6 @@ from skills.heuristic.place import approach_obstacles, check_still_held, finger_
 from skills.motion.arm import Payload
 from worlds.control import GRIPPER_CLOSED, GRIPPER_OPEN, RobotCommand
 
-DRAWERS = ("top drawer", "bottom drawer")
-
 
 @dataclass(frozen=True)
 class DrawerPlaceConfig:

@@ -309,12 +309,15 @@ def approach_obstacles(ctx: SkillContext, scene: np.ndarray, spot: np.ndarray) -
 INNER_MARGIN = 0.02
 INNER_CLEARANCE = 0.05
 INNER_MIN_POINTS = 30
-# Inside a receptacle the object is brought lower over its spot when the level above leaves no
-# room for 10 cm (a cabinet's shelf: the downward gripper stands about 25 cm over its grasp).
 # How much higher (m) a tilted gripper brings its object (its bottom lies lower under the grasp
 # centre than when held from above: about 1 cm for an apple turned to 0.3 rad).
 TILTED_RAISE = 0.02
+# Inside a receptacle the object is brought lower over its spot when the level above leaves no
+# room for 10 cm (a cabinet's shelf: the downward gripper stands 33 cm from its grasp centre to
+# the top of the arm).
 INSIDE_CONFIG = PlaceConfig(approach_heights=(0.1, 0.07, 0.045, 0.03))
+# Drawers: their floor is hidden behind their front, the object is let go over the opening.
+DRAWERS = ("top drawer", "bottom drawer")
 
 
 class PlaceInSkill(PlaceOnSkill):
@@ -327,7 +330,7 @@ class PlaceInSkill(PlaceOnSkill):
     demonstrated with objects held from above, it sets down objects taken from the side too."""
 
     verb = "place_in"
-    receptacles = ("fridge", "cabinet", "top drawer", "bottom drawer")
+    receptacles = ("fridge", "cabinet", *DRAWERS)
 
     def __init__(self, config: PlaceConfig | None = None) -> None:
         super().__init__(config or INSIDE_CONFIG)
@@ -381,9 +384,8 @@ class PlaceInSkill(PlaceOnSkill):
             raise SkillFailure(f"this skill places into {', '.join(self.receptacles)}, not {surface!r}")
         if surface not in ctx.state.opened:
             raise SkillFailure(f"blocked: the {surface} is not open (open_object it first)")
-        if surface.endswith("drawer"):
-            # An open drawer's floor is hidden behind its front: the object is let go over the opening.
-            from skills.heuristic.drawer_place import place_in_drawer
+        if surface in DRAWERS:
+            from skills.heuristic.drawer_place import place_in_drawer  # it builds on this module
 
             if ctx.state.held is None:
                 raise SkillFailure("nothing held: pick something up first")
