@@ -24,14 +24,20 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from perception.pointcloud import PointCloud, deproject, voxelize
+from perception.pointcloud import deproject
 from skills.base import SkillContext, SkillFailure
-from skills.heuristic.common import believed_position, find_in_view, stow_arm
-from skills.heuristic.grasping import GraspConfig
-from skills.heuristic.pick import PickConfig, pre_grasp, reach_first
-from skills.heuristic.place import approach_obstacles, check_still_held, finger_closing
+from skills.heuristic.common import believed_position, find_in_view
+from skills.heuristic.pick import reach_first
+from skills.heuristic.place import (
+    approach_obstacles,
+    check_still_held,
+    finger_closing,
+    held_over,
+    let_go,
+    sparse_points,
+)
 from skills.motion.arm import Payload
-from worlds.control import GRIPPER_CLOSED, GRIPPER_OPEN, RobotCommand
+from worlds.control import GRIPPER_CLOSED
 
 
 @dataclass(frozen=True)
@@ -113,25 +119,14 @@ def place_in_drawer(ctx: SkillContext, drawer: str, config: DrawerPlaceConfig | 
     _, reached = reach_first(ctx, [goal], side, None if side else finger_closing(ctx))
     check_still_held(ctx, "while moving into position")
     target = replace(reached, gripper=ctx.robot.proprioception().joints.gripper)
-    walls = voxelize(PointCloud(points, np.zeros_like(points, dtype=np.uint8), "odom"), 0.02,
-                     backend="numpy").xyz.astype(float)
-    obstacles = np.concatenate([approach_obstacles(ctx, scene, opening.middle), walls])
-    above = pre_grasp(target, PickConfig(grasp=GraspConfig(approach_height=config.approach_height)))
+    obstacles = np.concatenate([approach_obstacles(ctx, scene, opening.middle), sparse_points(points)])
+    above = held_over(target, config.approach_height)
     payload = Payload(ctx.state.held_drop, 0.1 if side else 0.0)
     approach = ctx.arm.move_to(above, obstacles, gripper=GRIPPER_CLOSED, payload=payload)
     if not approach.success:
         raise SkillFailure(f"unreachable: {approach.reason}")
     check_still_held(ctx, "on the way over the drawer")
     ctx.arm.move_to(target, None, gripper=GRIPPER_CLOSED)
-    ctx.robot.step(RobotCommand(gripper=GRIPPER_OPEN), duration=1.2)
-    held = ctx.state.held
-    ctx.state.held, ctx.state.held_side = None, False
-    if side:
-        ctx.arm.move_to(replace(ctx.robot.proprioception().joints, arm=max(0.0, target.arm - 0.12)), None,
-                        gripper=GRIPPER_OPEN)
-    ctx.arm.move_to(replace(ctx.robot.proprioception().joints, lift=min(1.1, target.lift + config.rise)), None,
-                    gripper=GRIPPER_OPEN)
-    ctx.arm.move_to(replace(ctx.robot.proprioception().joints, arm=0.0), None, gripper=GRIPPER_OPEN)
-    stow_arm(ctx)
+    held = let_go(ctx, target, back_out=side, rise=config.rise, retract=True)
     return {"placed": held, "dropped_over": [float(v) for v in goal], "opening_length": opening.length,
             "rim": opening.rim}

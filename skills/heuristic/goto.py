@@ -137,11 +137,7 @@ class GotoSkill:
                     deferred[found.id] = (visited, failure.reason)
                     continue
                 if details is not None:
-                    if self._wants_front(target):
-                        details["front"] = self._stand_before_front(ctx, target)
-                    if target == self.config.person_target:
-                        details["hand"] = self._stand_before_hand(ctx, target)
-                    return details
+                    return self._arrived(ctx, target, details)
                 ctx.world_model.reject(found.id)
                 continue
             explored = visited - inspected
@@ -200,11 +196,16 @@ class GotoSkill:
         if details is None:
             ctx.world_model.reject(candidate.id)
             return None
+        return self._arrived(ctx, target, {**details, "revisited_doubtful": True})
+
+    def _arrived(self, ctx: SkillContext, target: str, details: dict) -> dict:
+        """goto's details once the closer look confirmed ``target``: before a receptacle's front,
+        or the person's hand, the base moves on there."""
         if self._wants_front(target):
             details["front"] = self._stand_before_front(ctx, target)
         if target == self.config.person_target:
             details["hand"] = self._stand_before_hand(ctx, target)
-        return {**details, "revisited_doubtful": True}
+        return details
 
     def _wants_front(self, target: str) -> bool:
         return target in self.config.front_targets or target.split()[-1] in self.config.front_targets

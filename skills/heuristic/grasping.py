@@ -211,6 +211,13 @@ def point_spacing(points: np.ndarray) -> float:
     return float(np.median(dist[:, 1]))
 
 
+def upper_xy(points: np.ndarray, bottom: float, top: float) -> np.ndarray:
+    """The footprint (x, y) of an object's upper 70% (all its points when too few are there):
+    what the fingers close around, without the support's edge under it."""
+    upper = points[points[:, 2] > bottom + 0.3 * (top - bottom)]
+    return (upper if len(upper) >= 10 else points)[:, :2]
+
+
 def plan_top_down(points: np.ndarray, robot_xy: np.ndarray, config: GraspConfig | None = None,
                   round_closing: np.ndarray | None = None) -> GraspPlan:
     """A top-down grasp for an object seen as ``points`` (N x 3, odometry frame).
@@ -227,8 +234,7 @@ def plan_top_down(points: np.ndarray, robot_xy: np.ndarray, config: GraspConfig 
         raise ValueError(f"too few object points ({len(points)}) to plan a grasp")
     top = float(np.percentile(points[:, 2], 97))
     bottom = float(np.percentile(points[:, 2], 1))
-    upper = points[points[:, 2] > bottom + 0.3 * (top - bottom)]
-    xy = (upper if len(upper) >= 10 else points)[:, :2]
+    xy = upper_xy(points, bottom, top)
     centre = np.median(xy, axis=0)
     cov = np.cov((xy - centre).T) if len(xy) > 2 else np.eye(2)
     evals, evecs = np.linalg.eigh(cov)
@@ -291,8 +297,7 @@ def across_arm(plan: GraspPlan, points: np.ndarray, heading: np.ndarray, config:
     if plan.side or plan.rim:
         return None
     closing = np.asarray(heading, dtype=float) / np.linalg.norm(heading)
-    upper = points[points[:, 2] > plan.bottom + 0.3 * (plan.top - plan.bottom)]
-    xy = (upper if len(upper) >= 10 else points)[:, :2]
+    xy = upper_xy(points, plan.bottom, plan.top)
     extent = np.percentile((xy - plan.position[:2]) @ closing, [3, 97])
     width = 2 * float(np.max(np.abs(extent)))
     if width > config.max_width:

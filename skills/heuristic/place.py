@@ -130,9 +130,7 @@ class PlaceOnSkill:
         return timed_run(self.verb, argument, ctx, lambda: self._run(ctx, argument))
 
     def _run(self, ctx: SkillContext, surface: str) -> dict:
-        if ctx.state.held is None:
-            raise SkillFailure("nothing held: pick something up first")
-        check_still_held(ctx, "before placing")
+        check_holding(ctx)
         spots, height, scene, structure = self._find_spots(ctx, surface)
         target_z = height + ctx.state.held_drop + self.config.release_height
         side = ctx.state.held_side
@@ -162,21 +160,8 @@ class PlaceOnSkill:
             lift = ctx.robot.proprioception().joints.lift
             if not 0.0 <= lift - target.lift <= self.config.landing_tolerance:
                 raise SkillFailure("blocked: could not lower the object onto the surface")
-        ctx.robot.step(RobotCommand(gripper=GRIPPER_OPEN), duration=1.2)
-        held = ctx.state.held
-        ctx.state.held = None
-        ctx.state.held_side = False
-        if side or tilted:
-            backed = replace(ctx.robot.proprioception().joints, arm=max(0.0, target.arm - 0.12))
-            ctx.arm.move_to(backed, None, gripper=GRIPPER_OPEN)
-        rise = min(self.config.rise, height_used + 0.02)
-        raised = replace(ctx.robot.proprioception().joints, lift=min(1.1, target.lift + rise))
-        ctx.arm.move_to(raised, None, gripper=GRIPPER_OPEN)
-        if len(structure):
-            # Inside a receptacle: out along the arm before the wrist folds, which would sweep
-            # its sides.
-            ctx.arm.move_to(replace(ctx.robot.proprioception().joints, arm=0.0), None, gripper=GRIPPER_OPEN)
-        stow_arm(ctx)
+        held = let_go(ctx, target, back_out=side or tilted, rise=min(self.config.rise, height_used + 0.02),
+                      retract=len(structure) > 0)
         return {"placed": held, "spot": [float(spot[0]), float(spot[1]), float(height)]}
 
     def _find_spots(self, ctx: SkillContext, surface: str, count: int = 8, spacing: float = 0.06
@@ -218,7 +203,7 @@ class PlaceOnSkill:
         clear of ``obstacles`` from where it is, and that pose; None when none is clear."""
         now = ctx.robot.proprioception().joints
         for h in self.config.approach_heights:
-            above = pre_grasp(target, PickConfig(grasp=GraspConfig(approach_height=h)))
+            above = held_over(target, h)
             if ctx.arm.first_clear_order(now, above, obstacles, payload) is not None:
                 return h, above
         return None
@@ -229,7 +214,7 @@ class PlaceOnSkill:
         gripper is tilted. On a surface, the lowest approach as it is (its move reports the
         blocked motion)."""
         h = self.config.approach_heights[-1]
-        return target, (h, pre_grasp(target, PickConfig(grasp=GraspConfig(approach_height=h)))), False
+        return target, (h, held_over(target, h)), False
 
     def _usable_level(self, points: np.ndarray, level: np.ndarray, height: float) -> bool:
         """Any level of a surface will do for place_on."""
@@ -272,6 +257,13 @@ def finger_closing(ctx: SkillContext) -> np.ndarray:
     return axis / max(np.linalg.norm(axis), 1e-9)
 
 
+def check_holding(ctx: SkillContext) -> None:
+    """Fail before placing when nothing is held, or what was held has slipped out."""
+    if ctx.state.held is None:
+        raise SkillFailure("nothing held: pick something up first")
+    check_still_held(ctx, "before placing")
+
+
 def check_still_held(ctx: SkillContext, when: str) -> None:
     """Fail (and forget the object) when the fingers have closed on nothing: the object was lost
     on the way, and what the plan does next must start from picking it up again. Wherever the
@@ -290,11 +282,45 @@ def check_still_held(ctx: SkillContext, when: str) -> None:
                            f"(finger gap {width * 1000:.0f} mm)")
 
 
+def held_over(target: JointState, height: float) -> JointState:
+    """Where the held object waits before it is lowered onto ``target``: ``height`` (m) above
+    it (`pick.pre_grasp`: the lift raised, or along the arm where the lift has no room)."""
+    return pre_grasp(target, PickConfig(grasp=GraspConfig(approach_height=height)))
+
+
+def let_go(ctx: SkillContext, target: JointState, back_out: bool, rise: float, retract: bool) -> str | None:
+    """Open the fingers at ``target`` and withdraw: first 12 cm back along the arm when
+    ``back_out`` (the gripper points along it: held from the side or tilted, a straight rise
+    would drag the object), then ``rise`` (m) up, then, when ``retract`` (inside a receptacle),
+    out along the arm before the wrist folds, which would sweep its sides; then stowed.
+    Returns what was held."""
+    ctx.robot.step(RobotCommand(gripper=GRIPPER_OPEN), duration=1.2)
+    held = ctx.state.held
+    ctx.state.held, ctx.state.held_side = None, False
+    if back_out:
+        ctx.arm.move_to(replace(ctx.robot.proprioception().joints, arm=max(0.0, target.arm - 0.12)), None,
+                        gripper=GRIPPER_OPEN)
+    ctx.arm.move_to(replace(ctx.robot.proprioception().joints, lift=min(1.1, target.lift + rise)), None,
+                    gripper=GRIPPER_OPEN)
+    if retract:
+        ctx.arm.move_to(replace(ctx.robot.proprioception().joints, arm=0.0), None, gripper=GRIPPER_OPEN)
+    stow_arm(ctx)
+    return held
+
+
+def sparse_points(xyz: np.ndarray, voxel: float = 0.02) -> np.ndarray:
+    """``xyz`` (odometry frame) de-duplicated on a ``voxel`` (m) grid: what the arm's collision
+    check needs, at a fraction of the points."""
+    if not len(xyz):
+        return np.zeros((0, 3))
+    return voxelize(PointCloud(xyz, np.zeros_like(xyz, dtype=np.uint8), "odom"), voxel,
+                    backend="numpy").xyz.astype(float)
+
+
 def approach_obstacles(ctx: SkillContext, scene: np.ndarray, spot: np.ndarray) -> np.ndarray:
     """The scene at 2 cm, without the robot's own points, the held object (a column around the
     grasp centre, from the object's bottom up) and the column above the spot."""
-    sparse = voxelize(PointCloud(scene, np.zeros_like(scene, dtype=np.uint8), "odom"), 0.02,
-                      backend="numpy").xyz.astype(float)
+    sparse = sparse_points(scene)
     joints = ctx.robot.proprioception().joints
     own = ctx.world_model.occupancy.self_mask(sparse, joints)
     grasp = ctx.ik.forward(joints)[:3, 3]
@@ -364,11 +390,7 @@ class PlaceInSkill(PlaceOnSkill):
         """The receptacle's points above the chosen level (the shelf or top over it, its sides,
         its door): traced, a cabinet's top was left out of the arm's check with the rest of its
         points, and the wrist struck it on the way over the shelf."""
-        above = points[points[:, 2] > height + INNER_CLEARANCE]
-        if not len(above):
-            return np.zeros((0, 3))
-        return voxelize(PointCloud(above, np.zeros_like(above, dtype=np.uint8), "odom"), 0.02,
-                        backend="numpy").xyz.astype(float)
+        return sparse_points(points[points[:, 2] > height + INNER_CLEARANCE])
 
     def _usable_level(self, points: np.ndarray, level: np.ndarray, height: float) -> bool:
         """An inner level has the receptacle above it (its top, a shelf); the carcass's top has
@@ -387,8 +409,6 @@ class PlaceInSkill(PlaceOnSkill):
         if surface in DRAWERS:
             from skills.heuristic.drawer_place import place_in_drawer  # it builds on this module
 
-            if ctx.state.held is None:
-                raise SkillFailure("nothing held: pick something up first")
-            check_still_held(ctx, "before placing")
+            check_holding(ctx)
             return place_in_drawer(ctx, surface)
         return super()._run(ctx, surface)
