@@ -34,6 +34,7 @@ from skills.slap.skill import arm_obstacles, scan_for_slap
 from worlds import make
 from worlds.control import GRIPPER_CLOSED, GRIPPER_OPEN, RobotCommand
 from worlds.experts import EXPERTS, expert_for
+from worlds.experts.base import after_setup_grasp
 from worlds.experts.feasibility import setup_rng
 from worlds.kinematics import StretchKinematics
 from worlds.success import object_held
@@ -125,6 +126,7 @@ def collect_episode(config: CollectionConfig, seed: int) -> EpisodeResult:
             problem = grasp_for_setup(world, ik, arm, expert.holds)
             if problem:
                 return done(False, f"setup: {problem}")
+            after_setup_grasp(expert, world, rng, setup)
         detector = SegmentationDetector.for_world(world, replace(config.detector, seed=seed), _text_encoder())
         seen = scan_for_slap(world, detector, expert.target, config.scan)
         cloud, proprio, joints = seen.cloud, seen.proprio, seen.joints

@@ -24,9 +24,10 @@ from agent.demo_collection import grasp_for_setup
 from agent.skill_eval import wilson_interval
 from perception.detector import DetectorConfig, NoiseModel
 from skills.context import context_for
-from skills.slap.skill import SlapSkill
+from skills.slap.skill import RECEIVER, SlapSkill
 from worlds import make
 from worlds.experts import expert_for
+from worlds.experts.base import after_setup_grasp
 from worlds.world import PhysicsFault
 
 MODELS = ("slap", "monolithic", "peract")
@@ -60,11 +61,13 @@ class SlapEpisode:
     wall_seconds: float = 0.0
 
 
-def call_argument(runner: SlapSkill, skill: str, target: str) -> str | None:
+def call_argument(runner: SlapSkill, skill: str, target: str, held: str | None = None) -> str | None:
     """The skill-code argument whose call runs ``skill``: the expert's detector target ("fridge")
     or, where that names a family ("drawer" for open_top_drawer), the skill's own receptacle
-    ("top drawer"), as a plan would name it."""
-    for argument in (target, skill.split("_", 1)[1].replace("_", " ") if "_" in skill else target):
+    ("top drawer"), as a plan would name it; for a verb whose argument is the held object
+    (hand_over), ``held``."""
+    first = (held,) if held is not None and runner.verb in RECEIVER else ()
+    for argument in (*first, target, skill.split("_", 1)[1].replace("_", " ") if "_" in skill else target):
         if runner.resolve(argument) == skill:
             return argument
     return None
@@ -87,7 +90,7 @@ def run_episode(config: SlapEvalConfig, skill: str, seed: int, policy, model: st
                            wall_seconds=time.perf_counter() - wall0, **kw)
 
     runner = SlapSkill(expert.verb, policy)
-    argument = call_argument(runner, skill, expert.target)
+    argument = call_argument(runner, skill, expert.target, expert.holds)
     if argument is None:
         return episode(False, False, f"the model has no skill {skill!r}")
     try:
@@ -101,6 +104,7 @@ def run_episode(config: SlapEvalConfig, skill: str, seed: int, policy, model: st
             problem = grasp_for_setup(world, ctx_setup.ik, ctx_setup.arm, expert.holds)
             if problem:
                 return episode(False, False, f"setup: {problem}")
+            after_setup_grasp(expert, world, rng, setup)
         try:
             truth_point = np.asarray(expert.plan(world, rng, setup).interaction_point, dtype=float)
         except RuntimeError as err:

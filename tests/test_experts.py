@@ -168,7 +168,8 @@ def test_top_drawer_episode_collects_a_demo_through_the_cli_and_shows_it(tmp_pat
 @pytest.mark.parametrize("skill,seed", [("open_fridge", 2), ("close_fridge", 2), ("place_in_fridge", 1),
                                         ("open_bottom_drawer", 1), ("close_drawer", 1), ("place_in_drawer", 1),
                                         ("open_cabinet", 0), ("close_cabinet", 1), ("take_bottle", 0),
-                                        ("take_lemon", 1), ("place_in_bowl", 0), ("place_in_basket", 1)])
+                                        ("take_lemon", 1), ("place_in_bowl", 0), ("place_in_basket", 1),
+                                        ("pour_into_bowl", 0), ("hand_over", 4), ("wipe_table", 1)])
 def test_expert_episode_passes_its_success_check(skill, seed):
     result = collect_episode(CollectionConfig(skill=skill), seed)
     assert result.success, result.reason

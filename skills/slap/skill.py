@@ -58,14 +58,28 @@ def skill_name(verb: str, argument: str) -> str:
     return f"{VERB_PREFIX[verb]}_{argument.replace(' ', '_')}"
 
 
+# Verbs whose argument is not what the skill acts on: hand_over(X) names the held object, and the
+# skill puts it into the person's hand, whatever X is. Their learned skill is the verb's generic
+# one ("hand_over"), and the detector's mask marks the receiver instead of the argument.
+RECEIVER = {"hand_over": "human"}
+
+
 def skill_candidates(verb: str, argument: str) -> list[str]:
     """Trained skills that could serve a call, most specific first: close_object("top drawer")
-    may run "close_top_drawer" or, failing that, the generic "close_drawer"."""
+    may run "close_top_drawer" or, failing that, the generic "close_drawer"; hand_over("lemon")
+    "hand_over_lemon" or the generic "hand_over"."""
     names = [skill_name(verb, argument)]
     words = argument.split()
     if len(words) > 1:
         names.append(skill_name(verb, words[-1]))
+    if verb in RECEIVER:
+        names.append(VERB_PREFIX[verb])
     return names
+
+
+def mask_target(verb: str, argument: str) -> str:
+    """What the detector's mask marks for a call: the argument, or the verb's receiver."""
+    return RECEIVER.get(verb, argument)
 
 
 @dataclass(frozen=True)
@@ -221,10 +235,11 @@ class SlapSkill:
 
     def _observe_and_predict(self, ctx: SkillContext, argument: str, name: str
                              ) -> tuple[SlapObservation, SlapPrediction]:
-        seen = observe_for_slap(ctx, argument, self.scan, update_map=self.approach)
+        target = mask_target(self.verb, argument)
+        seen = observe_for_slap(ctx, target, self.scan, update_map=self.approach)
         marked = int((seen.cloud.channels[MASK_CHANNEL] >= 0.5).sum())
         if marked < self.min_mask_points:
-            raise SkillFailure(f"not found: the detector marked {marked} points as {argument!r}", skill=name)
+            raise SkillFailure(f"not found: the detector marked {marked} points as {target!r}", skill=name)
         prediction = self.policy.predict(seen.cloud, self.instruction(argument), seen.proprio, skill=name)
         self.last_prediction = prediction
         return seen, prediction
@@ -274,7 +289,7 @@ class SlapSkill:
     def _stand_before_front(self, ctx: SkillContext, argument: str, name: str, seen: SlapObservation,
                             prediction: SlapPrediction, why: str) -> tuple[SlapObservation, SlapPrediction, dict]:
         """Without trusted statistics: stand before the front goto found, if any (class docstring)."""
-        front = ctx.state.fronts.get(argument)
+        front = ctx.state.fronts.get(mask_target(self.verb, argument))
         if front is None:
             return seen, prediction, {"moved": False, "skipped": why}
         (cx, cy), (nx, ny) = front

@@ -14,8 +14,11 @@ from worlds.experts.base import Expert, ExpertPlan
 from worlds.experts.containers import PLACE_IN_BASKET, PLACE_IN_BOWL, TakeLemon
 from worlds.experts.doors import CloseDoor, OpenDoor
 from worlds.experts.drawers import CloseDrawer, OpenDrawer
+from worlds.experts.handover import HandOver
 from worlds.experts.place import PlaceInDrawer, PlaceInFridge
+from worlds.experts.pour import PourIntoBowl
 from worlds.experts.take import TakeBottle
+from worlds.experts.wipe import WipeTable
 
 _ALL: tuple[Expert, ...] = (
     OpenDoor("fridge"), PlaceInFridge(), CloseDoor("fridge"),
@@ -23,6 +26,7 @@ _ALL: tuple[Expert, ...] = (
     OpenDoor("cabinet"), CloseDoor("cabinet"),
     TakeBottle(),
     TakeLemon(), PLACE_IN_BOWL, PLACE_IN_BASKET,
+    PourIntoBowl(), HandOver(), WipeTable(),
 )
 EXPERTS: dict[str, Expert] = {e.skill: e for e in _ALL}
 

@@ -10,6 +10,8 @@ does three things for one skill:
   base frame at that moment: an interaction point and gripper poses with open/closed flags,
   with random noise so demonstrations vary.
 * ``success(world)``: the world's success check for the skill, judged after physics settles.
+* optionally ``after_grasp(world, rng, setup)``: set-up that needs the held object in the gripper
+  (``holds``), run right after the set-up grasp (`after_setup_grasp`).
 
 Executing a plan is not the expert's business: `skills.slap.execution` runs it through the
 robot's controllers, the same way it will run the learned policy's predictions.
@@ -64,6 +66,14 @@ class Expert(Protocol):
     def plan(self, world: World, rng: np.random.Generator) -> ExpertPlan: ...
 
     def success(self, world: World) -> bool: ...
+
+
+def after_setup_grasp(expert: Expert, world: World, rng: np.random.Generator, setup: dict) -> None:
+    """An expert's last set-up step once the held object is in the gripper, where it has one
+    (``after_grasp``: the pour expert puts the candies back into the cup it holds)."""
+    hook = getattr(expert, "after_grasp", None)
+    if hook is not None:
+        hook(world, rng, setup)
 
 
 # ---- small geometry ------------------------------------------------------------------------------
