@@ -13,7 +13,8 @@ object go over the drawer's front instead of its opening in two of three end-to-
 (BENCHMARKS.md, session 14). `open_object=slap` (or `open_object(fridge)=slap`,
 `place_in(top drawer)=slap`) brings the learned one back. hand_over,
 pour_into and wipe, learned in the SKILLS.md table, have heuristic skills (`skills.heuristic.handover`,
-`skills.heuristic.pour`, `skills.heuristic.wipe`) and no learned ones yet, so they run heuristic. A choice for a
+`skills.heuristic.pour`, `skills.heuristic.wipe`) and experts with demos (`worlds.experts`) but no
+learned skill in the shipped checkpoints, so they run heuristic. A choice for a
 whole verb overrides the per-call defaults of that verb. A learned skill is available only when
 its trained checkpoint is; asking for one that is not is an error naming the command that
 trains it.
