@@ -268,29 +268,6 @@ def test_goto_revisits_a_rejected_instance_when_nothing_is_left_to_search():
         assert np.linalg.norm(np.array(result.details["target_position"][:2]) - [0.2, -0.7]) < 0.05
 
 
-def test_goto_backs_off_for_a_shallower_second_look():
-    """A close look that missed X is repeated from 0.3 m farther out, the arm toward X: the
-    robot ends there (the drive's tolerance), and with no back-off configured it stays."""
-    from skills.heuristic.common import look_around
-    from skills.heuristic.goto import GotoConfig
-
-    world = World(WorldConfig(render_gripper_camera=False), scene=tabletop("apple", (0.2, -0.7)))
-    with world:
-        world.step(duration=0.5)
-        ctx = context_for(world, DetectorConfig(noise=NoiseModel.off()))
-        look_around(ctx, ["apple"])
-        target = np.array([0.0, -0.7, 0.55])
-        start = np.array(world.proprioception().base_pose)
-        assert GotoSkill(GotoConfig(confirm_back_off=0.0))._back_off(ctx, target) is None
-        pose = GotoSkill()._back_off(ctx, target)
-        assert pose is not None
-        here = np.array(world.proprioception().base_pose)
-        gap = here[:2] - target[:2]
-        assert np.linalg.norm(gap) == pytest.approx(np.linalg.norm(start[:2] - target[:2]) + 0.3, abs=0.05)
-        arm = np.array([math.sin(here[2]), -math.cos(here[2])])
-        assert arm @ (-gap / np.linalg.norm(gap)) > 0.95
-
-
 @pytest.mark.slow
 def test_apartment_fetch_mug_to_the_table():
     world = make(seed=1, split="seen", render_gripper_camera=False)

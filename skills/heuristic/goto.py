@@ -64,11 +64,7 @@ class GotoConfig:
     must see X to its mapped position to confirm it; confirm_looks: how many close looks must
     see it, of at most two more (with the default noise a false detection on the same object
     twice is rarer than 1 in 400; the detector's 10% misses leave a real object seen fewer than
-    two times in four about 1 in 270 times); confirm_back_off: m; close looks that do not see X
-    are repeated from this much farther out before X counts as a false detection:
-    a board above hides what stands on a shelf's lower level from a steep view (traced: an apple
-    on a bookshelf's 0.43 m level under a board at 0.77 m, seen from 2 m, never from the 0.6 m
-    standoff); 0: no second try; retry_after: frontiers explored before an instance
+    two times in four about 1 in 270 times); retry_after: frontiers explored before an instance
     whose approach failed is tried again; standoff: the fixed-distance standoff
     settings of `choose_standoff` (kept for callers; goto itself uses ``search``);
     min_frontier_distance: frontiers closer than this (m) are not worth a drive; search: the
@@ -85,7 +81,6 @@ class GotoConfig:
     standoff_tries: int = 3
     navigation: NavigationConfig = NavigationConfig()
     min_frontier_distance: float = 0.8
-    confirm_back_off: float = 0.3
     front_targets: tuple[str, ...] = ("fridge", "cabinet", "drawer", "chest of drawers")
     front_distances: tuple[float, ...] = (0.8, 0.7, 0.9, 1.0, 0.6)
     front_looks: int = 2
@@ -102,10 +97,6 @@ class GotoConfig:
             raise ValueError("max_frontiers must be >= 0")
         if not 1 <= self.confirm_looks <= 2:
             raise ValueError(f"confirm_looks must be 1 or 2, got {self.confirm_looks}")
-
-
-# Turns (rad) about the target of the farther pose for a second close look, in order.
-BACK_OFF_TURNS = (0.0, 0.5, -0.5, 1.0, -1.0)
 
 
 class GotoSkill:
@@ -409,50 +400,14 @@ class GotoSkill:
             position = refined.position if refined is not None else position
         else:
             raise SkillFailure(f"unreachable: no free floor to stand at near {target!r}")
-        confirmed = self._confirm(ctx, target, position)
+        _, confirmed = find_in_view(ctx, target, position, radius=self.config.confirm_radius,
+                                    tries=self.config.confirm_looks + 2, needed=self.config.confirm_looks)
         if not confirmed:
-            farther = self._back_off(ctx, position)
-            if farther is None:
-                return None
-            pose, confirmed = farther, self._confirm(ctx, target, position)
-            if not confirmed:
-                return None
+            return None
         final = np.mean([d.centroid for d in confirmed], axis=0)
         ctx.state.target = target
         ctx.state.target_position = np.array(final, dtype=float)
         return {"standoff": pose, "direction": direction, "target_position": [float(v) for v in final]}
-
-
-    def _confirm(self, ctx: SkillContext, target: str, position: np.ndarray) -> list:
-        """The close looks' detections of ``target`` near ``position`` (empty: not confirmed)."""
-        return find_in_view(ctx, target, position, radius=self.config.confirm_radius,
-                            tries=self.config.confirm_looks + 2, needed=self.config.confirm_looks)[1]
-
-    def _back_off(self, ctx: SkillContext, position: np.ndarray) -> tuple[float, float, float] | None:
-        """Drive ``confirm_back_off`` farther from ``position`` for a shallower look (see
-        `GotoConfig`): straight back or turned up to 1 rad about it, the arm toward it, the first
-        pose the map has free; the pose reached, or None when none is free or reached."""
-        if self.config.confirm_back_off <= 0:
-            return None
-        x, y, _ = ctx.robot.proprioception().base_pose
-        away = np.array([x, y]) - np.asarray(position[:2], dtype=float)
-        distance = float(np.linalg.norm(away))
-        if distance < 1e-6:
-            return None
-        planner = base_planner(ctx, self.config.navigation.planner)
-        for turn in BACK_OFF_TURNS:
-            c, s = math.cos(turn), math.sin(turn)
-            d = np.array([c * away[0] - s * away[1], s * away[0] + c * away[1]]) / distance
-            xy = np.asarray(position[:2], dtype=float) + (distance + self.config.confirm_back_off) * d
-            goal = (float(xy[0]), float(xy[1]), math.atan2(-d[0], d[1]))
-            if not planner.valid(*goal):
-                continue
-            try:
-                drive_to(ctx, goal, self.config.navigation, [])
-            except SkillFailure:
-                return None
-            return goal
-        return None
 
 
 def look_poses_before(centre, normal, distances: tuple[float, ...] = (1.0, 1.2, 0.8),
