@@ -10,6 +10,7 @@ import pytest
 from agent.slap_eval import call_argument
 from skills.slap.skill import SlapSkill, mask_target, skill_candidates
 from worlds import make
+from worlds.experts.base import set_object
 from worlds.experts.pour import CUP, TIPPED_CLEARANCE, UPRIGHT_CLEARANCE, PourIntoBowl, _cup_points, refill_cup
 from worlds.experts.reach import GRASP_FRAME, _kinematics
 from worlds.experts.wipe import WipeTable
@@ -81,8 +82,6 @@ def test_refilled_cup_holds_every_candy():
     world = make(seed=0, split="seen", render_gripper_camera=False)
     try:
         truth = world.ground_truth()
-        from worlds.experts.base import set_object
-
         start = truth.object_position(CUP)
         set_object(world, CUP, (start[0], start[1], start[2] + 0.002), 0.7)
         world.step(duration=0.3)

@@ -18,7 +18,7 @@ import numpy as np
 
 from worlds import success as S
 from worlds.apartment.objects import candy_offsets
-from worlds.experts.base import ExpertPlan, keyframes, to_base
+from worlds.experts.base import ExpertPlan, keyframes, set_object, to_base
 from worlds.experts.containers import container_frame, move_near_edge, stand_at_support
 from worlds.experts.place import wrist_reaches
 from worlds.experts.reach import GRASP_FRAME, Reach, _kinematics
@@ -43,8 +43,6 @@ WRIST_YAWS = tuple(np.linspace(-1.75, 4.0, 24))
 def refill_cup(world: World, rng: np.random.Generator) -> None:
     """Put every candy back into the cup where it now is (upright, in the gripper): a constructed
     start state, the same two layers the generator starts them in, jittered by 2 mm."""
-    from worlds.experts.base import set_object
-
     truth = world.ground_truth()
     origin, yaw = container_frame(world, CUP)
     c, s = math.cos(yaw), math.sin(yaw)
