@@ -70,8 +70,8 @@ def test_wipe_turns_the_sponge_long_side_along_the_arm():
         tool = np.eye(4)
         c, s = math.cos(tool_yaw), math.sin(tool_yaw)
         tool[:3, :3] = [[c, -s, 0], [s, c, 0], [0, 0, 1]]
-        yaw = WipeTable._wrist_yaw(kin, joints, tool)
         grasp = kin.frame_pose(joints, GRASP_FRAME)
+        yaw = WipeTable._wrist_yaw(kin, joints, np.linalg.inv(grasp) @ tool)
         long_in_grasp = grasp[:3, :3].T @ tool[:3, 0]
         turned = kin.frame_pose(JointState((0.0, 0.0, 0.0), 0.7, 0.2, yaw, -math.pi / 2, 0.0, 0.2, 0.0, 0.0),
                                 GRASP_FRAME)

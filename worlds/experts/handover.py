@@ -68,16 +68,16 @@ class HandOver:
             except RuntimeError:
                 continue
             world.place_robot(*base)
-            held_by_person = [o for o in world.ground_truth().object_names()
-                              if o != HELD and _on_hand(world, o, spot)]
+            truth = world.ground_truth()
+            held_by_person = [o for o in truth.object_names(role="target") if o != HELD and S.object_in_hand(truth, o)]
             return {"spot": spot.tolist(), "standoff": list(base), "person": person.name,
                     "lemon_home": world.ground_truth().object_pose(HELD)[:3, 3].tolist(),
                     "in_hand": held_by_person}
         raise RuntimeError("no room for the robot before the person's hand")
 
     def after_grasp(self, world: World, rng: np.random.Generator, setup: dict) -> None:
+        home = np.asarray(setup["lemon_home"])
         for name in setup["in_hand"]:
-            home = np.asarray(setup["lemon_home"])
             set_object(world, name, (home[0], home[1], home[2] + 0.003), float(rng.uniform(-math.pi, math.pi)))
         world.step(duration=0.3)
 
@@ -94,10 +94,4 @@ class HandOver:
 
     def success(self, world: World) -> bool:
         return S.object_in_hand(world.ground_truth(), HELD)
-
-
-def _on_hand(world: World, name: str, spot: np.ndarray) -> bool:
-    """Whether object ``name`` lies on the hand (within 8 cm of its middle, at most 5 cm above)."""
-    p = world.ground_truth().object_position(name)
-    return bool(np.linalg.norm(p[:2] - spot[:2]) < 0.08 and -0.02 < p[2] - spot[2] < 0.05)
 

@@ -59,6 +59,12 @@ def held_reaches(world: World, points_base: np.ndarray) -> list[Reach]:
     return wrist_reaches(points_base, joints.wrist_yaw, joints.wrist_pitch, joints.wrist_roll)
 
 
+def in_gripper_frame(world: World, name: str) -> np.ndarray:
+    """The held object's pose (4x4, its base frame) in the grasp frame, from the grasp it has now."""
+    grasp = _kinematics().frame_pose(world.joint_state(), GRASP_FRAME)
+    return np.linalg.inv(grasp) @ world.ground_truth().object_pose(name)
+
+
 def hanging_drop(world: World, name: str) -> float:
     """How far the held object's bottom hangs below the grasp centre now (m)."""
     kin = _kinematics()

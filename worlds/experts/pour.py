@@ -20,8 +20,8 @@ from worlds import success as S
 from worlds.apartment.objects import candy_offsets
 from worlds.experts.base import ExpertPlan, keyframes, set_object, to_base
 from worlds.experts.containers import container_frame, move_near_edge, stand_at_support
-from worlds.experts.place import wrist_reaches
-from worlds.experts.reach import GRASP_FRAME, Reach, _kinematics
+from worlds.experts.place import in_gripper_frame, wrist_reaches
+from worlds.experts.reach import GRASP_FRAME, WRIST_YAW_RANGE, Reach, _kinematics
 from worlds.world import World
 
 CUP = "cup of candies"
@@ -37,7 +37,7 @@ TIPPED_CLEARANCE = 0.02
 # Wrist yaws tried (rad, the wrist's range): the cup is round, so any yaw holds it alike, and the
 # yaw decides which way the tip swings the gripper (along the arm, which the arm's extension makes
 # up for, or along the base's heading, which the base has to drive).
-WRIST_YAWS = tuple(np.linspace(-1.75, 4.0, 24))
+WRIST_YAWS = tuple(np.linspace(*WRIST_YAW_RANGE, 24))
 
 
 def refill_cup(world: World, rng: np.random.Generator) -> None:
@@ -102,10 +102,7 @@ class PourIntoBowl:
         kin = _kinematics()
         base = world.proprioception().base_pose
         joints = world.joint_state()
-        # The cup in the gripper's frame, from the grasp it has now.
-        grasp_world = kin.frame_pose(joints, GRASP_FRAME)
-        cup_world = truth.object_pose(CUP)
-        cup_in_grasp = np.linalg.inv(grasp_world) @ cup_world
+        cup_in_grasp = in_gripper_frame(world, CUP)
         centre = to_base(np.asarray(setup["centre"]), base)
         aim = centre[:2] + rng.uniform(-0.01, 0.01, 2)
         rim = float(setup["rim"])

@@ -20,6 +20,7 @@ from worlds.kinematics import GRASP_FRAME, JointState, StretchKinematics
 
 LIFT_RANGE = (0.0, 1.1)
 ARM_RANGE = (0.0, 0.52)
+WRIST_YAW_RANGE = (-1.75, 4.0)
 
 
 @dataclass(frozen=True)

@@ -16,8 +16,8 @@ import numpy as np
 from worlds import success as S
 from worlds.experts.base import ExpertPlan, keyframes, to_base
 from worlds.experts.containers import stand_at_support
-from worlds.experts.place import hanging_drop, wrist_reaches
-from worlds.experts.reach import GRASP_FRAME, Reach, _kinematics
+from worlds.experts.place import hanging_drop, in_gripper_frame, wrist_reaches
+from worlds.experts.reach import GRASP_FRAME, WRIST_YAW_RANGE, Reach, _kinematics
 from worlds.world import World
 
 TOOL = "sponge"
@@ -31,7 +31,7 @@ LANE_OVERRUN = 0.01
 # The lanes' middles lie this far in from the stain's outer tile centres along the arm (the
 # sponge's long side is 10 cm: it passes over tiles within 5 cm of its middle).
 LANE_INSET = 0.035
-WRIST_YAWS = tuple(np.linspace(-1.75, 4.0, 116))
+WRIST_YAWS = tuple(np.linspace(*WRIST_YAW_RANGE, 116))
 
 
 def stain_tiles(world: World) -> tuple[object, np.ndarray]:
@@ -74,7 +74,6 @@ class WipeTable:
         return {"stain": stain.name, "centre": centre.tolist(), "standoff": pose}
 
     def plan(self, world: World, rng: np.random.Generator, setup: dict) -> ExpertPlan:
-        truth = world.ground_truth()
         kin = _kinematics()
         base = world.proprioception().base_pose
         joints = world.joint_state()
@@ -88,7 +87,7 @@ class WipeTable:
         if near < far:
             near = far = float(ys.mean())
         start, end = float(xs.min()) - LANE_OVERRUN, float(xs.max()) + LANE_OVERRUN
-        yaw = self._wrist_yaw(kin, joints, truth.object_pose(TOOL))
+        yaw = self._wrist_yaw(kin, joints, in_gripper_frame(world, TOOL))
         pressed = np.array([[start, near, z], [end, near, z], [end, far, z], [start, far, z]])
         up = np.array([0.0, 0.0, HOVER])
         points = np.vstack([pressed[0] + up, pressed, pressed[3] + up])
@@ -98,10 +97,10 @@ class WipeTable:
                           {"stain": setup["stain"], "wrist_yaw": yaw})
 
     @staticmethod
-    def _wrist_yaw(kin, joints, tool_pose: np.ndarray) -> float:
-        """The wrist yaw (within its range) that turns the sponge's long side along the arm."""
-        grasp = kin.frame_pose(joints, GRASP_FRAME)
-        long_in_grasp = grasp[:3, :3].T @ tool_pose[:3, 0]
+    def _wrist_yaw(kin, joints, tool_in_grasp: np.ndarray) -> float:
+        """The wrist yaw (within its range) that turns the sponge's long side (its x axis; its
+        pose in the grasp frame given) along the arm."""
+        long_in_grasp = tool_in_grasp[:3, 0]
 
         def along_arm(yaw: float) -> float:
             R = kin.frame_pose(Reach(0.0, 0.0, yaw, joints.wrist_pitch, joints.wrist_roll).state(), GRASP_FRAME)
