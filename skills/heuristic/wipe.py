@@ -30,6 +30,7 @@ from skills.heuristic.other_sides import other_side_standoffs
 from skills.heuristic.pick import move_base_to, reach_first
 from skills.heuristic.place import approach_obstacles, check_still_held
 from skills.motion.arm import Payload
+from skills.motion.contact import TouchConfig, lower_until_contact
 from worlds.control import GRIPPER_CLOSED, RobotCommand
 from worlds.kinematics import JointState
 
@@ -326,28 +327,14 @@ class WipeSkill:
         self._drive(ctx, {"lift": hover}, 1.0)
 
     def _touch_down(self, ctx: SkillContext, hover: float) -> None:
-        """Lower the lift until the tool bears on the surface, and hold it there. Contact is felt
-        as the lift falling behind its setpoint: the lift servo is stiff, so ``contact_lag`` of lag
-        is a few newtons, far less than the grip's friction holds. (Commanded a few millimetres
-        below the surface, the lift would press tens of newtons and the stroke would drag the
-        tool out of the fingers.)"""
+        """Lower the lift quickly to ``slow_zone`` above the expected surface, then by feel
+        (`lower_until_contact`) at most ``max_press`` past it, and hold it there. (Commanded a
+        few millimetres below the surface, the lift would press tens of newtons and the stroke
+        would drag the tool out of the fingers.)"""
         cfg = self.config
-        fast = hover - cfg.hover + cfg.slow_zone
-        self._drive(ctx, {"lift": fast}, 1.0)
-        setpoint = ctx.robot.proprioception().joints.lift
-        ctx.robot.step(RobotCommand(lift=setpoint), duration=0.1)
-        free = ctx.robot.proprioception().joints.lift - setpoint
-        lowest = hover - cfg.hover - cfg.max_press
-        while setpoint > lowest:
-            setpoint -= cfg.touch_step
-            ctx.robot.step(RobotCommand(lift=setpoint), duration=0.03)
-            lift = ctx.robot.proprioception().joints.lift
-            if lift - setpoint - free > cfg.contact_lag:
-                # Felt one step late, the press may already be several times too hard: hold the
-                # setpoint ``contact_lag`` under where the lift stands.
-                setpoint = lift - free - cfg.contact_lag
-                ctx.robot.step(RobotCommand(lift=setpoint), duration=0.1)
-                break
+        self._drive(ctx, {"lift": hover - cfg.hover + cfg.slow_zone}, 1.0)
+        lower_until_contact(ctx.robot, hover - cfg.hover - cfg.max_press,
+                            TouchConfig(cfg.touch_step, 0.03, cfg.contact_lag))
 
     @staticmethod
     def _drive(ctx: SkillContext, target: dict[str, float], timeout: float) -> None:

@@ -49,6 +49,7 @@ import numpy as np
 
 from skills.motion.arm import ARM_JOINTS, ArmMotion
 from skills.motion.base_planner import BasePath
+from skills.motion.contact import TouchConfig, lower_until_contact
 from skills.motion.follower import FollowerConfig, PathFollower, Robot
 from skills.motion.ik import IKConfig, IKResult, StretchIK
 from worlds.control import GRIPPER_CLOSED, GRIPPER_OPEN, ControlLimits, RobotCommand
@@ -61,6 +62,31 @@ SAMPLE_IK = IKConfig(base_forward_limit=0.0, base_yaw_limit=0.0, restarts=0, max
 MOVING_SAMPLE_IK = IKConfig(base_forward_limit=0.2, base_yaw_limit=0.0, restarts=0, max_iterations=80)
 FINE_BASE = FollowerConfig(max_linear=0.1, max_angular=0.4, position_tolerance=0.008,
                            heading_tolerance=math.radians(0.6))
+
+
+@dataclass(frozen=True)
+class PressConfig:
+    """Pressing a held tool onto a surface by feel, for skills whose keyframes wipe a surface.
+
+    A learned keyframe is a centimetre or two off in height: above the surface it presses
+    nothing, below it the stiff lift would press tens of newtons. So the first keyframe reached
+    by a closed-gripper move down by at least ``min_descent`` (and steeper than 45 degrees) - the
+    touch-down - is approached ``approach`` higher than predicted and then lowered by feel
+    (`lower_until_contact`) at most ``max_descent``; every later keyframe within ``band`` of the
+    touch-down's predicted height is a pressed one and is moved by what the feel found, to
+    ``depth`` under the felt surface.
+    """
+
+    min_descent: float = 0.015
+    approach: float = 0.02
+    max_descent: float = 0.06
+    depth: float = 0.003
+    band: float = 0.02
+    touch: TouchConfig = field(default_factory=TouchConfig)
+
+    def __post_init__(self) -> None:
+        if min(self.min_descent, self.max_descent, self.band) <= 0 or self.approach < 0 or self.depth < 0:
+            raise ValueError("min_descent, max_descent and band must be > 0, approach and depth >= 0")
 
 
 @dataclass(frozen=True)
@@ -98,6 +124,8 @@ class ExecutionConfig:
         let_go_radius: m; where the closed gripper is blocked on the move that ends a pull and
             only an open keyframe within this of it follows, it lets go there and the sequence
             counts as done (`KeyframeExecutor._lets_go_after`). 0: never (the experts).
+        press: press a held tool onto the surface by feel (`PressConfig`); None: keyframes'
+            heights are taken as given (the experts, every skill that wipes nothing).
     """
 
     spacing: float = 0.015
@@ -117,6 +145,7 @@ class ExecutionConfig:
     insertion_retries: tuple[tuple[float, float], ...] = ()
     insertion_tolerance: float = 0.012
     let_go_radius: float = 0.0
+    press: PressConfig | None = None
 
     def __post_init__(self) -> None:
         if self.spacing <= 0 or self.angle_step <= 0:
@@ -293,14 +322,18 @@ class KeyframeExecutor:
         closed = gripper >= 0.5
         self._heading = float(start_base[2])
         self._notes: list[str] = []
-        reached, worst = 0, 0.0
+        reached, worst, pressed = 0, 0.0, False
         try:
-            for k, target in enumerate(targets):
+            for k in range(len(targets)):
                 if k == 0:
                     self._closed = bool(closed[0])
-                    self._first(target, obstacles)
+                    self._first(targets[0], obstacles)
+                elif not pressed and self._touches_down(k, targets, closed):
+                    self._press(k, targets)
+                    pressed = True
                 else:
                     self._cartesian(k, targets, closed)
+                target = targets[k]
                 err = self._error(target)
                 if err > self.config.track_tolerance and k > 0 and not closed[k - 1] and closed[k]:
                     err = self._insert(k, targets, closed, err)
@@ -380,6 +413,38 @@ class KeyframeExecutor:
         motion = self.arm.move_to(result.state, obstacles, gripper=self._gripper_value())
         if not motion.success:
             raise _Failed(("collision: " if "collision" in motion.reason else "blocked: ") + motion.reason)
+
+    def _touches_down(self, k: int, targets: list[np.ndarray], closed: np.ndarray) -> bool:
+        """Whether the move to keyframe k is the touch-down of a held tool (see `PressConfig`)."""
+        press = self.config.press
+        if press is None or not (closed[k - 1] and closed[k]):
+            return False
+        step = targets[k][:3, 3] - targets[k - 1][:3, 3]
+        return bool(-step[2] >= press.min_descent and -step[2] > float(np.linalg.norm(step[:2])))
+
+    def _press(self, k: int, targets: list[np.ndarray]) -> None:
+        """The touch-down keyframe k approached ``approach`` higher, then the tool lowered by feel;
+        keyframe k becomes where it touched, and the pressed keyframes after it move by the
+        difference between the felt and the predicted surface (see `PressConfig`)."""
+        press = self.config.press
+        predicted = float(targets[k][2, 3])
+        above = targets[k].copy()
+        above[2, 3] += press.approach
+        self._cartesian(1, [targets[k - 1], above], np.array([True, True]))
+        lift = self._joints().lift
+        if lower_until_contact(self.robot, lift - press.approach - press.max_descent, press.touch) is None:
+            raise _Failed(f"blocked: the held tool met no surface within {press.max_descent * 100:.0f} cm"
+                          f" under keyframe {k}")
+        felt = self.kin.frame_pose(self._joints(), "link_grasp_center")[:3, 3]
+        shift = float(felt[2]) - press.depth - predicted
+        for j in range(k + 1, len(targets)):
+            if abs(float(targets[j][2, 3]) - predicted) <= press.band:
+                targets[j] = targets[j].copy()
+                targets[j][2, 3] += shift
+        targets[k] = targets[k].copy()
+        targets[k][2, 3] = float(felt[2])
+        off_mm = (float(felt[2]) - predicted) * 1000
+        self._notes.append(f"pressed by feel: the surface {off_mm:+.0f} mm from keyframe {k}")
 
     def _lets_go_after(self, k: int, targets: list[np.ndarray], closed: np.ndarray) -> bool:
         """Whether keyframe k ends a pull and only letting go is left: the gripper closed over the

@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -30,7 +30,7 @@ from skills.heuristic.common import NavigationConfig, base_planner, drive_to, lo
 from skills.heuristic.fronts import facing_yaw
 from skills.slap.approach import FaceFitError, approach_pose, demo_like_poses, face_frame
 from skills.slap.demos import MASK_CHANNEL, proprio_vector
-from skills.slap.execution import ExecutionConfig, execute_keyframes
+from skills.slap.execution import ExecutionConfig, PressConfig, execute_keyframes
 from skills.slap.policy import SlapPolicy, SlapPrediction
 from worlds.kinematics import JointState
 from worlds.observation import Observation
@@ -43,6 +43,14 @@ _RETRIES = tuple((side, math.radians(turn)) for side, turn in
                   (0.015, 12.0), (0.015, -12.0), (-0.015, 12.0), (-0.015, -12.0)))
 LEARNED_EXECUTION = ExecutionConfig(keyframe_position_tolerance=0.02, keyframe_angle_tolerance=math.radians(8.0),
                                     insertion_retries=_RETRIES, let_go_radius=0.02)
+# Verbs whose learned keyframes press a held tool onto a surface, which is felt, not predicted.
+PRESSING_VERBS = frozenset({"wipe"})
+
+
+def learned_execution(verb: str) -> ExecutionConfig:
+    """How a learned verb's keyframes are executed: `LEARNED_EXECUTION`, pressing by feel for
+    `PRESSING_VERBS`."""
+    return replace(LEARNED_EXECUTION, press=PressConfig()) if verb in PRESSING_VERBS else LEARNED_EXECUTION
 
 VERB_PREFIX = {"open_object": "open", "close_object": "close", "place_in": "place_in", "pour_into": "pour_into",
                "wipe": "wipe", "hand_over": "hand_over", "pick_up": "take", "take_from_human": "take_from_human"}
@@ -158,6 +166,7 @@ class SlapSkill:
 
     ``min_mask_points``: the skill refuses to act when the detector marked fewer scan points than
     this as the argument: pi_I would be guessing.
+    ``execution``: how the keyframes are run; None (default): `learned_execution` of the verb.
     ``approach``: before predicting the keyframes it acts on, move the base to the demo-like start
     pose before the face at p_I (needs the checkpoint's start-pose statistics; skipped, and said so
     in the details, for skills without them and for the monolithic baseline, which has no p_I).
@@ -178,7 +187,7 @@ class SlapSkill:
     verb: str
     policy: SlapPolicy
     scan: HeadScanConfig = field(default_factory=HeadScanConfig)
-    execution: ExecutionConfig = field(default_factory=lambda: LEARNED_EXECUTION)
+    execution: ExecutionConfig | None = None
     min_mask_points: int = 20
     approach: bool = True
     approach_tolerance: tuple[float, float] = (0.10, math.radians(15.0))
@@ -195,6 +204,8 @@ class SlapSkill:
             raise ValueError(f"approach_drives must be >= 1, got {self.approach_drives}")
         if self.verb not in VERB_PREFIX:
             raise ValueError(f"no SLAP skill family for verb {self.verb!r}; accepted: {', '.join(VERB_PREFIX)}")
+        if self.execution is None:
+            self.execution = learned_execution(self.verb)
 
     def resolve(self, argument: str) -> str | None:
         """The trained skill this call runs, or None when the model has none for it."""
