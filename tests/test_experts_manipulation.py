@@ -7,10 +7,12 @@ import math
 import numpy as np
 import pytest
 
+from agent.demo_collection import setup_rng
 from agent.slap_eval import call_argument
 from skills.slap.skill import SlapSkill, mask_target, skill_candidates
 from worlds import make
 from worlds.experts.base import set_object
+from worlds.experts.handover import HandOver
 from worlds.experts.pour import CUP, TIPPED_CLEARANCE, UPRIGHT_CLEARANCE, PourIntoBowl, _cup_points, refill_cup
 from worlds.experts.reach import GRASP_FRAME, _kinematics
 from worlds.experts.wipe import WipeTable
@@ -108,3 +110,15 @@ def test_hand_over_runs_the_generic_skill_masking_the_person():
     assert call_argument(SlapSkill("hand_over", Trained()), "hand_over", "human", "lemon") == "lemon"
     assert call_argument(SlapSkill("wipe", Trained()), "wipe_table", "table", "sponge") == "table"
     assert call_argument(SlapSkill("pour_into", Trained()), "pour_into_bowl", "bowl", CUP) == "bowl"
+
+
+def test_hand_over_setup_finds_what_already_lies_in_the_hand():
+    # Seen seed 8: the apartment puts the sponge (a target) on the person's palm. The set-up looks
+    # before physics has run, when contacts are unknown, so it must find the sponge by position;
+    # left there, the lemon lands on the sponge and the hand-over fails its success check.
+    world = make(seed=8, split="seen", render_gripper_camera=False)
+    try:
+        setup = HandOver().setup(world, setup_rng("hand_over", 8))
+    finally:
+        world.close()
+    assert setup["in_hand"] == ["sponge"]

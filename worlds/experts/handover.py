@@ -69,7 +69,7 @@ class HandOver:
                 continue
             world.place_robot(*base)
             truth = world.ground_truth()
-            held_by_person = [o for o in truth.object_names(role="target") if o != HELD and S.object_in_hand(truth, o)]
+            held_by_person = [o for o in truth.object_names() if o != HELD and _on_hand(world, o, spot)]
             return {"spot": spot.tolist(), "standoff": list(base), "person": person.name,
                     "lemon_home": world.ground_truth().object_pose(HELD)[:3, 3].tolist(),
                     "in_hand": held_by_person}
@@ -95,3 +95,10 @@ class HandOver:
     def success(self, world: World) -> bool:
         return S.object_in_hand(world.ground_truth(), HELD)
 
+
+def _on_hand(world: World, name: str, spot: np.ndarray) -> bool:
+    """Whether object ``name`` lies on the hand: within 8 cm of its middle, at most 5 cm above.
+    Geometric, not `success.object_in_hand`: the set-up looks before physics has run, when no
+    contact is known yet and nothing is at rest."""
+    p = world.ground_truth().object_position(name)
+    return bool(np.linalg.norm(p[:2] - spot[:2]) < 0.08 and -0.02 < p[2] - spot[2] < 0.05)
