@@ -49,6 +49,9 @@ class SlapEvalConfig:
 
 @dataclass
 class SlapEpisode:
+    """One evaluation episode; ``execution_note`` is the executor's account of what it adapted
+    (retries, presses, letting go), for reading failures without rerunning them."""
+
     skill: str
     model: str
     seed: int
@@ -59,6 +62,7 @@ class SlapEpisode:
     latency_ms: dict = field(default_factory=dict)
     sim_seconds: float = 0.0
     wall_seconds: float = 0.0
+    execution_note: str = ""
 
 
 def call_argument(runner: SlapSkill, skill: str, target: str, held: str | None = None) -> str | None:
@@ -123,7 +127,8 @@ def run_episode(config: SlapEvalConfig, skill: str, seed: int, policy, model: st
             error = float(np.linalg.norm(prediction.interaction_point - truth_point) * 100.0)
         reason = "" if success else (result.reason or "the success check failed after execution")
         return episode(True, success, reason, ipm_error_cm=error,
-                       latency_ms=dict(prediction.timings_ms) if prediction is not None else {})
+                       latency_ms=dict(prediction.timings_ms) if prediction is not None else {},
+                       execution_note=str(result.details.get("execution_note") or ""))
     except PhysicsFault as fault:
         return episode(True, False, f"physics fault: {fault}")
 
