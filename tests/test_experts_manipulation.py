@@ -14,7 +14,7 @@ from worlds import make
 from worlds.experts.base import set_object
 from worlds.experts.handover import HandOver
 from worlds.experts.pour import CUP, TIPPED_CLEARANCE, UPRIGHT_CLEARANCE, PourIntoBowl, _cup_points, refill_cup
-from worlds.experts.reach import GRASP_FRAME, _kinematics
+from worlds.experts.reach import GRASP_FRAME, WRIST_YAW_RANGE, _kinematics
 from worlds.experts.wipe import WipeTable
 from worlds.kinematics import JointState
 from worlds.success import candies_in
@@ -78,6 +78,9 @@ def test_wipe_turns_the_sponge_long_side_along_the_arm():
         turned = kin.frame_pose(JointState((0.0, 0.0, 0.0), 0.7, 0.2, yaw, -math.pi / 2, 0.0, 0.2, 0.0, 0.0),
                                 GRASP_FRAME)
         assert abs((turned[:3, :3] @ long_in_grasp)[1]) > 0.99
+        # Of the two aligned yaws half a turn apart, the one away from the wrist's limits: in a
+        # 5.75 rad range the better of the two keeps at least (5.75 - pi) / 2 = 1.3 rad.
+        assert min(yaw - WRIST_YAW_RANGE[0], WRIST_YAW_RANGE[1] - yaw) > 1.2, yaw
 
 
 def test_refilled_cup_holds_every_candy():

@@ -32,6 +32,10 @@ LANE_OVERRUN = 0.01
 # sponge's long side is 10 cm: it passes over tiles within 5 cm of its middle).
 LANE_INSET = 0.035
 WRIST_YAWS = tuple(np.linspace(*WRIST_YAW_RANGE, 116))
+# Yaws whose alignment (the sponge's long side along the arm, 1 = exact) is within this of the
+# best count as aligned; of them the one farthest from the wrist's limits is taken (the sponge
+# is symmetric, so two yaws half a turn apart align it).
+ALIGNED = 0.002
 
 
 def stain_tiles(world: World) -> tuple[object, np.ndarray]:
@@ -99,14 +103,20 @@ class WipeTable:
     @staticmethod
     def _wrist_yaw(kin, joints, tool_in_grasp: np.ndarray) -> float:
         """The wrist yaw (within its range) that turns the sponge's long side (its x axis; its
-        pose in the grasp frame given) along the arm."""
+        pose in the grasp frame given) along the arm, the farthest from the range's ends of those
+        that do (`ALIGNED`): a learned keyframe a few degrees past a demo's yaw at a limit cannot
+        be reached."""
         long_in_grasp = tool_in_grasp[:3, 0]
 
         def along_arm(yaw: float) -> float:
             R = kin.frame_pose(Reach(0.0, 0.0, yaw, joints.wrist_pitch, joints.wrist_roll).state(), GRASP_FRAME)
             return abs(float((R[:3, :3] @ long_in_grasp)[1]))
 
-        return float(max(WRIST_YAWS, key=along_arm))
+        score = {yaw: along_arm(yaw) for yaw in WRIST_YAWS}
+        best = max(score.values())
+        low, high = WRIST_YAW_RANGE
+        return float(max((yaw for yaw, s in score.items() if s >= best - ALIGNED),
+                         key=lambda yaw: min(yaw - low, high - yaw)))
 
     def success(self, world: World) -> bool:
         return S.surface_wiped(world.ground_truth(), SURFACE)
