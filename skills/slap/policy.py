@@ -98,6 +98,11 @@ class _Base:
 class SlapPolicy:
     """pi_I + pi_R from a `train_slap` output folder (``folder/interaction``, ``folder/relative_action``).
 
+    Further pi_I checkpoints in ``folder/interaction_*`` (other seeds, say) make an ensemble:
+    their log-softmax voxel scores are averaged over the one voxel set P, so they must share
+    their input settings. One pi_I's argmax moves with its training seed (BENCHMARKS.md,
+    session 16); the average is steadier, at one pi_I pass more per member.
+
     ``embedder`` defaults to MiniLM (a few seconds to load on first use; pass the detector's
     `TextEncoder` wrapped in `MiniLMEmbedder` to share it). ``threads`` sets torch's thread count.
     """
@@ -106,12 +111,18 @@ class SlapPolicy:
                  threads: int | None = None) -> None:
         folder = Path(folder)
         self.interaction = load_checkpoint(folder / "interaction", expect="interaction")
+        self.interaction_members = [self.interaction] + [
+            load_checkpoint(extra, expect="interaction") for extra in sorted(folder.glob("interaction_*"))]
+        for member in self.interaction_members[1:]:
+            if member.inputs != self.interaction.inputs:
+                raise ValueError(f"the pi_I checkpoints in {folder} were trained on different scene inputs; "
+                                 "an ensemble needs one voxel set")
         self.relative = load_checkpoint(folder / "relative_action", expect="relative_action")
         self.skills: dict[str, int] = dict(self.relative.meta.get("skills", {}))
         self.instructions: dict[str, list[str]] = dict(self.relative.meta.get("instructions", {}))
         # The demos' start poses in their face frames (None for checkpoints from before the approach step).
         self.approach: ApproachTable | None = ApproachTable.from_meta(self.relative.meta.get("approach"))
-        names = {c.meta.get("embedder", MiniLMEmbedder.name) for c in (self.interaction, self.relative)}
+        names = {c.meta.get("embedder", MiniLMEmbedder.name) for c in (*self.interaction_members, self.relative)}
         if len(names) != 1:
             raise ValueError(f"pi_I and pi_R in {folder} were trained with different text embedders: {sorted(names)}")
         self._base = _Base(embedder, threads, names.pop(), self.skills)
@@ -126,8 +137,11 @@ class SlapPolicy:
         """pi_I alone: (p_I (3,), P (M, 3), scores (M,)); ``language`` = ``self.embedder.embed(text)``."""
         language = torch.as_tensor(language)
         scene = scene_input(cloud, self.interaction.inputs, np.random.default_rng(seed))
-        scores = self.interaction.model(scene.xyz, scene.features, scene.centres, language,
-                                        torch.as_tensor(proprio, dtype=torch.float32))
+        proprio_t = torch.as_tensor(proprio, dtype=torch.float32)
+        members = [m.model(scene.xyz, scene.features, scene.centres, language, proprio_t)
+                   for m in self.interaction_members]
+        scores = members[0] if len(members) == 1 else torch.stack(
+            [torch.log_softmax(m, dim=-1) for m in members]).mean(dim=0)
         best = int(torch.argmax(scores))
         return scene.centres[best].numpy().copy(), scene.centres.numpy(), scores.numpy()
 
