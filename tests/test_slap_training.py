@@ -60,7 +60,7 @@ def test_tiny_training_run_writes_checkpoints_that_the_policy_loads(tmp_path):
     top = pred.attention()
     assert len(top) == int(np.ceil(0.05 * len(pred.scores))) and pred.scores[top[0]] == pred.scores.max()
     assert set(pred.timings_ms) == {"embed", "interaction", "relative_action", "total"}
-    again = policy.predict(demo.cloud, demo.instruction, demo.proprio, num_keyframes=4)
+    again = policy.predict(demo.cloud, demo.instruction, demo.proprio, skill="pour_into")
     np.testing.assert_array_equal(again.positions, pred.positions)  # seeded preprocessing: repeatable
     with pytest.raises(ValueError, match="unknown skill"):
         policy.predict(demo.cloud, demo.instruction, demo.proprio, skill="juggle")

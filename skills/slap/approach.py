@@ -330,7 +330,8 @@ class ApproachTable:
                    dict(meta.get("refused", {})))
 
 
-def _circular_median(angles: np.ndarray) -> float:
+def circular_median(angles: np.ndarray) -> float:
+    """The median of angles (rad) measured from their circular mean, wrapped to (-pi, pi]."""
     mean = math.atan2(float(np.sin(angles).sum()), float(np.cos(angles).sum()))
     return _wrap(mean + float(np.median([_wrap(a - mean) for a in angles])))
 
@@ -356,7 +357,7 @@ def start_pose_statistics(demos: list[Demo], config: FaceConfig | None = None) -
             refused[skill] = bad[0]
             continue
         a = np.array(rows)
-        heading = _circular_median(a[:, 2])
+        heading = circular_median(a[:, 2])
         rel = np.array([_wrap(h - heading) for h in a[:, 2]])
 
         def band(v):

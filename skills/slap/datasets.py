@@ -75,15 +75,25 @@ class CropAugmentConfig:
         enabled: off crops at the true interaction point.
         centre_sigma: m, standard deviation of the per-axis shift of p_I (the paper's N(0, sigma)).
         max_shift: m, the per-axis shift is clipped to +-this (the paper: up to 0.025 m).
+        yaw_jitter: rad; a face-aligned example (`skills.slap.alignment`) is turned by up to
+            +-this about p_I, as the run-time face fit may be off by a degree or two.
     """
 
     enabled: bool = True
     centre_sigma: float = 0.025
     max_shift: float = 0.025
+    yaw_jitter: float = 0.035
 
     def __post_init__(self) -> None:
         if self.centre_sigma < 0 or self.max_shift < 0:
             raise ValueError(f"centre_sigma and max_shift must be >= 0 m, got {self.centre_sigma}, {self.max_shift}")
+        if self.yaw_jitter < 0:
+            raise ValueError(f"yaw_jitter must be >= 0 rad, got {self.yaw_jitter}")
+
+    def turn(self, rng: np.random.Generator) -> float:
+        if not self.enabled or self.yaw_jitter == 0:
+            return 0.0
+        return float(rng.uniform(-self.yaw_jitter, self.yaw_jitter))
 
     def shift(self, rng: np.random.Generator) -> np.ndarray:
         if not self.enabled:

@@ -4,7 +4,8 @@
 instruction, the proprioception and either a keyframe count or a skill name (whose count was
 recorded at training), and returns a `SlapPrediction`: the interaction point, every voxel of P
 with its score (the top 5 % make the paper's attention picture), and the keyframes in the base
-frame (p_I + dp, unit quaternions, gripper). Skills execute the keyframes; this module only
+frame (p_I + dp, unit quaternions, gripper; pi_R reads face-aligned crops for the skills its
+checkpoint was trained so on, `skills.slap.alignment`). Skills execute the keyframes; this module only
 predicts. `MonolithicBaselinePolicy` gives the ablation's keyframes with the same call.
 
 Preprocessing uses a generator seeded per call (``seed``), so the same input gives the same
@@ -21,6 +22,7 @@ import numpy as np
 import torch
 
 from perception.pointcloud import BASE_FRAME, PointCloud
+from skills.slap.alignment import FaceAlignment, turn_points, turn_quaternions
 from skills.slap.approach import ApproachTable
 from skills.slap.checkpoint import load_checkpoint
 from skills.slap.inputs import crop_input, scene_input
@@ -37,6 +39,9 @@ class SlapPrediction:
         positions: (K, 3) keyframe positions, base frame; quaternions: (K, 4) unit (w, x, y, z);
         gripper: (K,) probability the gripper is closed; gripper_closed: (K,) bool at 0.5.
         timings_ms: "embed", "interaction", "relative_action" (or "monolithic"), "total".
+        frame_yaw: the face direction pi_R's crop was aligned with (rad, base frame; see
+            `skills.slap.alignment`), None where it read the base frame; frame_fitted: whether
+            that direction came from a face fit at p_I (else the skill's demo median).
     """
 
     interaction_point: np.ndarray | None
@@ -46,6 +51,8 @@ class SlapPrediction:
     quaternions: np.ndarray
     gripper: np.ndarray
     timings_ms: dict[str, float] = field(default_factory=dict)
+    frame_yaw: float | None = None
+    frame_fitted: bool = False
 
     @property
     def gripper_closed(self) -> np.ndarray:
@@ -122,6 +129,8 @@ class SlapPolicy:
         self.instructions: dict[str, list[str]] = dict(self.relative.meta.get("instructions", {}))
         # The demos' start poses in their face frames (None for checkpoints from before the approach step).
         self.approach: ApproachTable | None = ApproachTable.from_meta(self.relative.meta.get("approach"))
+        # Which skills pi_R reads face-aligned (None for checkpoints trained in the base frame).
+        self.alignment: FaceAlignment | None = FaceAlignment.from_meta(self.relative.meta.get("face_alignment"))
         names = {c.meta.get("embedder", MiniLMEmbedder.name) for c in (*self.interaction_members, self.relative)}
         if len(names) != 1:
             raise ValueError(f"pi_I and pi_R in {folder} were trained with different text embedders: {sorted(names)}")
@@ -148,13 +157,25 @@ class SlapPolicy:
     @torch.no_grad()
     def predict_keyframes(self, cloud: PointCloud, interaction_point: np.ndarray,
                           language: torch.Tensor | np.ndarray, proprio: np.ndarray, num_keyframes: int,
-                          seed: int = 0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """pi_R alone at a given interaction point: (positions (K, 3) base frame, quaternions, gripper prob)."""
+                          seed: int = 0, skill: str | None = None
+                          ) -> tuple[np.ndarray, np.ndarray, np.ndarray, float | None, bool]:
+        """pi_R alone at a given interaction point: (positions (K, 3) base frame, quaternions,
+        gripper prob, the face direction the crop was aligned with or None, whether it was fitted).
+        ``skill`` picks the face alignment of a skill trained with one."""
         language = torch.as_tensor(language)
-        crop = crop_input(cloud, interaction_point, self.relative.inputs, np.random.default_rng(seed))
+        point = np.asarray(interaction_point, np.float32).reshape(3)
+        yaw, fitted = None, False
+        if self.alignment is not None and self.alignment.aligned(skill):
+            yaw, fitted = self.alignment.yaw(skill, cloud, point)
+            near = cloud.select(cloud.within(point, 2.0 * self.relative.inputs.crop_radius))
+            cloud = PointCloud(turn_points(near.xyz, point, -yaw), near.rgb, near.frame, near.channels)
+        crop = crop_input(cloud, point, self.relative.inputs, np.random.default_rng(seed))
         dp, q, g = self.relative.model(crop, language.reshape(-1, language.shape[-1])[0],
                                        torch.as_tensor(proprio, dtype=torch.float32), num_keyframes)
-        return (np.asarray(interaction_point, np.float32) + dp.numpy(), q.numpy(), torch.sigmoid(g).numpy())
+        positions, quaternions = point + dp.numpy(), q.numpy()
+        if yaw is not None:
+            positions, quaternions = turn_points(positions, point, yaw), turn_quaternions(quaternions, yaw)
+        return positions, quaternions, torch.sigmoid(g).numpy(), yaw, fitted
 
     def predict(self, cloud: PointCloud, instruction: str, proprio: np.ndarray, num_keyframes: int | None = None,
                 skill: str | None = None, seed: int = 0) -> SlapPrediction:
@@ -171,11 +192,12 @@ class SlapPolicy:
         point, voxels, scores = self.predict_interaction(cloud, language, proprio, seed)
         interaction_ms = (time.perf_counter() - t) * 1e3
         t = time.perf_counter()
-        positions, quaternions, gripper = self.predict_keyframes(cloud, point, language, proprio, k, seed)
+        positions, quaternions, gripper, yaw, fitted = self.predict_keyframes(cloud, point, language, proprio, k,
+                                                                              seed, skill)
         relative_ms = (time.perf_counter() - t) * 1e3
         return SlapPrediction(point, voxels, scores, positions, quaternions, gripper,
                               {"embed": embed_ms, "interaction": interaction_ms, "relative_action": relative_ms,
-                               "total": (time.perf_counter() - start) * 1e3})
+                               "total": (time.perf_counter() - start) * 1e3}, yaw, fitted)
 
 
 class MonolithicBaselinePolicy:

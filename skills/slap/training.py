@@ -27,6 +27,7 @@ import torch
 from torch import nn
 from tqdm.auto import tqdm
 
+from skills.slap.alignment import FaceAlignment, aligned_demo, face_alignment
 from skills.slap.approach import FaceConfig, start_pose_statistics
 from skills.slap.checkpoint import save_checkpoint
 from skills.slap.datasets import (
@@ -99,6 +100,10 @@ class SlapTrainConfig:
         progress: show tqdm bars.
         approach_face: the face estimator whose demo start-pose statistics (`skills.slap.approach`,
             on the training demos) go into the checkpoints' metadata as "approach"; None: none.
+        face_aligned_share: pi_R reads face-aligned crops (`skills.slap.alignment`) for the skills
+            whose training demos gave a face fit (with ``approach_face``, or the default estimator)
+            at least this often, recorded in its checkpoint as "face_alignment"; None: every skill
+            in the base frame, as the paper.
         scene_cache_points: before training, each demo's cloud is uniformly capped to this many
             points for pi_I and the monolithic baseline (memory, augmentation time; they read at
             most scene_inputs.max_points of it), and cut to the crop radius plus the largest
@@ -117,6 +122,7 @@ class SlapTrainConfig:
     val_fraction: float = 0.2
     progress: bool = True
     approach_face: FaceConfig | None = FaceConfig()
+    face_aligned_share: float | None = 0.9
     scene_cache_points: int = 65536
     scene_inputs: SceneInputConfig = SceneInputConfig()
     crop_inputs: CropInputConfig = CropInputConfig()
@@ -142,6 +148,8 @@ class SlapTrainConfig:
             raise ValueError(f"scene_cache_points must be >= 1, got {self.scene_cache_points}")
         if not 0 <= self.val_fraction < 1:
             raise ValueError(f"val_fraction must be in [0, 1), got {self.val_fraction}")
+        if self.face_aligned_share is not None and not 0 < self.face_aligned_share <= 1:
+            raise ValueError(f"face_aligned_share must be in (0, 1] or None, got {self.face_aligned_share}")
         for name, cls in (("scene_inputs", SceneInputConfig), ("crop_inputs", CropInputConfig),
                           ("scene_augment", SceneAugmentConfig), ("crop_augment", CropAugmentConfig),
                           ("interaction", InteractionConfig), ("relative_action", RelativeActionConfig),
@@ -281,8 +289,11 @@ def train_slap(demos: list[Demo], out: str | Path, config: SlapTrainConfig | Non
     train, val = split_demos(demos, config.val_fraction, config.seed)
     cap_rng = np.random.default_rng([config.seed, 7])
     scene_sets = tuple([capped_scene(d, config.scene_cache_points, cap_rng) for d in part] for part in (train, val))
+    alignment = None
+    if config.face_aligned_share is not None and "relative_action" in config.models:
+        alignment = face_alignment(train, config.approach_face or FaceConfig(), config.face_aligned_share)
     local_radius = config.crop_inputs.crop_radius + config.crop_augment.max_shift * np.sqrt(3.0) + 1e-3
-    local_sets = tuple([local_scene(d, local_radius) for d in part] for part in (train, val))
+    local_sets = tuple([_local_demo(d, local_radius, alignment) for d in part] for part in (train, val))
     phrasings: dict[str, set[str]] = {}
     for d in demos:
         phrasings.setdefault(d.skill, set()).add(d.instruction)
@@ -295,14 +306,16 @@ def train_slap(demos: list[Demo], out: str | Path, config: SlapTrainConfig | Non
     results: dict[str, FitResult] = {}
 
     def saver(kind: str, inputs):
+        extra = {"face_alignment": alignment.to_meta()} if kind == "relative_action" and alignment else {}
+
         def save(model: nn.Module, info: dict) -> Path:
-            return save_checkpoint(out / kind, model, inputs, {**meta, **info})
+            return save_checkpoint(out / kind, model, inputs, {**meta, **extra, **info})
         return save
 
     for kind in config.models:
         seed = config.seed * 1000 + MODELS.index(kind)  # a model's run does not depend on which others run
         torch.manual_seed(seed)
-        model, make, step, fit_config, inputs = _setup(kind, config, embeddings, scene_aug)
+        model, make, step, fit_config, inputs = _setup(kind, config, embeddings, scene_aug, alignment)
         train_k, val_k = local_sets if kind == "relative_action" else scene_sets
         results[kind] = fit(kind, model, train_k, val_k, make, step, fit_config, seed, saver(kind, inputs),
                             config.progress)
@@ -310,7 +323,17 @@ def train_slap(demos: list[Demo], out: str | Path, config: SlapTrainConfig | Non
     return results
 
 
-def _setup(kind: str, config: SlapTrainConfig, embeddings: dict[str, np.ndarray], scene_aug):
+def _local_demo(demo: Demo, radius: float, alignment: FaceAlignment | None) -> Demo:
+    """What pi_R trains on of a demo: its points near p_I (`local_scene`), face-aligned where
+    its skill is (the face is fitted on the whole cloud: its radius exceeds the crop's)."""
+    local = local_scene(demo, radius)
+    if alignment is None or not alignment.aligned(demo.skill):
+        return local
+    return aligned_demo(local, alignment.yaw(demo.skill, demo.cloud, demo.interaction_point)[0])
+
+
+def _setup(kind: str, config: SlapTrainConfig, embeddings: dict[str, np.ndarray], scene_aug,
+           alignment: FaceAlignment | None = None):
     """(model, make_example, step, fit config, input config) of one model kind."""
     if kind == "interaction":
         def make(d, rng, is_train):
@@ -322,6 +345,8 @@ def _setup(kind: str, config: SlapTrainConfig, embeddings: dict[str, np.ndarray]
         no_shift = dataclasses.replace(config.crop_augment, enabled=False)
 
         def make(d, rng, is_train):
+            if is_train and alignment is not None and alignment.aligned(d.skill):
+                d = aligned_demo(d, config.crop_augment.turn(rng))  # the run-time fit's error
             return relative_example(d, embeddings[d.instruction], config.crop_inputs,
                                     config.crop_augment if is_train else no_shift, rng)
         return (RelativeActionPredictor(config.relative_action), make, lambda m, ex: _relative_step(m, ex, config),
