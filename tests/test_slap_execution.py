@@ -131,3 +131,40 @@ def test_hook_retries_put_the_finger_into_the_slot_behind_the_bar():
     assert retried.reached >= 3, (retried.reason, retried.note)
     assert retried.note.startswith(("keyframes 0-1 shifted +15 mm", "keyframes 0-1 shifted -15 mm")), retried.note
     assert retried_open > plain_open + 0.2, (retried_open, plain_open)
+
+
+def _held_pull_to(y_end: float, config: ExecutionConfig):
+    """A held move from 0.5 m to ``y_end`` beside the robot (the arm reaches about 0.65 m out there):
+    (result, where the gripper ended)."""
+    world = World(WorldConfig(render_gripper_camera=False), scene=tabletop("apple", (0.3, -0.7)))
+    with world:
+        world.step(duration=0.5)
+        ctx = context_for(world, DetectorConfig(noise=NoiseModel.off(), seed=0))
+        positions = np.array([[0.0, -0.5, 0.85], [0.0, y_end, 0.85]])
+        down = matrix_quaternion(downward_targets(ctx.ik, positions[0], np.array([1.0, 0.0]))[0][:3, :3])
+        result = KeyframeExecutor(ctx.robot, ctx.ik, ctx.arm, config).execute(
+            positions, np.array([down, down]), np.array([1.0, 1.0]), (0.0, 0.0, 0.0))
+        return result, ctx.ik.forward(world.joint_state())[:3, 3]
+
+
+def test_a_held_pull_beyond_reach_goes_as_far_as_the_arm_reaches_within_the_slack():
+    result, reached = _held_pull_to(-0.68, ExecutionConfig(pull_reach_slack=0.05))
+    assert result.success and result.reached == 2, result.reason
+    assert "short of keyframe 1 (out of reach)" in result.note
+    assert -0.68 < reached[1] < -0.62 and abs(reached[0]) < 0.02  # along the line, to the end of the reach
+    result, _ = _held_pull_to(-0.68, ExecutionConfig())
+    assert not result.success and result.reason.startswith("unreachable: keyframe 1"), "the experts: no slack"
+    result, _ = _held_pull_to(-0.85, ExecutionConfig(pull_reach_slack=0.05))
+    assert not result.success and result.reason.startswith("unreachable: keyframe 1"), "18 cm beyond the slack"
+
+
+def test_only_held_moves_pull_short():
+    executor = SimpleNamespace(config=ExecutionConfig(pull_reach_slack=0.05))
+    near, far = IKResult(False, None, 0.03, 0.01, 0, ""), IKResult(False, None, 0.08, 0.01, 0, "")
+    held = np.array([False, True, True])
+    assert KeyframeExecutor._pulls_short(executor, 2, held, near)
+    assert not KeyframeExecutor._pulls_short(executor, 2, held, far)
+    assert not KeyframeExecutor._pulls_short(executor, 1, held, near), "the hook itself must be reached"
+    assert not KeyframeExecutor._pulls_short(executor, 2, held, IKResult(False, None, 0.03, 0.5, 0, "")), \
+        "a turned wrist is not a shorter pull"
+    assert not KeyframeExecutor._pulls_short(SimpleNamespace(config=ExecutionConfig()), 2, held, near)

@@ -126,6 +126,12 @@ class ExecutionConfig:
             counts as done (`KeyframeExecutor._lets_go_after`). 0: never (the experts).
         press: press a held tool onto the surface by feel (`PressConfig`); None: keyframes'
             heights are taken as given (the experts, every skill that wipes nothing).
+        pull_reach_slack: m; where the gripper holds from keyframe k-1 to keyframe k and
+            keyframe k lies out of the arm's reach by at most this (the IK's best attempt), the
+            path is followed as far as the arm reaches and keyframe k becomes where it stopped
+            (`KeyframeExecutor._pulls_short`): a door swung 75 instead of 80 degrees is open,
+            while failing there leaves it a third open with the arm on the handle. 0: never
+            (the experts' keyframes are reachable; a held object must reach its release).
     """
 
     spacing: float = 0.015
@@ -146,6 +152,7 @@ class ExecutionConfig:
     insertion_tolerance: float = 0.012
     let_go_radius: float = 0.0
     press: PressConfig | None = None
+    pull_reach_slack: float = 0.0
 
     def __post_init__(self) -> None:
         if self.spacing <= 0 or self.angle_step <= 0:
@@ -154,6 +161,8 @@ class ExecutionConfig:
             raise ValueError("arc_max_turn must be in (0, pi)")
         if self.max_yaw_relax < 0 or self.track_tolerance <= 0:
             raise ValueError("max_yaw_relax must be >= 0 and track_tolerance > 0")
+        if self.pull_reach_slack < 0:
+            raise ValueError(f"pull_reach_slack must be >= 0 m, got {self.pull_reach_slack}")
 
 
 @dataclass(frozen=True)
@@ -544,9 +553,17 @@ class KeyframeExecutor:
             poses.append(T)
         return poses
 
+    def _pulls_short(self, k: int, closed: np.ndarray, end: IKResult) -> bool:
+        """Whether an unreachable keyframe k is followed as far as the arm reaches instead of
+        failing: the gripper holds from k-1 to k and the IK's best attempt misses k by at most
+        ``pull_reach_slack`` (in position; the orientation within the keyframe tolerance)."""
+        return bool(k >= 1 and closed[k - 1] and closed[k] and end.position_error <= self.config.pull_reach_slack
+                    and end.angle_error <= self.config.keyframe_angle_tolerance)
+
     def _cartesian(self, k: int, targets: list[np.ndarray], closed: np.ndarray) -> None:
         end = self.reach_ik.solve(targets[k], self._joints())
-        if not end.success:
+        short = not end.success
+        if short and not self._pulls_short(k, closed, end):
             raise _Failed(f"unreachable: keyframe {k} ({end.reason})")
         speeds = np.array([self.limits.joint_speed[j] for j in ARM_JOINTS])
         state = self._joints()
@@ -558,6 +575,8 @@ class KeyframeExecutor:
                 result = self._solve(pose, state, self.sample_ik)
             if not result.success and (result.position_error > self.config.sample_tolerance
                                        or result.angle_error > math.radians(5.0)):
+                if short:
+                    break
                 if not closed[k - 1]:
                     # Nothing held or pulled: the way to the keyframe need not be straight.
                     self._joint_move(k, targets[k])
@@ -594,6 +613,13 @@ class KeyframeExecutor:
             if np.max(np.abs(now - before)) < 1e-3:
                 break
             before = now
+        if short:
+            stopped = self.kin.frame_pose(self._joints(), "link_grasp_center")
+            miss = float(np.linalg.norm(stopped[:3, 3] - targets[k][:3, 3]))
+            if miss > self.config.pull_reach_slack + self.config.track_tolerance:
+                raise _Failed(f"unreachable: keyframe {k} (the pull stopped {miss * 1000:.0f} mm short of it)")
+            self._notes.append(f"pulled to {miss * 1000:.0f} mm short of keyframe {k} (out of reach)")
+            targets[k] = stopped
 
 
 def execute_keyframes(robot: Robot, ik: StretchIK, arm: ArmMotion, positions: np.ndarray,

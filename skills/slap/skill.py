@@ -45,12 +45,20 @@ LEARNED_EXECUTION = ExecutionConfig(keyframe_position_tolerance=0.02, keyframe_a
                                     insertion_retries=_RETRIES, let_go_radius=0.02)
 # Verbs whose learned keyframes press a held tool onto a surface, which is felt, not predicted.
 PRESSING_VERBS = frozenset({"wipe"})
+# Verbs whose held moves pull something articulated: a pull whose end lies up to this far (m)
+# beyond the arm's reach goes as far as the arm reaches (`ExecutionConfig.pull_reach_slack`).
+PULLING_VERBS = frozenset({"open_object"})
+PULL_REACH_SLACK = 0.05
 
 
 def learned_execution(verb: str) -> ExecutionConfig:
     """How a learned verb's keyframes are executed: `LEARNED_EXECUTION`, pressing by feel for
-    `PRESSING_VERBS`."""
-    return replace(LEARNED_EXECUTION, press=PressConfig()) if verb in PRESSING_VERBS else LEARNED_EXECUTION
+    `PRESSING_VERBS`, pulling as far as the arm reaches for `PULLING_VERBS`."""
+    if verb in PRESSING_VERBS:
+        return replace(LEARNED_EXECUTION, press=PressConfig())
+    if verb in PULLING_VERBS:
+        return replace(LEARNED_EXECUTION, pull_reach_slack=PULL_REACH_SLACK)
+    return LEARNED_EXECUTION
 
 VERB_PREFIX = {"open_object": "open", "close_object": "close", "place_in": "place_in", "pour_into": "pour_into",
                "wipe": "wipe", "hand_over": "hand_over", "pick_up": "take", "take_from_human": "take_from_human"}
