@@ -12,9 +12,11 @@ and place_in on a drawer runs `skills.heuristic.drawer_place`, because the learn
 object go over the drawer's front instead of its opening in two of three end-to-end episodes
 (BENCHMARKS.md, session 14). `open_object=slap` (or `open_object(fridge)=slap`,
 `place_in(top drawer)=slap`) brings the learned one back. hand_over,
-pour_into and wipe, learned in the SKILLS.md table, have heuristic skills (`skills.heuristic.handover`,
-`skills.heuristic.pour`, `skills.heuristic.wipe`) and experts with demos (`worlds.experts`) but no
-learned skill in the shipped checkpoints, so they run heuristic. A choice for a
+pour_into and wipe, learned in the SKILLS.md table, have learned skills in the shipped
+checkpoints (16 skills) and heuristic ones (`skills.heuristic.handover`, `skills.heuristic.pour`,
+`skills.heuristic.wipe`); the heuristic ones stay the default, as every end-to-end figure in
+BENCHMARKS.md was measured with them (3/3 on the pouring and wiping tasks), and `hand_over=slap`,
+`pour_into=slap` or `wipe=slap` picks the learned one. A choice for a
 whole verb overrides the per-call defaults of that verb. A learned skill is available only when
 its trained checkpoint is; asking for one that is not is an error naming the command that
 trains it.

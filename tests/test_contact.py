@@ -69,12 +69,14 @@ def test_the_touch_down_is_a_closed_gripper_move_steeply_down():
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("raised,press,wiped", [(0.015, True, True), (0.015, False, False), (-0.01, True, True)])
-def test_a_wipe_whose_keyframes_are_off_the_table_still_wipes_when_pressed_by_feel(monkeypatch, raised, press,
-                                                                                   wiped):
+@pytest.mark.parametrize("raised,lanes,press,wiped", [(0.015, 0.0, True, True), (0.015, 0.0, False, False),
+                                                      (-0.01, 0.0, True, True), (0.0, 0.018, True, True)])
+def test_a_wipe_whose_keyframes_are_off_the_table_still_wipes_when_pressed_by_feel(monkeypatch, raised, lanes,
+                                                                                   press, wiped):
     """The wipe expert's pressed keyframes moved 1.5 cm up (a learned wipe's typical error) wipe
     nothing as given, and the whole stain when pressed by feel; 1 cm into the table, the feel
-    finds the surface on the way down from the approach."""
+    finds the surface on the way down from the approach; the pressed keyframes after the
+    touch-down 1.8 cm above it (a learned wipe's tilt) are levelled onto the felt surface."""
     from agent import demo_collection
     from skills.slap.skill import LEARNED_EXECUTION
     from worlds.experts.wipe import WipeTable
@@ -85,6 +87,7 @@ def test_a_wipe_whose_keyframes_are_off_the_table_still_wipes_when_pressed_by_fe
             plan = super().plan(world, rng, setup)
             positions = plan.positions.copy()
             positions[1:5, 2] += raised
+            positions[2:5, 2] += lanes
             return dataclasses.replace(plan, positions=positions)
 
     monkeypatch.setattr(demo_collection, "expert_for", lambda skill: OffTable())

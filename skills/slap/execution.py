@@ -73,8 +73,10 @@ class PressConfig:
     by a closed-gripper move down by at least ``min_descent`` (and steeper than 45 degrees) - the
     touch-down - is approached ``approach`` higher than predicted and then lowered by feel
     (`lower_until_contact`) at most ``max_descent``; every later keyframe within ``band`` of the
-    touch-down's predicted height is a pressed one and is moved by what the feel found, to
-    ``depth`` under the felt surface.
+    touch-down's predicted height is a pressed one and goes to ``depth`` under the felt
+    surface. The wiped surfaces (tables, counters) are level, so the pressed keyframes are
+    levelled, not shifted: their predicted heights differ by noise (a traced learned wipe's
+    return lane rose 1.8 cm above its touch-down and, shifted with it, wiped nothing).
     """
 
     min_descent: float = 0.015
@@ -433,8 +435,8 @@ class KeyframeExecutor:
 
     def _press(self, k: int, targets: list[np.ndarray]) -> None:
         """The touch-down keyframe k approached ``approach`` higher, then the tool lowered by feel;
-        keyframe k becomes where it touched, and the pressed keyframes after it move by the
-        difference between the felt and the predicted surface (see `PressConfig`)."""
+        keyframe k becomes where it touched, and the pressed keyframes after it go to
+        ``depth`` under the felt surface (see `PressConfig`)."""
         press = self.config.press
         predicted = float(targets[k][2, 3])
         above = targets[k].copy()
@@ -445,11 +447,10 @@ class KeyframeExecutor:
             raise _Failed(f"blocked: the held tool met no surface within {press.max_descent * 100:.0f} cm"
                           f" under keyframe {k}")
         felt = self.kin.frame_pose(self._joints(), "link_grasp_center")[:3, 3]
-        shift = float(felt[2]) - press.depth - predicted
         for j in range(k + 1, len(targets)):
             if abs(float(targets[j][2, 3]) - predicted) <= press.band:
                 targets[j] = targets[j].copy()
-                targets[j][2, 3] += shift
+                targets[j][2, 3] = float(felt[2]) - press.depth
         targets[k] = targets[k].copy()
         targets[k][2, 3] = float(felt[2])
         off_mm = (float(felt[2]) - predicted) * 1000
