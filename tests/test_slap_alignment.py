@@ -80,7 +80,7 @@ def test_alignment_covers_skills_whose_faces_fit_and_round_trips():
                       "base", {"semantic": np.ones(400, np.float32)})
     faceless = [synthetic_demo(s, "pour_into", "pour it into the bowl") for s in range(2)]
     faceless = [dataclasses.replace(d, cloud=blob, interaction_point=np.full(3, 0.55, np.float32)) for d in faceless]
-    alignment = face_alignment(demos + faceless, FaceConfig(), min_share=0.9)
+    alignment = face_alignment(demos + faceless, FaceConfig(), min_share=0.9, min_spread=0.0)
     assert set(alignment.fallback_yaw) == {"open_drawer"}
     assert abs(math.remainder(alignment.fallback_yaw["open_drawer"] - math.pi, 2 * math.pi)) < math.radians(2)
     again = FaceAlignment.from_meta(alignment.to_meta())
@@ -92,6 +92,20 @@ def test_alignment_covers_skills_whose_faces_fit_and_round_trips():
         alignment.yaw("pour_into", blob, np.zeros(3))
     with pytest.raises(ValueError, match="min_share"):
         face_alignment(demos, FaceConfig(), min_share=0.0)
+
+
+def test_only_skills_whose_demos_faced_several_ways_are_aligned():
+    """Every synthetic front faces the robot straight on: the base frame is the face's already.
+    Turned by -0.2, 0 and +0.2 rad about their handles, their directions spread 0.36 rad (5-95 %)."""
+    demos = [synthetic_demo(s) for s in range(3)]
+    assert face_alignment(demos, FaceConfig(), min_spread=0.2).fallback_yaw == {}
+    turned = [dataclasses.replace(d, cloud=_turned(d.cloud, d.interaction_point, t))
+              for d, t in zip(demos, (-0.2, 0.0, 0.2), strict=True)]
+    alignment = face_alignment(turned, FaceConfig(), min_spread=0.2)
+    assert set(alignment.fallback_yaw) == {"open_drawer"}
+    assert abs(math.remainder(alignment.fallback_yaw["open_drawer"] - math.pi, 2 * math.pi)) < math.radians(2)
+    with pytest.raises(ValueError, match="min_spread"):
+        face_alignment(demos, FaceConfig(), min_spread=-0.1)
 
 
 def test_an_aligned_policy_turns_its_keyframes_with_the_scene(tmp_path):
@@ -107,7 +121,8 @@ def test_an_aligned_policy_turns_its_keyframes_with_the_scene(tmp_path):
         interaction=InteractionConfig(TINY_ENCODER, score_hidden=16),
         relative_action=RelativeActionConfig(sa1_hidden=(16, 16), sa2_hidden=(16, 32), global_hidden=(32, 32),
                                              decoder={"hidden": 32}),
-        interaction_fit=FitConfig(epochs=1, batch_size=2), relative_fit=FitConfig(epochs=2, batch_size=2))
+        interaction_fit=FitConfig(epochs=1, batch_size=2), relative_fit=FitConfig(epochs=2, batch_size=2),
+        face_aligned_spread=0.0)  # the synthetic fronts all face the robot straight on
     train_slap(demos, tmp_path / "run", config, embedder=HashEmbedder())
     policy = SlapPolicy(tmp_path / "run", embedder=HashEmbedder())
     assert policy.alignment is not None and policy.alignment.aligned("open_drawer")

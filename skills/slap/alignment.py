@@ -13,10 +13,13 @@ Here the crop, the interaction point's keyframes and their orientations are turn
 vertical through p_I so that the face's outward normal (`approach.face_frame`, fitted to the
 masked points near p_I, the same estimator as the approach step's) points along the frame's +x;
 pi_R learns and predicts there, and the prediction is turned back. A skill is aligned when the
-face fit succeeded on at least ``min_share`` of its training demos (the doors' and drawers'
-fronts; not a bowl, a basket or a person, where the fit finds whatever is nearby). When the fit
-fails at run time for an aligned skill, the circular median of its demos' normal directions in
-the base frame stands in (the approach step put the robot where the demos stood).
+face fit succeeded on at least ``min_share`` of its training demos (not a bowl, a basket or a
+person, where the fit finds whatever is nearby) and their face directions spread over at least
+``min_spread`` (5-95 %): the doors' demos stood within +-10 degrees, the drawers' within +-3,
+where the base frame is already the face's and a fit's error of a degree or two would only
+turn a pull that must follow the drawer's slide. When the fit fails at run time for an aligned
+skill, the circular median of its demos' normal directions in the base frame stands in (the
+approach step put the robot where the demos stood).
 """
 
 from __future__ import annotations
@@ -105,11 +108,15 @@ class FaceAlignment:
         return cls(FaceConfig(**meta["face"]), {k: float(v) for k, v in meta["fallback_yaw"].items()})
 
 
-def face_alignment(demos: list[Demo], config: FaceConfig, min_share: float = 0.9) -> FaceAlignment:
-    """The skills of ``demos`` whose demos gave a face fit at least ``min_share`` of the time,
-    each with the circular median of its fitted directions as the stand-in."""
+def face_alignment(demos: list[Demo], config: FaceConfig, min_share: float = 0.9, min_spread: float = 0.2
+                   ) -> FaceAlignment:
+    """The skills of ``demos`` whose demos gave a face fit at least ``min_share`` of the time with
+    directions spread over at least ``min_spread`` rad (5-95 %), each with the circular median
+    of its fitted directions as the stand-in."""
     if not 0 < min_share <= 1:
         raise ValueError(f"min_share must be in (0, 1], got {min_share}")
+    if min_spread < 0:
+        raise ValueError(f"min_spread must be >= 0 rad, got {min_spread}")
     fitted: dict[str, list[float]] = {}
     counts: dict[str, int] = {}
     for demo in demos:
@@ -118,5 +125,12 @@ def face_alignment(demos: list[Demo], config: FaceConfig, min_share: float = 0.9
             fitted.setdefault(demo.skill, []).append(face_yaw(demo.cloud, demo.interaction_point, config))
         except FaceFitError:
             continue
-    return FaceAlignment(config, {skill: circular_median(np.array(yaws)) for skill, yaws in sorted(fitted.items())
-                                  if len(yaws) >= min_share * counts[skill]})
+    fallback = {}
+    for skill, yaws in sorted(fitted.items()):
+        if not yaws:
+            continue
+        median = circular_median(np.array(yaws))
+        lo, hi = np.percentile([math.remainder(y - median, 2 * math.pi) for y in yaws], [5, 95])
+        if len(yaws) >= min_share * counts[skill] and hi - lo >= min_spread:
+            fallback[skill] = median
+    return FaceAlignment(config, fallback)

@@ -5,7 +5,9 @@ Run ``python -m skills.slap.benchmark --threads 1 --json PATH``. Inputs are synt
 figures are those of the shipped configuration; the instruction embedding is a fixed random
 array (MiniLM's own time is reported by `SlapPolicy` as "embed"). The training estimate times
 real optimizer steps (augmentation, preprocessing, forward, backward) per sample and scales them
-to ``demos`` demos with the default epochs of `SlapTrainConfig`.
+to ``demos`` demos with the default epochs of `SlapTrainConfig`. With ``--models FOLDER`` it
+also times a trained `SlapPolicy` on the same cloud: pi_I with every ensemble member, and pi_R
+with the face fit of a face-aligned skill where the checkpoint has one.
 """
 
 from __future__ import annotations
@@ -67,6 +69,28 @@ def _timings_ms(fn, repeats: int) -> dict[str, float]:
 
 def _params(model: torch.nn.Module) -> int:
     return sum(p.numel() for p in model.parameters())
+
+
+def trained_policy_latency(folder: Path, config: SlapBenchConfig) -> dict:
+    """pi_I (all members) and pi_R (the first face-aligned skill, else the first skill) of the
+    trained models in ``folder`` on the synthetic cloud, preprocessing and face fit included."""
+    from skills.slap.policy import SlapPolicy
+
+    torch.set_num_threads(config.threads)
+    policy = SlapPolicy(folder, threads=config.threads)
+    demo = synthetic_demo(config.seed, points=config.points)
+    language = np.random.default_rng(config.seed).normal(size=384).astype(np.float32)
+    aligned = sorted(policy.alignment.fallback_yaw) if policy.alignment is not None else []
+    skill = aligned[0] if aligned else sorted(policy.skills)[0]
+    k = policy.skills[skill]
+    return {"folder": str(folder), "pi_I_members": len(policy.interaction_members), "relative_action_skill": skill,
+            "face_aligned": bool(aligned),
+            "latency_ms": {
+                "interaction_with_preprocessing": _timings_ms(
+                    lambda: policy.predict_interaction(demo.cloud, language, demo.proprio), config.repeats),
+                "relative_action_with_preprocessing": _timings_ms(
+                    lambda: policy.predict_keyframes(demo.cloud, demo.interaction_point, language, demo.proprio, k,
+                                                     skill=skill), config.repeats)}}
 
 
 def run_slap_benchmark(config: SlapBenchConfig) -> dict:
@@ -144,9 +168,13 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--demos", type=int, default=150)
     parser.add_argument("--train-samples", type=int, default=6)
     parser.add_argument("--json", type=Path, default=None)
+    parser.add_argument("--models", type=Path, default=None,
+                        help="also time the trained SlapPolicy in this folder (e.g. skills/slap/checkpoints)")
     args = parser.parse_args(argv)
-    result = run_slap_benchmark(SlapBenchConfig(args.points, args.repeats, args.threads, args.demos,
-                                                args.train_samples))
+    config = SlapBenchConfig(args.points, args.repeats, args.threads, args.demos, args.train_samples)
+    result = run_slap_benchmark(config)
+    if args.models is not None:
+        result["trained_policy"] = trained_policy_latency(args.models, config)
     print(json.dumps(result, indent=2))
     if args.json:
         args.json.parent.mkdir(parents=True, exist_ok=True)

@@ -100,10 +100,12 @@ class SlapTrainConfig:
         progress: show tqdm bars.
         approach_face: the face estimator whose demo start-pose statistics (`skills.slap.approach`,
             on the training demos) go into the checkpoints' metadata as "approach"; None: none.
-        face_aligned_share: pi_R reads face-aligned crops (`skills.slap.alignment`) for the skills
-            whose training demos gave a face fit (with ``approach_face``, or the default estimator)
-            at least this often, recorded in its checkpoint as "face_alignment"; None: every skill
-            in the base frame, as the paper.
+        face_aligned_share, face_aligned_spread: pi_R reads face-aligned crops
+            (`skills.slap.alignment`) for the skills whose training demos gave a face fit (with
+            ``approach_face``, or the default estimator) at least ``face_aligned_share`` of the
+            time, with face directions spread over at least ``face_aligned_spread`` rad, recorded
+            in its checkpoint as "face_alignment"; share None: every skill in the base frame, as
+            the paper.
         scene_cache_points: before training, each demo's cloud is uniformly capped to this many
             points for pi_I and the monolithic baseline (memory, augmentation time; they read at
             most scene_inputs.max_points of it), and cut to the crop radius plus the largest
@@ -123,6 +125,7 @@ class SlapTrainConfig:
     progress: bool = True
     approach_face: FaceConfig | None = FaceConfig()
     face_aligned_share: float | None = 0.9
+    face_aligned_spread: float = 0.2
     scene_cache_points: int = 65536
     scene_inputs: SceneInputConfig = SceneInputConfig()
     crop_inputs: CropInputConfig = CropInputConfig()
@@ -291,7 +294,8 @@ def train_slap(demos: list[Demo], out: str | Path, config: SlapTrainConfig | Non
     scene_sets = tuple([capped_scene(d, config.scene_cache_points, cap_rng) for d in part] for part in (train, val))
     alignment = None
     if config.face_aligned_share is not None and "relative_action" in config.models:
-        alignment = face_alignment(train, config.approach_face or FaceConfig(), config.face_aligned_share)
+        alignment = face_alignment(train, config.approach_face or FaceConfig(), config.face_aligned_share,
+                                   config.face_aligned_spread)
     local_radius = config.crop_inputs.crop_radius + config.crop_augment.max_shift * np.sqrt(3.0) + 1e-3
     local_sets = tuple([_local_demo(d, local_radius, alignment) for d in part] for part in (train, val))
     phrasings: dict[str, set[str]] = {}
