@@ -182,7 +182,8 @@ class SlapPolicy:
         """The interaction point and the skill's keyframes for one observation.
 
         ``cloud``: base frame with the mask channel the models were trained with; ``proprio``: (8,)
-        in `PROPRIO_FIELDS` order; ``num_keyframes`` or ``skill`` (its trained keyframe count).
+        in `PROPRIO_FIELDS` order; ``num_keyframes`` or ``skill`` (its trained keyframe count;
+        only a call naming a face-aligned skill gets its aligned pi_R).
         """
         _check_cloud(cloud)
         k = self._base._keyframes(skill, num_keyframes)
