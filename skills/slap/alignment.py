@@ -34,22 +34,18 @@ from perception.pointcloud import PointCloud
 from skills.slap.approach import FaceConfig, FaceFitError, circular_median, face_frame
 from skills.slap.datasets import matrix_to_quaternion, quaternion_to_matrix
 from skills.slap.demos import MASK_CHANNEL, Demo
-
-
-def rotation_z(yaw: float) -> np.ndarray:
-    c, s = math.cos(yaw), math.sin(yaw)
-    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+from skills.slap.execution import rot_z
 
 
 def turn_points(xyz: np.ndarray, centre: np.ndarray, yaw: float) -> np.ndarray:
     """(N, 3) points turned by ``yaw`` about the vertical through ``centre``."""
     centre = np.asarray(centre, dtype=np.float64).reshape(1, 3)
-    return ((np.asarray(xyz, dtype=np.float64) - centre) @ rotation_z(yaw).T + centre).astype(np.float32)
+    return ((np.asarray(xyz, dtype=np.float64) - centre) @ rot_z(yaw).T + centre).astype(np.float32)
 
 
 def turn_quaternions(q: np.ndarray, yaw: float) -> np.ndarray:
     """(K, 4) orientations (w, x, y, z) turned by ``yaw`` about the vertical (w >= 0)."""
-    return matrix_to_quaternion(rotation_z(yaw)[None] @ quaternion_to_matrix(q))
+    return matrix_to_quaternion(rot_z(yaw)[None] @ quaternion_to_matrix(q))
 
 
 def face_yaw(cloud: PointCloud, point: np.ndarray, config: FaceConfig) -> float:
@@ -122,13 +118,12 @@ def face_alignment(demos: list[Demo], config: FaceConfig, min_share: float = 0.9
     for demo in demos:
         counts[demo.skill] = counts.get(demo.skill, 0) + 1
         try:
-            fitted.setdefault(demo.skill, []).append(face_yaw(demo.cloud, demo.interaction_point, config))
+            yaw = face_yaw(demo.cloud, demo.interaction_point, config)
         except FaceFitError:
             continue
+        fitted.setdefault(demo.skill, []).append(yaw)
     fallback = {}
     for skill, yaws in sorted(fitted.items()):
-        if not yaws:
-            continue
         median = circular_median(np.array(yaws))
         lo, hi = np.percentile([math.remainder(y - median, 2 * math.pi) for y in yaws], [5, 95])
         if len(yaws) >= min_share * counts[skill] and hi - lo >= min_spread:

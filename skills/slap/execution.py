@@ -239,7 +239,8 @@ def _slerp(q0: np.ndarray, q1: np.ndarray, t: float) -> np.ndarray:
     return (math.sin((1 - t) * a) * q0 + math.sin(t * a) * q1) / math.sin(a)
 
 
-def _rot_z(angle: float) -> np.ndarray:
+def rot_z(angle: float) -> np.ndarray:
+    """The rotation by ``angle`` about the vertical."""
     c, s = math.cos(angle), math.sin(angle)
     return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
 
@@ -275,7 +276,7 @@ def offset_pose(pose: np.ndarray, pivot: np.ndarray, closing_local: np.ndarray, 
     """``pose`` turned by ``turn`` about the vertical through ``pivot``, then moved ``sideways``
     along its own closing axis (``closing_local``, in the pose's frame), made horizontal."""
     out = pose.copy()
-    R = _rot_z(turn)
+    R = rot_z(turn)
     out[:3, :3] = R @ pose[:3, :3]
     out[:3, 3] = pivot + R @ (pose[:3, 3] - pivot)
     axis = out[:3, :3] @ closing_local
@@ -402,7 +403,7 @@ class KeyframeExecutor:
             total += delta
             if abs(total) > self.config.max_yaw_relax:
                 break
-            relaxed[:3, :3] = _rot_z(delta) @ relaxed[:3, :3]
+            relaxed[:3, :3] = rot_z(delta) @ relaxed[:3, :3]
             result = solver.solve(relaxed, result.state)
             if result.success:
                 return result
