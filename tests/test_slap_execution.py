@@ -168,3 +168,50 @@ def test_only_held_moves_pull_short():
     assert not KeyframeExecutor._pulls_short(executor, 2, held, IKResult(False, None, 0.03, 0.5, 0, "")), \
         "a turned wrist is not a shorter pull"
     assert not KeyframeExecutor._pulls_short(SimpleNamespace(config=ExecutionConfig()), 2, held, near)
+
+
+def _drawer_close_ending_short(config: ExecutionConfig, short: float = 0.08):
+    """The close_drawer expert's push (seen seed 0) with its shut keyframe ``short`` back toward
+    the robot, as a learned shut falls short when the drawer stands farther open than the demos'
+    (a crop around the front does not show how far): (result, the drawer's open fraction after)."""
+    from skills.slap.execution import execute_keyframes
+    from worlds.experts import expert_for
+    from worlds.experts.feasibility import setup_rng
+    from worlds.world import make
+
+    expert = expert_for("close_drawer")
+    rng = setup_rng("close_drawer", 0)
+    world = make(seed=0, split="seen", render_gripper_camera=False)
+    with world:
+        setup = expert.setup(world, rng)
+        world.step(duration=0.5)
+        plan = expert.plan(world, rng, setup)
+        positions = plan.positions.copy()
+        push = positions[2] - positions[1]
+        positions[2] -= short * push / np.linalg.norm(push)
+        ctx = context_for(world, DetectorConfig(noise=NoiseModel.off(), seed=0))
+        result = execute_keyframes(world, ctx.ik, ctx.arm, positions, plan.quaternions, plan.gripper,
+                                   world.proprioception().base_pose, None, config)
+        world.step(duration=1.0)
+        return result, world.ground_truth().open_fraction(setup["articulation"]), setup["open"]
+
+
+def test_a_short_shut_pushes_on_until_the_drawer_stops_the_gripper():
+    plain, plain_open, start = _drawer_close_ending_short(ExecutionConfig())
+    assert plain.success and plain_open > 0.1, ("left open without it", plain.reason, plain_open, start)
+    pushed, pushed_open, _ = _drawer_close_ending_short(ExecutionConfig(push_through=0.10))
+    assert pushed.success, pushed.reason
+    assert "past keyframe 2 (blocked)" in pushed.note, pushed.note
+    assert pushed_open < 0.1, "closed by the world's criterion (within 10% of the travel)"
+
+
+def test_only_a_held_push_followed_by_a_retreat_pushes_on():
+    executor = SimpleNamespace(config=ExecutionConfig(push_through=0.1))
+    targets = [_pose_at(x) for x in (0.0, 0.1, 0.3, 0.2)]
+    held = np.array([True, True, True, True])
+    assert KeyframeExecutor._pushes_on(executor, 2, targets, held)
+    assert not KeyframeExecutor._pushes_on(executor, 1, targets, held), "the push goes on after keyframe 1"
+    assert not KeyframeExecutor._pushes_on(executor, 3, targets, held), "nothing after the last keyframe"
+    assert not KeyframeExecutor._pushes_on(executor, 2, targets, np.array([True, True, True, False])), \
+        "a release after the push is a place, not a shut"
+    assert not KeyframeExecutor._pushes_on(SimpleNamespace(config=ExecutionConfig()), 2, targets, held)

@@ -134,6 +134,15 @@ class ExecutionConfig:
             (`KeyframeExecutor._pulls_short`): a door swung 75 instead of 80 degrees is open,
             while failing there leaves it a third open with the arm on the handle. 0: never
             (the experts' keyframes are reachable; a held object must reach its release).
+        push_through: m; where the closed gripper pushes from keyframe k-1 to keyframe k and
+            moves back after it (the shut of a close), the push goes on along its horizontal
+            direction by up to this far until the arm is blocked or out of reach, and keyframe
+            k becomes where it stopped (`KeyframeExecutor._push_on`). A local crop does not show
+            how far a drawer stands open, so a learned shut can end 8 cm before the front is
+            home; pushing until the drawer stops the gripper is what a person does. 0: never
+            (the experts' shut keyframes are exact).
+        push_block: m; the gripper lagging its step by more than this ends the push-through
+            (what was pushed is home).
     """
 
     spacing: float = 0.015
@@ -155,6 +164,8 @@ class ExecutionConfig:
     let_go_radius: float = 0.0
     press: PressConfig | None = None
     pull_reach_slack: float = 0.0
+    push_through: float = 0.0
+    push_block: float = 0.015
 
     def __post_init__(self) -> None:
         if self.spacing <= 0 or self.angle_step <= 0:
@@ -165,6 +176,9 @@ class ExecutionConfig:
             raise ValueError("max_yaw_relax must be >= 0 and track_tolerance > 0")
         if self.pull_reach_slack < 0:
             raise ValueError(f"pull_reach_slack must be >= 0 m, got {self.pull_reach_slack}")
+        if self.push_through < 0 or self.push_block <= 0:
+            raise ValueError(f"push_through must be >= 0 m and push_block > 0 m, got {self.push_through}, "
+                             f"{self.push_block}")
 
 
 @dataclass(frozen=True)
@@ -345,6 +359,9 @@ class KeyframeExecutor:
                     pressed = True
                 else:
                     self._cartesian(k, targets, closed)
+                    if (self._pushes_on(k, targets, closed)
+                            and self._error(targets[k]) <= self.config.track_tolerance):
+                        self._push_on(k, targets)
                 target = targets[k]
                 err = self._error(target)
                 if err > self.config.track_tolerance and k > 0 and not closed[k - 1] and closed[k]:
@@ -584,27 +601,42 @@ class KeyframeExecutor:
                     self._joint_move(k, targets[k])
                     break
                 raise _Failed(f"unreachable: the path to keyframe {k} leaves the arm's reach ({result.reason})")
-            now_state = self._joints()
-            goal = np.array([getattr(result.state, j) for j in ARM_JOINTS])
-            now = np.array([getattr(now_state, j) for j in ARM_JOINTS])
-            bx, by, yaw = now_state.base
-            forward = ((result.state.base[0] - bx) * math.cos(yaw) + (result.state.base[1] - by) * math.sin(yaw))
-            duration = max(0.05, float(np.max(np.abs(goal - now) / speeds)) + 0.01,
-                           abs(forward) / self.config.base_speed)
-            # Hold the heading the keyframes were planned at: forces on the arm (a door pulling
-            # back) would otherwise turn the base, and the IK keeps the heading fixed.
-            turn = (self._heading - yaw + math.pi) % (2 * math.pi) - math.pi
-            command = RobotCommand(base_linear=forward / duration,
-                                   base_angular=float(np.clip(self.config.heading_gain * turn, -0.5, 0.5)),
-                                   **{j: float(v) for j, v in zip(ARM_JOINTS, goal, strict=True)},
-                                   gripper=self._gripper_value())
-            step = self.robot.step(command, duration=duration)
-            self._check(step)
-            if abs(forward) > 1e-4 and step.collision_steps:
-                self.robot.step(RobotCommand(), duration=0.2)
-                raise _Failed(f"blocked: the base touched an obstacle on the way to keyframe {k}")
+            self._step_to(result, k, speeds)
             state = replace(result.state, base=self._joints().base)
-        # Stop the base and let the arm finish: wait until it stops moving (or the settle time passes).
+        self._settle()
+        if short:
+            stopped = self.kin.frame_pose(self._joints(), "link_grasp_center")
+            miss = float(np.linalg.norm(stopped[:3, 3] - targets[k][:3, 3]))
+            if miss > self.config.pull_reach_slack + self.config.track_tolerance:
+                raise _Failed(f"unreachable: keyframe {k} (the pull stopped {miss * 1000:.0f} mm short of it)")
+            self._notes.append(f"pulled to {miss * 1000:.0f} mm short of keyframe {k} (out of reach)")
+            targets[k] = stopped
+
+    def _step_to(self, result: IKResult, k: int, speeds: np.ndarray) -> None:
+        """Command one path sample's IK solution at the joints' speed limits, the base's forward
+        motion with it; a base that touches something ends the execution."""
+        now_state = self._joints()
+        goal = np.array([getattr(result.state, j) for j in ARM_JOINTS])
+        now = np.array([getattr(now_state, j) for j in ARM_JOINTS])
+        bx, by, yaw = now_state.base
+        forward = ((result.state.base[0] - bx) * math.cos(yaw) + (result.state.base[1] - by) * math.sin(yaw))
+        duration = max(0.05, float(np.max(np.abs(goal - now) / speeds)) + 0.01,
+                       abs(forward) / self.config.base_speed)
+        # Hold the heading the keyframes were planned at: forces on the arm (a door pulling
+        # back) would otherwise turn the base, and the IK keeps the heading fixed.
+        turn = (self._heading - yaw + math.pi) % (2 * math.pi) - math.pi
+        command = RobotCommand(base_linear=forward / duration,
+                               base_angular=float(np.clip(self.config.heading_gain * turn, -0.5, 0.5)),
+                               **{j: float(v) for j, v in zip(ARM_JOINTS, goal, strict=True)},
+                               gripper=self._gripper_value())
+        step = self.robot.step(command, duration=duration)
+        self._check(step)
+        if abs(forward) > 1e-4 and step.collision_steps:
+            self.robot.step(RobotCommand(), duration=0.2)
+            raise _Failed(f"blocked: the base touched an obstacle on the way to keyframe {k}")
+
+    def _settle(self) -> None:
+        """Stop the base and let the arm finish: wait until it stops moving (or the settle time passes)."""
         self._check(self.robot.step(RobotCommand(), duration=0.1))
         elapsed = 0.0
         before = np.array([getattr(self._joints(), j) for j in ARM_JOINTS])
@@ -615,13 +647,46 @@ class KeyframeExecutor:
             if np.max(np.abs(now - before)) < 1e-3:
                 break
             before = now
-        if short:
-            stopped = self.kin.frame_pose(self._joints(), "link_grasp_center")
-            miss = float(np.linalg.norm(stopped[:3, 3] - targets[k][:3, 3]))
-            if miss > self.config.pull_reach_slack + self.config.track_tolerance:
-                raise _Failed(f"unreachable: keyframe {k} (the pull stopped {miss * 1000:.0f} mm short of it)")
-            self._notes.append(f"pulled to {miss * 1000:.0f} mm short of keyframe {k} (out of reach)")
-            targets[k] = stopped
+
+    def _pushes_on(self, k: int, targets: list[np.ndarray], closed: np.ndarray) -> bool:
+        """Whether keyframe k ends a push to go on with (``push_through``): the gripper closed from
+        k-1 through k+1, and the move after k goes back against the push (the retreat)."""
+        if self.config.push_through <= 0 or k < 1 or k + 1 >= len(targets):
+            return False
+        if not (closed[k - 1] and closed[k] and closed[k + 1]):
+            return False
+        push = targets[k][:2, 3] - targets[k - 1][:2, 3]
+        back = targets[k + 1][:2, 3] - targets[k][:2, 3]
+        return bool(np.linalg.norm(push) > 1e-3 and float(np.dot(push, back)) < 0.0)
+
+    def _push_on(self, k: int, targets: list[np.ndarray]) -> None:
+        """Go on pushing past keyframe k along the push's horizontal direction, ``spacing`` at a
+        time, at keyframe k's orientation and height, until the gripper lags a step by more than
+        ``push_block`` (the drawer or door is home and stops it), a step has no fixed-base IK
+        solution (the end of the reach) or ``push_through`` is covered; keyframe k becomes
+        where the gripper stopped."""
+        push = targets[k][:3, 3] - targets[k - 1][:3, 3]
+        push[2] = 0.0
+        push /= float(np.linalg.norm(push))
+        start = self.kin.frame_pose(self._joints(), "link_grasp_center")[:3, 3]
+        speeds = np.array([self.limits.joint_speed[j] for j in ARM_JOINTS])
+        pose, state, why = targets[k].copy(), self._joints(), "covered"
+        for i in range(1, int(math.ceil(self.config.push_through / self.config.spacing)) + 1):
+            pose[:3, 3] = start + min(i * self.config.spacing, self.config.push_through) * push
+            result = self.sample_ik.solve(pose, state)
+            if not result.success:
+                why = "out of reach"
+                break
+            self._step_to(result, k, speeds)
+            if self._error(pose) > self.config.push_block:
+                why = "blocked"
+                break
+            state = replace(result.state, base=self._joints().base)
+        self._settle()
+        stopped = self.kin.frame_pose(self._joints(), "link_grasp_center")
+        gone = float(np.dot(stopped[:3, 3] - start, push))
+        self._notes.append(f"pushed on {gone * 1000:.0f} mm past keyframe {k} ({why})")
+        targets[k] = stopped
 
 
 def execute_keyframes(robot: Robot, ik: StretchIK, arm: ArmMotion, positions: np.ndarray,

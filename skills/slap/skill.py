@@ -49,15 +49,22 @@ PRESSING_VERBS = frozenset({"wipe"})
 # beyond the arm's reach goes as far as the arm reaches (`ExecutionConfig.pull_reach_slack`).
 PULLING_VERBS = frozenset({"open_object"})
 PULL_REACH_SLACK = 0.05
+# Verbs whose held moves push something articulated home: the shut goes on until the arm is
+# blocked, up to this far (m) past its keyframe (`ExecutionConfig.push_through`).
+PUSHING_VERBS = frozenset({"close_object"})
+PUSH_THROUGH = 0.10
 
 
 def learned_execution(verb: str) -> ExecutionConfig:
     """How a learned verb's keyframes are executed: `LEARNED_EXECUTION`, pressing by feel for
-    `PRESSING_VERBS`, pulling as far as the arm reaches for `PULLING_VERBS`."""
+    `PRESSING_VERBS`, pulling as far as the arm reaches for `PULLING_VERBS`, pushing on until
+    blocked for `PUSHING_VERBS`."""
     if verb in PRESSING_VERBS:
         return replace(LEARNED_EXECUTION, press=PressConfig())
     if verb in PULLING_VERBS:
         return replace(LEARNED_EXECUTION, pull_reach_slack=PULL_REACH_SLACK)
+    if verb in PUSHING_VERBS:
+        return replace(LEARNED_EXECUTION, push_through=PUSH_THROUGH)
     return LEARNED_EXECUTION
 
 VERB_PREFIX = {"open_object": "open", "close_object": "close", "place_in": "place_in", "pour_into": "pour_into",
