@@ -1,5 +1,7 @@
-"""A pi_I ensemble (`SlapPolicy` with ``interaction_*`` folders): its voxel scores are the mean of
-its members' log-softmax scores over one voxel set, and members with other inputs are refused."""
+"""Ensembles in `SlapPolicy`: a pi_I ensemble (``interaction_*`` folders) scores voxels with the
+mean of its members' log-softmax scores over one voxel set, and members with other inputs are
+refused; a pi_R ensemble (``relative_action_*``) averages its members' keyframes, and members
+knowing other skills are refused."""
 
 import json
 import shutil
@@ -9,8 +11,16 @@ import pytest
 import torch
 from safetensors.torch import load_file, save_file
 
-from skills.slap.policy import SlapPolicy
+from skills.slap.policy import SlapPolicy, average_quaternions
 from tests.slap_fakes import HashEmbedder, train_tiny_open_fridge
+
+
+def _perturbed_copy(src, dst, scale: float = 0.05) -> None:
+    shutil.copytree(src, dst)
+    weights = load_file(dst / "model.safetensors")
+    gen = torch.Generator().manual_seed(0)
+    save_file({k: v + scale * torch.randn(v.shape, generator=gen) for k, v in weights.items()},
+              dst / "model.safetensors")
 
 
 def _log_softmax(x: np.ndarray) -> np.ndarray:
@@ -22,11 +32,8 @@ def test_ensemble_scores_are_the_mean_of_the_members_log_softmax(tmp_path):
     run, demos = train_tiny_open_fridge(tmp_path)
     # A second member: the same network with its weights perturbed, in a run of its own too.
     other = tmp_path / "other"
-    shutil.copytree(run, other)
-    weights = load_file(other / "interaction" / "model.safetensors")
-    gen = torch.Generator().manual_seed(0)
-    save_file({k: v + 0.05 * torch.randn(v.shape, generator=gen) for k, v in weights.items()},
-              other / "interaction" / "model.safetensors")
+    shutil.copytree(run, other, ignore=shutil.ignore_patterns("interaction"))
+    _perturbed_copy(run / "interaction", other / "interaction")
     ensemble = tmp_path / "ensemble"
     shutil.copytree(run, ensemble)
     shutil.copytree(other / "interaction", ensemble / "interaction_b")
@@ -53,4 +60,49 @@ def test_a_member_with_other_scene_inputs_is_refused(tmp_path):
     config["inputs"]["voxel_size"] = 0.02
     config_path.write_text(json.dumps(config))
     with pytest.raises(ValueError, match="different scene inputs"):
+        SlapPolicy(run, embedder=HashEmbedder())
+
+
+def test_relative_action_ensemble_averages_its_members_keyframes(tmp_path):
+    run, demos = train_tiny_open_fridge(tmp_path)
+    other = tmp_path / "other"
+    shutil.copytree(run, other, ignore=shutil.ignore_patterns("relative_action"))
+    _perturbed_copy(run / "relative_action", other / "relative_action", scale=0.2)
+    ensemble = tmp_path / "ensemble"
+    shutil.copytree(run, ensemble)
+    shutil.copytree(other / "relative_action", ensemble / "relative_action_b")
+
+    demo = demos[0]
+    outputs = {}
+    for name, folder in (("a", run), ("b", other), ("ab", ensemble)):
+        policy = SlapPolicy(folder, embedder=HashEmbedder())
+        language = policy.embedder.embed(demo.instruction)
+        outputs[name] = policy.predict_keyframes(demo.cloud, demo.interaction_point, language, demo.proprio, 3,
+                                                 seed=3)
+    (pa, qa, ga, _, _), (pb, qb, gb, _, _), (pab, qab, gab, _, _) = outputs["a"], outputs["b"], outputs["ab"]
+    assert not np.allclose(pa, pb, atol=1e-3), "the perturbed member predicts differently"
+    np.testing.assert_allclose(pab, (pa + pb) / 2, atol=1e-5)
+    np.testing.assert_allclose(gab, (ga + gb) / 2, atol=1e-6)
+    np.testing.assert_allclose(qab, average_quaternions(np.stack([qa, qb])), atol=1e-6)
+    np.testing.assert_allclose(np.linalg.norm(qab, axis=-1), 1.0, atol=1e-5)
+
+
+def test_quaternion_average_matches_signs_and_lies_between():
+    half = np.sin(np.radians(10.0) / 2), np.cos(np.radians(10.0) / 2)
+    a = np.array([[1.0, 0.0, 0.0, 0.0]])  # identity (w, x, y, z)
+    b = np.array([[half[1], 0.0, 0.0, half[0]]])  # 10 degrees about z
+    mean = average_quaternions(np.stack([a, -b]))  # -b is the same rotation as b
+    assert mean[0, 0] > 0.99 and mean[0, 3] > 0
+    angle = 2 * np.degrees(np.arccos(min(1.0, abs(float(mean[0] @ a[0])))))
+    assert angle == pytest.approx(5.0, abs=0.05), "halfway between 0 and 10 degrees"
+
+
+def test_a_relative_action_member_with_other_skills_is_refused(tmp_path):
+    run, _ = train_tiny_open_fridge(tmp_path)
+    shutil.copytree(run / "relative_action", run / "relative_action_b")
+    config_path = run / "relative_action_b" / "config.json"
+    config = json.loads(config_path.read_text())
+    config["meta"]["skills"] = {**config["meta"]["skills"], "close_fridge": 4}
+    config_path.write_text(json.dumps(config))
+    with pytest.raises(ValueError, match="different skills"):
         SlapPolicy(run, embedder=HashEmbedder())

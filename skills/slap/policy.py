@@ -102,13 +102,28 @@ class _Base:
         return language, (time.perf_counter() - t) * 1e3
 
 
+def average_quaternions(quaternions: np.ndarray) -> np.ndarray:
+    """(N, K, 4) unit quaternions of N members -> (K, 4): each member's sign matched to the
+    first's (q and -q are one rotation), averaged and normalised; close rotations, as an
+    ensemble's are, average this way to within a fraction of their spread."""
+    q = np.asarray(quaternions, dtype=np.float64)
+    signs = np.where(np.sum(q * q[:1], axis=-1, keepdims=True) < 0.0, -1.0, 1.0)
+    mean = (q * signs).mean(axis=0)
+    return (mean / np.linalg.norm(mean, axis=-1, keepdims=True)).astype(np.float32)
+
+
 class SlapPolicy:
     """pi_I + pi_R from a `train_slap` output folder (``folder/interaction``, ``folder/relative_action``).
 
     Further pi_I checkpoints in ``folder/interaction_*`` (other seeds, say) make an ensemble:
     their log-softmax voxel scores are averaged over the one voxel set P, so they must share
     their input settings. One pi_I's argmax moves with its training seed (BENCHMARKS.md,
-    session 16); the average is steadier, at one pi_I pass more per member.
+    session 16); the average is steadier, at one pi_I pass more per member. Further pi_R
+    checkpoints in ``folder/relative_action_*`` do the same for the keyframes: each member
+    predicts at the one interaction point in its own frame (its face alignment), and positions,
+    gripper probabilities and sign-matched quaternions are averaged in the base frame; they must
+    know the same skills with the same keyframe counts. The approach table and the reported
+    alignment are the first member's (``folder/relative_action``).
 
     ``embedder`` defaults to MiniLM (a few seconds to load on first use; pass the detector's
     `TextEncoder` wrapped in `MiniLMEmbedder` to share it). ``threads`` sets torch's thread count.
@@ -126,12 +141,21 @@ class SlapPolicy:
                                  "an ensemble needs one voxel set")
         self.relative = load_checkpoint(folder / "relative_action", expect="relative_action")
         self.skills: dict[str, int] = dict(self.relative.meta.get("skills", {}))
+        self.relative_members = [self.relative] + [
+            load_checkpoint(extra, expect="relative_action") for extra in sorted(folder.glob("relative_action_*"))]
+        for member in self.relative_members[1:]:
+            if dict(member.meta.get("skills", {})) != self.skills:
+                raise ValueError(f"the pi_R checkpoints in {folder} know different skills or keyframe counts; "
+                                 "an ensemble needs the same ones")
+        self.member_alignments = [FaceAlignment.from_meta(m.meta.get("face_alignment"))
+                                  for m in self.relative_members]
         self.instructions: dict[str, list[str]] = dict(self.relative.meta.get("instructions", {}))
         # The demos' start poses in their face frames (None for checkpoints from before the approach step).
         self.approach: ApproachTable | None = ApproachTable.from_meta(self.relative.meta.get("approach"))
         # Which skills pi_R reads face-aligned (None for checkpoints trained in the base frame).
         self.alignment: FaceAlignment | None = FaceAlignment.from_meta(self.relative.meta.get("face_alignment"))
-        names = {c.meta.get("embedder", MiniLMEmbedder.name) for c in (*self.interaction_members, self.relative)}
+        names = {c.meta.get("embedder", MiniLMEmbedder.name) for c in (*self.interaction_members,
+                                                                       *self.relative_members)}
         if len(names) != 1:
             raise ValueError(f"pi_I and pi_R in {folder} were trained with different text embedders: {sorted(names)}")
         self._base = _Base(embedder, threads, names.pop(), self.skills)
@@ -160,18 +184,33 @@ class SlapPolicy:
                           seed: int = 0, skill: str | None = None
                           ) -> tuple[np.ndarray, np.ndarray, np.ndarray, float | None, bool]:
         """pi_R alone at a given interaction point: (positions (K, 3) base frame, quaternions,
-        gripper prob, the face direction the crop was aligned with or None, whether it was fitted).
+        gripper prob, the face direction the first member's crop was aligned with or None,
+        whether it was fitted); the members' average for an ensemble (class docstring).
         ``skill`` picks the face alignment of a skill trained with one."""
         language = torch.as_tensor(language)
         point = np.asarray(interaction_point, np.float32).reshape(3)
+        predictions = [self._member_keyframes(member, alignment, cloud, point, language, proprio, num_keyframes,
+                                              seed, skill)
+                       for member, alignment in zip(self.relative_members, self.member_alignments, strict=True)]
+        positions, quaternions, gripper, yaw, fitted = predictions[0]
+        if len(predictions) > 1:
+            positions = np.mean([p[0] for p in predictions], axis=0)
+            quaternions = average_quaternions(np.stack([p[1] for p in predictions]))
+            gripper = np.mean([p[2] for p in predictions], axis=0)
+        return positions, quaternions, gripper, yaw, fitted
+
+    def _member_keyframes(self, member, alignment: FaceAlignment | None, cloud: PointCloud, point: np.ndarray,
+                          language: torch.Tensor, proprio: np.ndarray, num_keyframes: int, seed: int,
+                          skill: str | None) -> tuple[np.ndarray, np.ndarray, np.ndarray, float | None, bool]:
+        """One pi_R checkpoint's keyframes in the base frame (see `predict_keyframes`)."""
         yaw, fitted = None, False
-        if self.alignment is not None and self.alignment.aligned(skill):
-            yaw, fitted = self.alignment.yaw(skill, cloud, point)
-            near = cloud.select(cloud.within(point, 2.0 * self.relative.inputs.crop_radius))
+        if alignment is not None and alignment.aligned(skill):
+            yaw, fitted = alignment.yaw(skill, cloud, point)
+            near = cloud.select(cloud.within(point, 2.0 * member.inputs.crop_radius))
             cloud = PointCloud(turn_points(near.xyz, point, -yaw), near.rgb, near.frame, near.channels)
-        crop = crop_input(cloud, point, self.relative.inputs, np.random.default_rng(seed))
-        dp, q, g = self.relative.model(crop, language.reshape(-1, language.shape[-1])[0],
-                                       torch.as_tensor(proprio, dtype=torch.float32), num_keyframes)
+        crop = crop_input(cloud, point, member.inputs, np.random.default_rng(seed))
+        dp, q, g = member.model(crop, language.reshape(-1, language.shape[-1])[0],
+                                torch.as_tensor(proprio, dtype=torch.float32), num_keyframes)
         positions, quaternions = point + dp.numpy(), q.numpy()
         if yaw is not None:
             positions, quaternions = turn_points(positions, point, yaw), turn_quaternions(quaternions, yaw)
