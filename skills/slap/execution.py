@@ -684,7 +684,7 @@ class KeyframeExecutor:
             state = replace(result.state, base=self._joints().base)
         self._settle()
         stopped = self.kin.frame_pose(self._joints(), "link_grasp_center")
-        gone = float(np.dot(stopped[:3, 3] - start, push))
+        gone = max(0.0, float(np.dot(stopped[:3, 3] - start, push)))
         self._notes.append(f"pushed on {gone * 1000:.0f} mm past keyframe {k} ({why})")
         targets[k] = stopped
 
