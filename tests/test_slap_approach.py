@@ -239,10 +239,6 @@ def fake_robot(monkeypatch):
     monkeypatch.setattr(skill_module, "look_around", lambda ctx, queries: 0)
     monkeypatch.setattr(skill_module, "arm_obstacles", lambda *a, **k: np.zeros((0, 3)))
     monkeypatch.setattr(skill_module, "execute_keyframes", execute)
-    # which predicted keyframe is out of the arm's reach from where the robot stands (None: none)
-    state["unreachable"] = lambda pose: None
-    monkeypatch.setattr(skill_module.SlapSkill, "_first_unreachable",
-                        lambda self, ctx, seen, prediction: state["unreachable"](seen.base_pose))
 
     class Planner:  # the map: free everywhere but where state["blocked"] says
         def valid(self, x, y, yaw):
@@ -299,29 +295,6 @@ def test_a_pose_within_the_demos_range_is_kept(fake_robot):
     with pytest.raises(_Stop):
         SlapSkill("open_object", fake_robot["policy"], accept_demo_range=False)._body(_ctx(), "fridge")
     assert fake_robot["goals"][0] == pytest.approx((1.2, 2.1, 0.0), abs=0.01)
-
-
-def test_a_pose_within_the_demos_range_is_left_when_a_keyframe_is_out_of_reach_from_it(fake_robot):
-    stats = StartPoseStats(0.6, 0.0, 0.0, (0.5, 0.85), (-0.15, 0.15), (-0.2, 0.2), 8)
-    fake_robot["policy"].approach = ApproachTable(FaceConfig(), {"open_fridge": stats})
-    start = fake_robot["pose"]
-    fake_robot["unreachable"] = lambda pose: 2 if pose == start else None
-    skill = SlapSkill("open_object", fake_robot["policy"])
-    with pytest.raises(_Stop):
-        skill._body(_ctx(), "fridge")
-    assert fake_robot["goals"] == [pytest.approx((1.2, 2.1, 0.0), abs=0.01)], "to the demos' median pose"
-    # out of reach from everywhere: one drive to the median pose, then it acts from there (at the
-    # goal the check is not made again)
-    fake_robot["pose"], fake_robot["goals"] = start, []
-    fake_robot["unreachable"] = lambda pose: 1
-    with pytest.raises(_Stop):
-        skill._body(_ctx(), "fridge")
-    assert len(fake_robot["goals"]) == 1
-    # with the check off, the pose is kept
-    fake_robot["pose"], fake_robot["goals"] = start, []
-    with pytest.raises(_Stop):
-        SlapSkill("open_object", fake_robot["policy"], check_reach=False)._body(_ctx(), "fridge")
-    assert fake_robot["goals"] == []
 
 
 def test_approach_failures_are_reported(fake_robot):

@@ -215,25 +215,3 @@ def test_only_a_held_push_followed_by_a_retreat_pushes_on():
     assert not KeyframeExecutor._pushes_on(executor, 2, targets, np.array([True, True, True, False])), \
         "a release after the push is a place, not a shut"
     assert not KeyframeExecutor._pushes_on(SimpleNamespace(config=ExecutionConfig()), 2, targets, held)
-
-
-def test_first_unreachable_names_the_keyframe_the_execution_would_refuse():
-    world = World(WorldConfig(render_gripper_camera=False), scene=tabletop("apple", (0.3, -0.7)))
-    with world:
-        world.step(duration=0.5)
-        ctx = context_for(world, DetectorConfig(noise=NoiseModel.off(), seed=0))
-        joints = world.joint_state()
-
-        def first(y_end: float, config: ExecutionConfig, start=(0.0, -0.5, 0.85)):
-            positions = np.array([start, [0.0, y_end, 0.85]])
-            down = matrix_quaternion(downward_targets(ctx.ik, positions[1], np.array([1.0, 0.0]))[0][:3, :3])
-            executor = KeyframeExecutor(ctx.robot, ctx.ik, ctx.arm, config)
-            return executor.first_unreachable(joints, positions, np.array([down, down]), np.array([1.0, 1.0]),
-                                              (0.0, 0.0, 0.0))
-
-        assert first(-0.6, ExecutionConfig()) is None
-        assert first(-0.68, ExecutionConfig()) == 1, "about 3 cm beyond the arm"
-        assert first(-0.68, ExecutionConfig(pull_reach_slack=0.05)) is None, "a held pull within the slack"
-        assert first(-0.85, ExecutionConfig(pull_reach_slack=0.05)) == 1
-        assert first(-0.6, ExecutionConfig(), start=(0.0, -1.6, 0.85)) == 0, "keyframe 0 beyond every base adjustment"
-        assert world.joint_state() == joints, "nothing moved"

@@ -382,29 +382,6 @@ class KeyframeExecutor:
             return ExecutionResult(False, f"physics fault: {fault}", reached, worst, note="; ".join(self._notes))
         return ExecutionResult(True, "", reached, worst, note="; ".join(self._notes))
 
-    def first_unreachable(self, joints: JointState, positions: np.ndarray, quaternions: np.ndarray,
-                          gripper: np.ndarray, start_base: tuple[float, float, float]) -> int | None:
-        """The first keyframe `execute` would refuse as out of reach from ``joints``, or None: keyframe
-        0 as `_first` solves it (fixed base with the yaw relaxed, then the base driving along its
-        heading, then the small base adjustment), each later one as `_cartesian` checks its end
-        (the base driving along its heading, a held pull within ``pull_reach_slack``). An
-        estimate before moving: the execution solves each keyframe from the joints the one
-        before left, and a path between reachable keyframes can still leave the reach."""
-        world_T = base_transform(start_base)
-        closed = np.asarray(gripper, dtype=float).reshape(-1) >= 0.5
-        poses = np.asarray(positions, dtype=float).reshape(-1, 3)
-        for k, (p, q) in enumerate(zip(poses, np.asarray(quaternions, dtype=float).reshape(-1, 4), strict=True)):
-            target = world_T @ pose_matrix(p, q)
-            if k == 0:
-                if not (self._solve(target, joints, self.fixed).success or self.reach_ik.solve(target, joints).success
-                        or self.base_ik.solve(target, joints).success):
-                    return 0
-                continue
-            end = self.reach_ik.solve(target, joints)
-            if not end.success and not self._pulls_short(k, closed, end):
-                return k
-        return None
-
     # ---- pieces --------------------------------------------------------------------------------
     def _joints(self) -> JointState:
         return self.robot.proprioception().joints

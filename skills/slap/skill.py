@@ -30,7 +30,7 @@ from skills.heuristic.common import NavigationConfig, base_planner, drive_to, lo
 from skills.heuristic.fronts import facing_yaw
 from skills.slap.approach import FaceFitError, approach_pose, demo_like_poses, face_frame
 from skills.slap.demos import MASK_CHANNEL, proprio_vector
-from skills.slap.execution import ExecutionConfig, KeyframeExecutor, PressConfig, execute_keyframes
+from skills.slap.execution import ExecutionConfig, PressConfig, execute_keyframes
 from skills.slap.policy import SlapPolicy, SlapPrediction
 from worlds.kinematics import JointState
 from worlds.observation import Observation
@@ -187,10 +187,7 @@ class SlapSkill:
     in the details, for skills without them and for the monolithic baseline, which has no p_I).
     The robot stays where it is when it is within ``approach_tolerance`` (m, rad) of that pose or,
     with ``accept_demo_range``, when its pose in the face frame lies within the demos' 5-95 %
-    ranges widened by the tolerance, unless (``check_reach``) a keyframe predicted there is out of
-    the arm's reach (`KeyframeExecutor.first_unreachable`: a fridge door's arc whose end the arm
-    cannot follow from a pose the demos' ranges accept); then it drives to the demo-like pose
-    as if the pose were off. After a drive it scans and predicts again, and drives again
+    ranges widened by the tolerance. After a drive it scans and predicts again, and drives again
     while the new goal is still off, at most ``approach_drives`` times (p_I from a view like the
     demos' is better than from afar). ``navigation``: the drive's settings.
     Statistics from fewer than ``min_approach_demos`` demos, or with more demos refused by the
@@ -210,7 +207,6 @@ class SlapSkill:
     approach: bool = True
     approach_tolerance: tuple[float, float] = (0.10, math.radians(15.0))
     accept_demo_range: bool = True
-    check_reach: bool = True
     approach_drives: int = 2
     min_approach_demos: int = 3
     front_distance: float = 0.55
@@ -305,29 +301,16 @@ class SlapSkill:
             turn = abs((goal[2] - yaw + math.pi) % (2 * math.pi) - math.pi)
             info = {"goal": list(goal), "start": list(seen.base_pose), "offset_m": offset, "turn_rad": turn,
                     "face_frame_pose": list(here)}
-            at_goal = offset <= self.approach_tolerance[0] and turn <= self.approach_tolerance[1]
-            if at_goal or (self.accept_demo_range and stats.covers(*here, margin=self.approach_tolerance)):
-                out_of_reach = None if at_goal or not self.check_reach else self._first_unreachable(ctx, seen,
-                                                                                                     prediction)
-                if out_of_reach is None or len(drives) >= self.approach_drives:
-                    extra = {} if out_of_reach is None else {"unreachable_keyframe": out_of_reach}
-                    return seen, prediction, {"moved": bool(drives), **info, "drives": drives, **extra}
-                info["unreachable_keyframe"] = out_of_reach
-            elif len(drives) >= self.approach_drives:
+            if (offset <= self.approach_tolerance[0] and turn <= self.approach_tolerance[1]) or (
+                    self.accept_demo_range and stats.covers(*here, margin=self.approach_tolerance)):
+                return seen, prediction, {"moved": bool(drives), **info, "drives": drives}
+            if len(drives) >= self.approach_drives:
                 # p_I, and so the goal, came from a closer, more demo-like view: act from here
                 return seen, prediction, {"moved": True, **info, "drives": drives}
             stow_arm(ctx, holding=ctx.state.held is not None)
             self._drive(ctx, argument, goal, {**details, "approach": {"drives": drives, **info}})
             drives.append(info)
             seen, prediction = self._observe_and_predict(ctx, argument, name)
-
-    def _first_unreachable(self, ctx: SkillContext, seen: SlapObservation, prediction: SlapPrediction) -> int | None:
-        """The first predicted keyframe out of the arm's reach from where the robot stands (None: all
-        within it), as the execution would judge it (`KeyframeExecutor.first_unreachable`)."""
-        executor = KeyframeExecutor(ctx.robot, ctx.ik, ctx.arm, self.execution)
-        return executor.first_unreachable(ctx.robot.proprioception().joints, prediction.positions,
-                                          prediction.quaternions, prediction.gripper_closed.astype(float),
-                                          seen.base_pose)
 
     def _stand_before_front(self, ctx: SkillContext, argument: str, name: str, seen: SlapObservation,
                             prediction: SlapPrediction, why: str) -> tuple[SlapObservation, SlapPrediction, dict]:
