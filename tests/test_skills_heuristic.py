@@ -301,3 +301,66 @@ def test_every_search_view_is_taken_where_it_was_meant():
         ctx = context_for(world, DetectorConfig(noise=NoiseModel.off()))
         observe_views(ctx, [(-3.8, -0.3), (1.4, -0.3)], ["apple"])
         assert world.joint_state().head_pan == pytest.approx(1.4, abs=0.02)
+
+
+class _GripperRobot:
+    """A robot whose finger gap after each pick is scripted; it records the gripper commands."""
+
+    def __init__(self, gaps):
+        self.gaps, self.gap, self.commands = list(gaps), 0.0, []
+
+    def proprioception(self):
+        return SimpleNamespace(gripper_width=self.gap, time=0.0)
+
+    def step(self, command=None, duration=0.0):
+        self.commands.append(command)
+
+
+def _pick_with_slips(monkeypatch, gaps):
+    import skills.heuristic.pick as pick_module
+
+    robot = _GripperRobot(gaps)
+    ctx = SimpleNamespace(robot=robot, state=SimpleNamespace(held=None, held_side=False))
+    picks = []
+
+    def pick_and_stow(self, ctx, name):
+        picks.append(name)
+        ctx.state.held = name
+        robot.gap = robot.gaps.pop(0)
+        return {"grasp": [0.0, 0.0, 0.0]}
+
+    monkeypatch.setattr(PickUpSkill, "_pick_and_stow", pick_and_stow)
+    monkeypatch.setattr(pick_module, "stow_arm", lambda ctx, holding=False: None)
+    return PickUpSkill().run(ctx, "bowl"), picks, ctx
+
+
+def test_a_pick_that_slips_while_the_arm_comes_in_is_taken_once_more(monkeypatch):
+    held = PickConfig().held_width
+    result, picks, ctx = _pick_with_slips(monkeypatch, [held / 2, held + 0.02])
+    assert result.success and result.details["slipped_while_stowing"] and picks == ["bowl", "bowl"]
+    assert ctx.state.held == "bowl"
+    result, picks, ctx = _pick_with_slips(monkeypatch, [held + 0.02])
+    assert result.success and "slipped_while_stowing" not in result.details and picks == ["bowl"]
+    result, picks, ctx = _pick_with_slips(monkeypatch, [held / 2, held / 2])
+    assert not result.success and result.reason.startswith("grasp lost") and "twice" in result.reason
+    assert ctx.state.held is None and len(picks) == 2
+
+
+def test_a_second_pick_after_a_slip_that_fails_says_why_it_was_made(monkeypatch):
+    held = PickConfig().held_width
+    calls = []
+
+    def pick_and_stow(self, ctx, name):
+        calls.append(name)
+        if len(calls) > 1:
+            raise SkillFailure("blocked: every grasp the arm reaches has its approach blocked")
+        ctx.state.held = name
+        return {}
+
+    robot = _GripperRobot([])
+    robot.gap = held / 2
+    monkeypatch.setattr(PickUpSkill, "_pick_and_stow", pick_and_stow)
+    monkeypatch.setattr("skills.heuristic.pick.stow_arm", lambda ctx, holding=False: None)
+    result = PickUpSkill().run(SimpleNamespace(robot=robot, state=SimpleNamespace(held=None, held_side=False)), "bowl")
+    assert not result.success and result.reason.startswith("blocked: every grasp")
+    assert result.reason.endswith("(taken again after the bowl slipped out of the gripper while the arm came in)")

@@ -622,8 +622,36 @@ class PickUpSkill:
         return timed_run(self.verb, argument, ctx, lambda: self._run(ctx, argument))
 
     def _run(self, ctx: SkillContext, name: str) -> dict:
+        """A pick, stowed; taken once more when the object slips out of the fingers while the
+        arm comes in (traced: a bowl taken by its wall 7.7 cm from its centre held through the
+        lift and fell as the arm retracted), so that the skill reports what it holds."""
         if ctx.state.held is not None:
             raise SkillFailure(f"hands full: already holding {ctx.state.held!r}")
+        details = self._pick_and_stow(ctx, name)
+        if self._still_held(ctx):
+            return details
+        self._let_go_of_nothing(ctx)
+        try:
+            details = {**self._pick_and_stow(ctx, name), "slipped_while_stowing": True}
+        except SkillFailure as again:
+            raise SkillFailure(f"{again.reason} (taken again after the {name} slipped out of the gripper "
+                               "while the arm came in)", **again.details) from None
+        if self._still_held(ctx):
+            return details
+        self._let_go_of_nothing(ctx)
+        raise SkillFailure(f"grasp lost: the {name} slipped out of the gripper while the arm came in, twice")
+
+    def _still_held(self, ctx: SkillContext) -> bool:
+        return ctx.robot.proprioception().gripper_width >= self.config.held_width
+
+    @staticmethod
+    def _let_go_of_nothing(ctx: SkillContext) -> None:
+        """Open the fingers that closed on nothing and forget the object as held."""
+        ctx.robot.step(RobotCommand(gripper=GRIPPER_OPEN), duration=1.0)
+        ctx.state.held, ctx.state.held_side = None, False
+        stow_arm(ctx)
+
+    def _pick_and_stow(self, ctx: SkillContext, name: str) -> dict:
         points, obstacles = locate(ctx, name)
         config = self.config
         if name in VOCABULARY.spillable:
