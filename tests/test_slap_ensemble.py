@@ -23,24 +23,28 @@ def _perturbed_copy(src, dst, scale: float = 0.05) -> None:
               dst / "model.safetensors")
 
 
+def _member_runs(tmp_path, model: str, scale: float):
+    """A tiny trained run ("a"), a copy whose ``model`` has its weights perturbed ("b"), and "a"
+    with b's ``model`` beside its own as ``<model>_b`` ("ab"); and a demo to predict on."""
+    run, demos = train_tiny_open_fridge(tmp_path)
+    other = tmp_path / "other"
+    shutil.copytree(run, other, ignore=shutil.ignore_patterns(model))
+    _perturbed_copy(run / model, other / model, scale=scale)
+    ensemble = tmp_path / "ensemble"
+    shutil.copytree(run, ensemble)
+    shutil.copytree(other / model, ensemble / f"{model}_b")
+    return {"a": run, "b": other, "ab": ensemble}, demos[0]
+
+
 def _log_softmax(x: np.ndarray) -> np.ndarray:
     x = x - x.max()
     return x - np.log(np.exp(x).sum())
 
 
 def test_ensemble_scores_are_the_mean_of_the_members_log_softmax(tmp_path):
-    run, demos = train_tiny_open_fridge(tmp_path)
-    # A second member: the same network with its weights perturbed, in a run of its own too.
-    other = tmp_path / "other"
-    shutil.copytree(run, other, ignore=shutil.ignore_patterns("interaction"))
-    _perturbed_copy(run / "interaction", other / "interaction")
-    ensemble = tmp_path / "ensemble"
-    shutil.copytree(run, ensemble)
-    shutil.copytree(other / "interaction", ensemble / "interaction_b")
-
-    demo = demos[0]
+    runs, demo = _member_runs(tmp_path, "interaction", 0.05)
     outputs = {}
-    for name, folder in (("a", run), ("b", other), ("ab", ensemble)):
+    for name, folder in runs.items():
         policy = SlapPolicy(folder, embedder=HashEmbedder())
         language = policy.embedder.embed(demo.instruction)
         outputs[name] = policy.predict_interaction(demo.cloud, language, demo.proprio, seed=3)
@@ -64,17 +68,9 @@ def test_a_member_with_other_scene_inputs_is_refused(tmp_path):
 
 
 def test_relative_action_ensemble_averages_its_members_keyframes(tmp_path):
-    run, demos = train_tiny_open_fridge(tmp_path)
-    other = tmp_path / "other"
-    shutil.copytree(run, other, ignore=shutil.ignore_patterns("relative_action"))
-    _perturbed_copy(run / "relative_action", other / "relative_action", scale=0.2)
-    ensemble = tmp_path / "ensemble"
-    shutil.copytree(run, ensemble)
-    shutil.copytree(other / "relative_action", ensemble / "relative_action_b")
-
-    demo = demos[0]
+    runs, demo = _member_runs(tmp_path, "relative_action", 0.2)
     outputs = {}
-    for name, folder in (("a", run), ("b", other), ("ab", ensemble)):
+    for name, folder in runs.items():
         policy = SlapPolicy(folder, embedder=HashEmbedder())
         language = policy.embedder.embed(demo.instruction)
         outputs[name] = policy.predict_keyframes(demo.cloud, demo.interaction_point, language, demo.proprio, 3,

@@ -1,6 +1,7 @@
 """Keyframe execution (skills.slap.execution): the way between keyframes when the straight path
 leaves the arm's reach."""
 
+import contextlib
 import math
 from types import SimpleNamespace
 
@@ -90,23 +91,31 @@ def test_only_the_last_move_of_a_pull_before_one_release_may_let_go():
         "the experts' executor never lets go early"
 
 
-def _door_opening_with_hook_moved_toward_the_door(config: ExecutionConfig):
-    """The cabinet expert's opening (seen seed 0) with its approach and hook keyframes 1.5 cm
-    nearer the door, as SLAP's predictions lie: (the execution's result, the door's open fraction)."""
-    from skills.slap.execution import execute_keyframes
+@contextlib.contextmanager
+def _expert_set_up(skill: str):
+    """The expert of ``skill`` set up in the seen apartment of seed 0, its plan made:
+    (world, set-up, plan), the world open while the block runs."""
     from worlds.experts import expert_for
-    from worlds.experts.base import to_base
-    from worlds.experts.doors import DoorGeometry
     from worlds.experts.feasibility import setup_rng
     from worlds.world import make
 
-    expert = expert_for("open_cabinet")
-    rng = setup_rng("open_cabinet", 0)
+    expert = expert_for(skill)
+    rng = setup_rng(skill, 0)
     world = make(seed=0, split="seen", render_gripper_camera=False)
     with world:
         setup = expert.setup(world, rng)
         world.step(duration=0.5)
-        plan = expert.plan(world, rng, setup)
+        yield world, setup, expert.plan(world, rng, setup)
+
+
+def _door_opening_with_hook_moved_toward_the_door(config: ExecutionConfig):
+    """The cabinet expert's opening (seen seed 0) with its approach and hook keyframes 1.5 cm
+    nearer the door, as SLAP's predictions lie: (the execution's result, the door's open fraction)."""
+    from skills.slap.execution import execute_keyframes
+    from worlds.experts.base import to_base
+    from worlds.experts.doors import DoorGeometry
+
+    with _expert_set_up("open_cabinet") as (world, setup, plan):
         base = world.proprioception().base_pose
         door = DoorGeometry.read(world, setup["articulation"])
         toward = to_base(door.handle(0.0) - 0.015 * door.normal(0.0), base) - to_base(door.handle(0.0), base)
@@ -175,17 +184,8 @@ def _drawer_close_ending_short(config: ExecutionConfig, short: float = 0.08):
     the robot, as a learned shut falls short when the drawer stands farther open than the demos'
     (a crop around the front does not show how far): (result, the drawer's open fraction after)."""
     from skills.slap.execution import execute_keyframes
-    from worlds.experts import expert_for
-    from worlds.experts.feasibility import setup_rng
-    from worlds.world import make
 
-    expert = expert_for("close_drawer")
-    rng = setup_rng("close_drawer", 0)
-    world = make(seed=0, split="seen", render_gripper_camera=False)
-    with world:
-        setup = expert.setup(world, rng)
-        world.step(duration=0.5)
-        plan = expert.plan(world, rng, setup)
+    with _expert_set_up("close_drawer") as (world, setup, plan):
         positions = plan.positions.copy()
         push = positions[2] - positions[1]
         positions[2] -= short * push / np.linalg.norm(push)
