@@ -327,6 +327,8 @@ class KeyframeExecutor:
                                   self.kin)
         self.arm = arm
         self.limits = limits or ControlLimits()
+        # The arm joints' speed limits, in ARM_JOINTS order: how long each path sample's move takes.
+        self._speeds = np.array([self.limits.joint_speed[j] for j in ARM_JOINTS])
         self._closed = False
         self._heading = 0.0
 
@@ -584,7 +586,6 @@ class KeyframeExecutor:
         short = not end.success
         if short and not self._pulls_short(k, closed, end):
             raise _Failed(f"unreachable: keyframe {k} ({end.reason})")
-        speeds = np.array([self.limits.joint_speed[j] for j in ARM_JOINTS])
         state = self._joints()
         for pose in self._path(k, targets, closed):
             result = self.sample_ik.solve(pose, state)
@@ -601,7 +602,7 @@ class KeyframeExecutor:
                     self._joint_move(k, targets[k])
                     break
                 raise _Failed(f"unreachable: the path to keyframe {k} leaves the arm's reach ({result.reason})")
-            self._step_to(result, k, speeds)
+            self._step_to(result, k)
             state = replace(result.state, base=self._joints().base)
         self._settle()
         if short:
@@ -612,7 +613,7 @@ class KeyframeExecutor:
             self._notes.append(f"pulled to {miss * 1000:.0f} mm short of keyframe {k} (out of reach)")
             targets[k] = stopped
 
-    def _step_to(self, result: IKResult, k: int, speeds: np.ndarray) -> None:
+    def _step_to(self, result: IKResult, k: int) -> None:
         """Command one path sample's IK solution at the joints' speed limits, the base's forward
         motion with it; a base that touches something ends the execution."""
         now_state = self._joints()
@@ -620,7 +621,7 @@ class KeyframeExecutor:
         now = np.array([getattr(now_state, j) for j in ARM_JOINTS])
         bx, by, yaw = now_state.base
         forward = ((result.state.base[0] - bx) * math.cos(yaw) + (result.state.base[1] - by) * math.sin(yaw))
-        duration = max(0.05, float(np.max(np.abs(goal - now) / speeds)) + 0.01,
+        duration = max(0.05, float(np.max(np.abs(goal - now) / self._speeds)) + 0.01,
                        abs(forward) / self.config.base_speed)
         # Hold the heading the keyframes were planned at: forces on the arm (a door pulling
         # back) would otherwise turn the base, and the IK keeps the heading fixed.
@@ -669,7 +670,6 @@ class KeyframeExecutor:
         push[2] = 0.0
         push /= float(np.linalg.norm(push))
         start = self.kin.frame_pose(self._joints(), "link_grasp_center")[:3, 3]
-        speeds = np.array([self.limits.joint_speed[j] for j in ARM_JOINTS])
         pose, state, why = targets[k].copy(), self._joints(), "covered"
         for i in range(1, int(math.ceil(self.config.push_through / self.config.spacing)) + 1):
             pose[:3, 3] = start + min(i * self.config.spacing, self.config.push_through) * push
@@ -677,7 +677,7 @@ class KeyframeExecutor:
             if not result.success:
                 why = "out of reach"
                 break
-            self._step_to(result, k, speeds)
+            self._step_to(result, k)
             if self._error(pose) > self.config.push_block:
                 why = "blocked"
                 break

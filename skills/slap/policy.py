@@ -153,7 +153,7 @@ class SlapPolicy:
         # The demos' start poses in their face frames (None for checkpoints from before the approach step).
         self.approach: ApproachTable | None = ApproachTable.from_meta(self.relative.meta.get("approach"))
         # Which skills pi_R reads face-aligned (None for checkpoints trained in the base frame).
-        self.alignment: FaceAlignment | None = FaceAlignment.from_meta(self.relative.meta.get("face_alignment"))
+        self.alignment: FaceAlignment | None = self.member_alignments[0]
         names = {c.meta.get("embedder", MiniLMEmbedder.name) for c in (*self.interaction_members,
                                                                        *self.relative_members)}
         if len(names) != 1:
