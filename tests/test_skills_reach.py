@@ -3,11 +3,13 @@ the vectorized motion check, the standoff search, a bottle taken from the side a
 objects beyond a downward gripper's reach taken tilted, set down nearer and taken again."""
 
 import math
+from dataclasses import replace
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
 
-from perception.detector import DetectorConfig
+from perception.detector import DetectorConfig, NoiseModel
 from skills.context import context_for
 from skills.heuristic.common import PAYLOAD_SLACK, base_planner, carried_footprint
 from skills.heuristic.goto import GotoSkill
@@ -21,7 +23,14 @@ from skills.heuristic.grasping import (
     solve_downward,
     solve_side,
 )
-from skills.heuristic.pick import PickUpSkill, support_height
+from skills.heuristic.pick import (
+    FIXED_BASE_IK,
+    PickUpSkill,
+    gripper_pointing,
+    solve_grasp,
+    solve_where_stopped,
+    support_height,
+)
 from skills.heuristic.place import PlaceOnSkill
 from skills.motion.arm import _SPHERES
 from skills.motion.base_planner import BasePlanner, GridMap, PlannerConfig, _turn
@@ -263,6 +272,47 @@ def test_standoffs_behind_a_wall_are_left_out_when_the_walls_are_known():
     assert {c.pose for c in walled} <= {c.pose for c in ranked}
     roots = np.array([[1.2, 2.0], [1.6, 1.4], [1.6, 2.6], [1.2, 3.2]])  # the last crosses x = 1.4 m at y = 2.6 m
     assert arm_path_blocked(GridMap(walls, (0.0, 0.0), 0.05), roots, p, 0.1).tolist() == [True, False, False, True]
+
+
+def test_a_side_grasp_solved_again_where_the_base_stopped_keeps_the_checked_pointing():
+    """After a reposition the base stops a few millimetres off the pose whose approach was
+    checked; the grasp solved again from there points the gripper where the checked one did
+    (solved afresh it turns by about 2 degrees), and nothing is returned, nor the base moved,
+    when the approach from there is not clear."""
+    world = World(WorldConfig(render_gripper_camera=False), scene=tabletop("bottle", (0.2, -0.7)))
+    with world:
+        world.step(duration=0.5)
+        ctx = context_for(world, DetectorConfig(noise=NoiseModel.off()))
+        bottle = world.ground_truth().object_position("bottle")
+        now = ctx.robot.proprioception().joints
+        grasp = plan_side(visible_cylinder(bottle[:2], 0.033, bottle[2], bottle[2] + 0.25, now.base[:2]),
+                          np.array(now.base[:2]))
+        x, y, yaw = now.base
+        checked = solve_grasp(ctx, grasp, replace(now, base=(x + 0.002, y - 0.001, yaw + 0.005)), FIXED_BASE_IK)
+        fresh = solve_grasp(ctx, grasp, now, FIXED_BASE_IK)
+        assert checked.success and fresh.success
+
+        def degrees_between(a, b):
+            return math.degrees(math.acos(min(1.0, float(a @ b))))
+
+        pointing = gripper_pointing(ctx, checked.state)
+        assert degrees_between(gripper_pointing(ctx, fresh.state), pointing) > 1.0
+        seen = []
+        settled = solve_where_stopped(ctx, grasp, checked.state, lambda g, t: seen.append(t) or True)
+        assert settled is not None and seen == [settled]
+        assert degrees_between(gripper_pointing(ctx, settled), pointing) < 0.5
+        assert np.allclose(settled.base, now.base, atol=1e-6)
+        assert solve_where_stopped(ctx, grasp, checked.state, lambda g, t: False) is None
+        assert np.allclose(ctx.robot.proprioception().base_pose, now.base, atol=1e-3)
+
+
+def test_gripper_pointing_follows_the_wrist():
+    """At wrist yaw 0 a level gripper points along the arm (the base's right, -y at heading 0);
+    a quarter turn of the wrist points it ahead."""
+    ctx = SimpleNamespace(ik=StretchIK())
+    state = JointState((0.0, 0.0, 0.0), 0.6, 0.3, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+    assert gripper_pointing(ctx, state) == pytest.approx([0.0, -1.0], abs=1e-3)
+    assert gripper_pointing(ctx, replace(state, wrist_yaw=math.pi / 2)) == pytest.approx([1.0, 0.0], abs=1e-3)
 
 
 def test_bottle_is_taken_from_the_side_and_put_down_upright():

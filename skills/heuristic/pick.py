@@ -277,18 +277,46 @@ def choose_grasp(ctx: SkillContext, plans: list[GraspPlan],
             blocked |= result.success
             if result.success and clear(grasp, result.state):
                 move_base_to(ctx, pose)
-                # The base stops within the follower's tolerance: solve again from where it is.
-                now = ctx.robot.proprioception().joints
-                for config in (FIXED_BASE_IK, PICK_IK):
-                    again = solve_grasp(ctx, grasp, now, config)
-                    if again.success:
-                        move_base_to(ctx, again.state.base)
-                        return grasp, again.state
-                return grasp, replace(result.state, base=now.base)
+                settled = solve_where_stopped(ctx, grasp, result.state, clear)
+                if settled is not None:
+                    return grasp, settled
+                # Back to where the other poses and grasps were checked from, on the map as it is
+                # now (the moves looked around).
+                move_base_to(ctx, here)
+                planner = base_planner(ctx, ADJUST_PLANNER, here)
     if blocked:
         # The arm reaches a grasp, but every approach to it runs into what was seen around the object.
         raise SkillFailure("blocked: every grasp the arm reaches has its approach blocked by what is around the object")
     raise SkillFailure(f"unreachable: no arm pose reaches there ({reason})")
+
+
+def solve_where_stopped(ctx: SkillContext, grasp: GraspPlan, checked: JointState,
+                         clear: Callable[[GraspPlan, JointState], bool]) -> JointState | None:
+    """The grasp solved again from where the base stopped after a reposition (within the
+    follower's tolerance of the ``checked`` pose), its approach checked again; None when no
+    solution from there is clear. A side grasp keeps the checked solution's pointing in the room
+    first, so that the gripper comes in where the check let it: traced, a base 2 mm and 0.3
+    degrees off the checked pose, solved afresh, turned the wrist 1.3 degrees, and the pre-grasp
+    put the gripper's body over a plate beside the cup of candies."""
+    now = ctx.robot.proprioception().joints
+    planner = base_planner(ctx, ADJUST_PLANNER, now.base)
+    kept = [replace(grasp, pointing=gripper_pointing(ctx, checked))] if grasp.side and grasp.pointing is None else []
+    for plan in (*kept, grasp):
+        for config in (FIXED_BASE_IK, PICK_IK):
+            again = solve_grasp(ctx, plan, now, config)
+            if (again.success and shift_problem(planner, now.base, again.state.base) is None
+                    and clear(grasp, again.state)):
+                move_base_to(ctx, again.state.base)
+                return again.state
+    return None
+
+
+def gripper_pointing(ctx: SkillContext, state: JointState) -> np.ndarray:
+    """The horizontal unit direction from the wrist's yaw axis to the grasp centre at ``state``:
+    where a level gripper points in the room."""
+    frames = ctx.ik.kin.frame_poses(state, ("link_wrist_yaw", "link_grasp_center"))
+    d = frames["link_grasp_center"][:2, 3] - frames["link_wrist_yaw"][:2, 3]
+    return d / max(float(np.linalg.norm(d)), 1e-9)
 
 
 def already_there(here: tuple[float, float, float], pose: tuple[float, float, float]) -> bool:
