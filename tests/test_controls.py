@@ -3,12 +3,14 @@ drawers and doors move through their joints."""
 
 import math
 
+import mujoco
 import numpy as np
 import pytest
 from helpers import push_joint, set_articulation
 
 from worlds import RobotCommand, World, WorldConfig, make
 from worlds.control import JOINT_TOLERANCES, ControlLimits, JointController
+from worlds.stretch import StretchConfig
 from worlds.testbeds import tabletop
 
 
@@ -118,6 +120,35 @@ def test_drawers_and_doors_open_and_close_through_their_joints(apartment, name):
     push_joint(apartment, art.joint, -effort, seconds=2.0)
     apartment.step(duration=0.5)
     assert truth.open_fraction(name) < 0.05
+
+
+def _sideways_drift(world: World) -> float:
+    """How far (m) the base slides across its heading while it creeps ahead at 3 cm/s for 3 s
+    with a steady 100 N push on it across the heading (what the arm's pull on a door does)."""
+    world.step(duration=0.5)
+    x0, y0, yaw = world.joint_state().base
+    across = np.array([-math.sin(yaw), math.cos(yaw)])
+    body = mujoco.mj_name2id(world.model, mujoco.mjtObj.mjOBJ_BODY, "base_link")
+    world.data.xfrc_applied[body, :2] = 100.0 * across
+    world.step(RobotCommand(base_linear=0.03), duration=3.0)
+    world.data.xfrc_applied[body, :2] = 0.0
+    x, y, _ = world.joint_state().base
+    return float(np.array([x - x0, y - y0]) @ across)
+
+
+def test_the_wheels_grip_holds_the_base_against_a_sideways_pull_while_it_moves():
+    """Without the lateral grip a moving base's world-axis velocity servos (kv 2000 N s/m) let a
+    100 N sideways force drift it at 5 cm/s, about 15 cm in 3 s (the open fridge's failure);
+    with it the base slides less than 1 cm, as a differential drive's wheels would."""
+    drifts = {}
+    for kv in (0.0, StretchConfig().base_lateral_kv):
+        robot = StretchConfig(base_lateral_kv=kv)
+        with World(WorldConfig(render_gripper_camera=False, robot=robot),
+                   scene=tabletop("apple", (0.3, -0.7), robot)) as world:
+            drifts[kv] = _sideways_drift(world)
+    free, gripped = drifts.values()
+    assert free == pytest.approx(0.15, abs=0.03)
+    assert abs(gripped) < 0.01
 
 
 def test_base_holds_its_pose_and_a_placed_robot_stays_placed(lab):

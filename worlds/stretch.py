@@ -108,6 +108,12 @@ class StretchConfig:
             holds its own weight) and reach targets within `worlds.control` tolerances.
         base_linear_kv / base_angular_kv: velocity-servo gains of the planar base.
         base_force_limit: N; bounds how hard the base can push an obstacle.
+        base_lateral_kv / base_lateral_force_limit: the wheels' grip across the heading, a
+            velocity servo to zero along the base's y axis (N s/m; 0: none) of bounded force
+            (N: about what rubber wheels hold before they skid sideways). The world-axis
+            servos alone let a steady sideways force drift the base at force / kv (a 100 N pull
+            with the arm: 5 cm/s, 16 cm over a fridge door's pull); a differential-drive base
+            does not slide sideways at all below the wheels' friction (with it: < 1 cm).
         gripper_force_limit: N*m on the finger joint; ~5 N squeeze per pad.
         pad_friction: sliding friction of the fingertip pads.
         pad_timeconst: s, the pads' contact stiffness (MuJoCo solref time constant; the pads'
@@ -132,6 +138,8 @@ class StretchConfig:
     base_linear_kv: float = 2000.0
     base_angular_kv: float = 300.0
     base_force_limit: float = 400.0
+    base_lateral_kv: float = 50000.0
+    base_lateral_force_limit: float = 200.0
     pad_friction: float = 1.5
     pad_timeconst: float = 0.004
     gripper_range: tuple[float, float] = (-0.12, 0.6)
@@ -290,6 +298,24 @@ def _add_base_joints(spec: mujoco.MjSpec, config: StretchConfig) -> None:
     _add_velocity_actuator(spec, "base_y_vel", "base_y", config.base_linear_kv, config.base_force_limit)
     _add_velocity_actuator(spec, "base_yaw_vel", "base_yaw", config.base_angular_kv,
                            config.base_force_limit / 3)
+    if config.base_lateral_kv > 0:
+        _add_lateral_grip(spec, base, config)
+
+
+def _add_lateral_grip(spec: mujoco.MjSpec, base, config: StretchConfig) -> None:
+    """A velocity servo to zero across the heading, acting through a site on the base (its
+    force along the base's own y axis, whatever the heading), so the wheels' sideways grip
+    holds the base against the arm's pushes and pulls. Its control stays 0: it only resists."""
+    site = base.add_site()
+    site.name = "base_lateral"
+    act = spec.add_actuator()
+    act.name = "base_lateral_grip"
+    act.trntype = mujoco.mjtTrn.mjTRN_SITE
+    act.target = site.name
+    act.gear = [0.0, 1.0, 0.0, 0.0, 0.0, 0.0]
+    act.set_to_velocity(kv=config.base_lateral_kv)
+    act.forcelimited = True
+    act.forcerange = [-config.base_lateral_force_limit, config.base_lateral_force_limit]
 
 
 def _remove_wheel_joints(spec: mujoco.MjSpec) -> None:
