@@ -28,6 +28,7 @@ from skills.slap.skill import RECEIVER, SlapSkill
 from worlds import make
 from worlds.experts import expert_for
 from worlds.experts.base import after_setup_grasp
+from worlds.stretch import StretchConfig
 from worlds.world import PhysicsFault
 
 MODELS = ("slap", "monolithic", "peract")
@@ -36,11 +37,13 @@ MODELS = ("slap", "monolithic", "peract")
 @dataclass(frozen=True)
 class SlapEvalConfig:
     """Fields: split ("unseen" for the reported figures); detector_noise (on for them);
-    settle_seconds of physics before the success check."""
+    settle_seconds of physics before the success check; robot: the simulated robot (its
+    physics settings, such as the wheels' sideways grip)."""
 
     split: str = "unseen"
     detector_noise: bool = True
     settle_seconds: float = 1.5
+    robot: StretchConfig = field(default_factory=StretchConfig)
 
     def __post_init__(self) -> None:
         if self.split not in ("seen", "unseen"):
@@ -83,7 +86,7 @@ def run_episode(config: SlapEvalConfig, skill: str, seed: int, policy, model: st
     expert = expert_for(skill)
     rng = np.random.default_rng([seed, zlib.crc32(skill.encode()), 1])
     try:
-        world = make(seed=seed, split=config.split, render_gripper_camera=False)
+        world = make(seed=seed, split=config.split, render_gripper_camera=False, robot=config.robot)
     except RuntimeError as err:
         return SlapEpisode(skill, model, seed, False, False, f"apartment: {err}",
                            wall_seconds=time.perf_counter() - wall0)

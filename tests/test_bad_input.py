@@ -43,6 +43,8 @@ def test_step_rejects_bad_durations():
     (["world", "show", "--seed", "-3"], "non-negative integer"),
     (["world", "show", "--seed", "seven"], "non-negative integer"),
     (["bench", "world", "--seeds", "0"], "positive integer"),
+    (["eval", "slap", "--wheel-grip", "-1"], "finite non-negative number"),
+    (["eval", "slap", "--wheel-grip", "stiff"], "non-negative number, got 'stiff'"),
 ])
 def test_cli_rejects_bad_arguments_with_exit_code_2(argv, message, capsys):
     with pytest.raises(SystemExit) as exc:

@@ -140,15 +140,22 @@ def test_the_wheels_grip_holds_the_base_against_a_sideways_pull_while_it_moves()
     """Without the lateral grip a moving base's world-axis velocity servos (kv 2000 N s/m) let a
     100 N sideways force drift it at 5 cm/s, about 15 cm in 3 s (the open fridge's failure);
     with it the base slides less than 1 cm, as a differential drive's wheels would."""
+    assert StretchConfig().base_lateral_kv == 0.0, "off by default (the shipped demos were collected without it)"
     drifts = {}
-    for kv in (0.0, StretchConfig().base_lateral_kv):
+    for kv in (0.0, 50000.0):
         robot = StretchConfig(base_lateral_kv=kv)
         with World(WorldConfig(render_gripper_camera=False, robot=robot),
                    scene=tabletop("apple", (0.3, -0.7), robot)) as world:
             drifts[kv] = _sideways_drift(world)
-    free, gripped = drifts.values()
+            if kv:
+                # The grip acts along the base's own axis: it holds at any heading.
+                world.place_robot(0.0, 0.3, 1.2)
+                drifts["turned"] = _sideways_drift(world)
+    free, gripped, turned = drifts.values()
     assert free == pytest.approx(0.15, abs=0.03)
-    assert abs(gripped) < 0.01
+    assert abs(gripped) < 0.01 and abs(turned) < 0.01
+    with pytest.raises(ValueError, match="base_lateral_kv"):
+        StretchConfig(base_lateral_kv=-1.0)
 
 
 def test_base_holds_its_pose_and_a_placed_robot_stays_placed(lab):

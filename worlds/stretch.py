@@ -113,7 +113,10 @@ class StretchConfig:
             (N: about what rubber wheels hold before they skid sideways). The world-axis
             servos alone let a steady sideways force drift the base at force / kv (a 100 N pull
             with the arm: 5 cm/s, 16 cm over a fridge door's pull); a differential-drive base
-            does not slide sideways at all below the wheels' friction (with it: < 1 cm).
+            does not slide sideways at all below the wheels' friction (with 50000: < 1 cm).
+            Off by default: the shipped demonstrations were collected without it, and the
+            heuristic door opening's arc was found reachable only thanks to that drift
+            (BENCHMARKS.md, "The wheels' sideways grip").
         gripper_force_limit: N*m on the finger joint; ~5 N squeeze per pad.
         pad_friction: sliding friction of the fingertip pads.
         pad_timeconst: s, the pads' contact stiffness (MuJoCo solref time constant; the pads'
@@ -138,7 +141,7 @@ class StretchConfig:
     base_linear_kv: float = 2000.0
     base_angular_kv: float = 300.0
     base_force_limit: float = 400.0
-    base_lateral_kv: float = 50000.0
+    base_lateral_kv: float = 0.0
     base_lateral_force_limit: float = 200.0
     pad_friction: float = 1.5
     pad_timeconst: float = 0.004
@@ -152,6 +155,9 @@ class StretchConfig:
                 raise ValueError(f"{name}: need positive width/height and 1 < fovy_deg < 179, got {cam}")
         if self.base_force_limit <= 0:
             raise ValueError("base_force_limit must be positive (N)")
+        if self.base_lateral_kv < 0 or self.base_lateral_force_limit <= 0:
+            raise ValueError(f"base_lateral_kv must be >= 0 (N s/m; 0: no grip) and base_lateral_force_limit > 0 "
+                             f"(N), got {self.base_lateral_kv}, {self.base_lateral_force_limit}")
         if self.pad_timeconst < 2 * TIMESTEP:
             raise ValueError(f"pad_timeconst must be at least twice the time step ({2 * TIMESTEP} s), "
                              f"got {self.pad_timeconst}")

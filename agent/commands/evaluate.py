@@ -7,7 +7,7 @@ import argparse
 import json
 from pathlib import Path
 
-from agent.commands.common import SPLITS, non_negative_int, positive_int
+from agent.commands.common import SPLITS, non_negative_float, non_negative_int, positive_int
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -63,6 +63,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     slap.add_argument("--baseline", action="store_true", help="shorthand for --policies slap,monolithic")
     slap.add_argument("--no-detector-noise", action="store_true", help="a perfect detector (default: noise on)")
     slap.add_argument("--threads", type=positive_int, default=1, help="torch threads (default 1)")
+    slap.add_argument("--wheel-grip", type=non_negative_float, default=0.0, metavar="KV",
+                      help="the base wheels' sideways grip, N s/m (StretchConfig.base_lateral_kv; "
+                           "default 0: off, as the shipped demos were collected)")
     slap.add_argument("--json", type=Path, default=None, help="write the table and every episode here")
     slap.set_defaults(handler=eval_slap)
 
@@ -174,6 +177,7 @@ def eval_slap(args: argparse.Namespace) -> int:
     from agent.slap_eval import SlapEvalConfig, episode_dict, run_episode, summarize
     from skills.slap.policy import MonolithicBaselinePolicy, SlapPolicy
     from worlds.experts import EXPERTS
+    from worlds.stretch import StretchConfig
 
     args.models = args.models or DEFAULT_SLAP_CHECKPOINTS
     names = [p.strip() for p in args.policies.split(",") if p.strip()] + (["monolithic"] if args.baseline else [])
@@ -199,7 +203,8 @@ def eval_slap(args: argparse.Namespace) -> int:
     if unknown or not wanted:
         raise UsageError(f"no trained skill(s) {', '.join(unknown) or '(none given)'}; "
                          f"{args.models} has: {', '.join(trained) or 'none'}")
-    config = SlapEvalConfig(split=args.split, detector_noise=not args.no_detector_noise)
+    config = SlapEvalConfig(split=args.split, detector_noise=not args.no_detector_noise,
+                            robot=StretchConfig(base_lateral_kv=args.wheel_grip))
     episodes = []
     for skill in wanted:
         for seed in range(args.seed, args.seed + args.episodes):
@@ -225,7 +230,8 @@ def eval_slap(args: argparse.Namespace) -> int:
         args.json.parent.mkdir(parents=True, exist_ok=True)
         args.json.write_text(json.dumps({"config": {"split": args.split, "episodes": args.episodes,
                                                     "seed": args.seed, "models": str(args.models),
-                                                    "detector_noise": config.detector_noise},
+                                                    "detector_noise": config.detector_noise,
+                                                    "wheel_grip": args.wheel_grip},
                                          "summary": summary, "episodes": [episode_dict(e) for e in episodes]},
                                         indent=2))
     return 0
