@@ -314,6 +314,7 @@ def _add_lateral_grip(spec: mujoco.MjSpec, base, config: StretchConfig) -> None:
     holds the base against the arm's pushes and pulls. Its control stays 0: it only resists."""
     site = base.add_site()
     site.name = "base_lateral"
+    site.group = 4  # not drawn: MuJoCo renders site groups 0-2 by default
     act = spec.add_actuator()
     act.name = "base_lateral_grip"
     act.trntype = mujoco.mjtTrn.mjTRN_SITE
