@@ -299,13 +299,19 @@ def solve_where_stopped(ctx: SkillContext, grasp: GraspPlan, checked: JointState
     degrees off the checked pose, solved afresh, turned the wrist 1.3 degrees, and the pre-grasp
     put the gripper's body over a plate beside the cup of candies."""
     now = ctx.robot.proprioception().joints
-    planner = base_planner(ctx, ADJUST_PLANNER, now.base)
+    planner = None
     kept = [replace(grasp, pointing=gripper_pointing(ctx, checked))] if grasp.side and grasp.pointing is None else []
     for plan in (*kept, grasp):
         for config in (FIXED_BASE_IK, PICK_IK):
             again = solve_grasp(ctx, plan, now, config)
-            if (again.success and shift_problem(planner, now.base, again.state.base) is None
-                    and clear(grasp, again.state)):
+            if not again.success:
+                continue
+            if not already_there(now.base, again.state.base):
+                # Only a base correction needs the map.
+                planner = planner or base_planner(ctx, ADJUST_PLANNER, now.base)
+                if shift_problem(planner, now.base, again.state.base) is not None:
+                    continue
+            if clear(grasp, again.state):
                 move_base_to(ctx, again.state.base)
                 return again.state
     return None
