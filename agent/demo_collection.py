@@ -37,6 +37,7 @@ from worlds.experts import EXPERTS, expert_for
 from worlds.experts.base import after_setup_grasp
 from worlds.experts.feasibility import setup_rng
 from worlds.kinematics import StretchKinematics
+from worlds.stretch import StretchConfig
 from worlds.success import object_held
 from worlds.world import PhysicsFault
 
@@ -53,6 +54,8 @@ class CollectionConfig:
         execution: how keyframes are connected.
         settle_seconds: physics time after the plan before the success check.
         obstacle_voxel: m; resolution of the collision cloud for the first arm motion.
+        robot: the simulated robot (``StretchConfig(base_lateral_kv=0)`` reproduces the shipped
+            checkpoints' demonstrations, collected before the wheels' sideways grip).
     """
 
     skill: str
@@ -62,6 +65,7 @@ class CollectionConfig:
     execution: ExecutionConfig = field(default_factory=ExecutionConfig)
     settle_seconds: float = 1.5
     obstacle_voxel: float = 0.02
+    robot: StretchConfig = field(default_factory=StretchConfig)
 
     def __post_init__(self) -> None:
         if self.skill not in EXPERTS:
@@ -106,7 +110,7 @@ def collect_episode(config: CollectionConfig, seed: int) -> EpisodeResult:
     wall0 = time.perf_counter()
     expert = expert_for(config.skill)
     rng = setup_rng(config.skill, seed)
-    world = make(seed=seed, split=config.split, render_gripper_camera=False)
+    world = make(seed=seed, split=config.split, render_gripper_camera=False, robot=config.robot)
 
     def done(success: bool, reason: str, demo: Demo | None = None, **details) -> EpisodeResult:
         world.close()

@@ -140,7 +140,7 @@ def test_the_wheels_grip_holds_the_base_against_a_sideways_pull_while_it_moves()
     """Without the lateral grip a moving base's world-axis velocity servos (kv 2000 N s/m) let a
     100 N sideways force drift it at 5 cm/s, about 15 cm in 3 s (the open fridge's failure);
     with it the base slides less than 1 cm, as a differential drive's wheels would."""
-    assert StretchConfig().base_lateral_kv == 0.0, "off by default (the shipped demos were collected without it)"
+    assert StretchConfig().base_lateral_kv == 50000.0, "on by default"
     drifts = {}
     for kv in (0.0, 50000.0):
         robot = StretchConfig(base_lateral_kv=kv)

@@ -88,6 +88,8 @@ def test_the_skills_open_and_close_the_default_apartments_fridge_from_before_its
         result = OpenHingedDoorSkill().run(ctx, "fridge")
         world.step(duration=1.0)
         assert result.success, result.reason
+        # The base turned in place to the standoff's heading after the drive (which stops within 2 deg).
+        assert abs(result.details["heading_error_deg"]) <= 0.6
         assert "fridge" in ctx.state.opened
         articulation = next(a for a in world.ground_truth().index.articulations.values() if a.category == "fridge")
         assert S.articulation_open(world.ground_truth(), articulation.name, 0.5)

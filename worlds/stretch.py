@@ -114,9 +114,8 @@ class StretchConfig:
             servos alone let a steady sideways force drift the base at force / kv (a 100 N pull
             with the arm: 5 cm/s, 16 cm over a fridge door's pull); a differential-drive base
             does not slide sideways at all below the wheels' friction (with 50000: < 1 cm).
-            Off by default: the shipped demonstrations were collected without it, and the
-            heuristic door opening's arc was found reachable only thanks to that drift
-            (BENCHMARKS.md, "The wheels' sideways grip").
+            On by default; the shipped SLAP checkpoints' demonstrations were collected with it
+            off (``agent demos collect --wheel-grip 0``; BENCHMARKS.md, "The wheels' sideways grip").
         gripper_force_limit: N*m on the finger joint; ~5 N squeeze per pad.
         pad_friction: sliding friction of the fingertip pads.
         pad_timeconst: s, the pads' contact stiffness (MuJoCo solref time constant; the pads'
@@ -141,7 +140,7 @@ class StretchConfig:
     base_linear_kv: float = 2000.0
     base_angular_kv: float = 300.0
     base_force_limit: float = 400.0
-    base_lateral_kv: float = 0.0
+    base_lateral_kv: float = 50000.0
     base_lateral_force_limit: float = 200.0
     pad_friction: float = 1.5
     pad_timeconst: float = 0.004

@@ -19,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
-from agent.commands.common import SPLITS, non_negative_int, positive_int
+from agent.commands.common import SPLITS, non_negative_float, non_negative_int, positive_int
 from agent.errors import UsageError
 
 DEFAULT_OUT = Path("data/demos")
@@ -39,6 +39,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     collect.add_argument("--seed", type=non_negative_int, default=0, help="first seed (default 0)")
     collect.add_argument("--demos", type=positive_int, default=None,
                          help="stop a skill once its file holds this many demos")
+    collect.add_argument("--wheel-grip", type=non_negative_float, default=None, metavar="KV",
+                         help="the base wheels' sideways grip, N s/m (StretchConfig.base_lateral_kv, default "
+                              "its default; 0: off, as the shipped checkpoints' demos were collected)")
     collect.add_argument("--json", type=Path, default=None, help="also write the per-skill summary as JSON")
     collect.add_argument("--quiet", action="store_true", help="no progress bar")
     collect.set_defaults(handler=_collect)
@@ -77,13 +80,15 @@ def _collect(args: argparse.Namespace) -> int:
 
     from agent.demo_collection import CollectionConfig, collect_episode, episode_name
     from skills.slap.demos import DemoFile
+    from worlds.stretch import StretchConfig
 
+    robot = StretchConfig() if args.wheel_grip is None else StretchConfig(base_lateral_kv=args.wheel_grip)
     if args.out.exists() and not args.out.is_dir():
         raise UsageError(f"--out {args.out} exists and is not a folder")
     args.out.mkdir(parents=True, exist_ok=True)
     summary = {}
     for skill in skills:
-        config = CollectionConfig(skill=skill, split=args.split)
+        config = CollectionConfig(skill=skill, split=args.split, robot=robot)
         path, log = args.out / f"{skill}.h5", args.out / f"{skill}.attempts.jsonl"
         attempted = _attempted(log)
         seeds = range(args.seed, args.seed + args.episodes)
@@ -98,7 +103,7 @@ def _collect(args: argparse.Namespace) -> int:
                     demos.write(result.name, result.demo)
                 record = {"skill": skill, "seed": seed, "split": args.split, "success": result.success,
                           "reason": result.reason, "wall_seconds": round(result.wall_seconds, 2),
-                          "sim_seconds": round(result.sim_seconds, 2)}
+                          "sim_seconds": round(result.sim_seconds, 2), "wheel_grip": robot.base_lateral_kv}
                 with log.open("a") as f:
                     f.write(json.dumps(record) + "\n")
                 attempted[seed] = record

@@ -63,9 +63,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     slap.add_argument("--baseline", action="store_true", help="shorthand for --policies slap,monolithic")
     slap.add_argument("--no-detector-noise", action="store_true", help="a perfect detector (default: noise on)")
     slap.add_argument("--threads", type=positive_int, default=1, help="torch threads (default 1)")
-    slap.add_argument("--wheel-grip", type=non_negative_float, default=0.0, metavar="KV",
-                      help="the base wheels' sideways grip, N s/m (StretchConfig.base_lateral_kv; "
-                           "default 0: off, as the shipped demos were collected)")
+    slap.add_argument("--wheel-grip", type=non_negative_float, default=None, metavar="KV",
+                      help="the base wheels' sideways grip, N s/m (StretchConfig.base_lateral_kv, "
+                           "default its default; 0: off, as the shipped checkpoints' demos were collected)")
     slap.add_argument("--json", type=Path, default=None, help="write the table and every episode here")
     slap.set_defaults(handler=eval_slap)
 
@@ -203,8 +203,8 @@ def eval_slap(args: argparse.Namespace) -> int:
     if unknown or not wanted:
         raise UsageError(f"no trained skill(s) {', '.join(unknown) or '(none given)'}; "
                          f"{args.models} has: {', '.join(trained) or 'none'}")
-    config = SlapEvalConfig(split=args.split, detector_noise=not args.no_detector_noise,
-                            robot=StretchConfig(base_lateral_kv=args.wheel_grip))
+    robot = StretchConfig() if args.wheel_grip is None else StretchConfig(base_lateral_kv=args.wheel_grip)
+    config = SlapEvalConfig(split=args.split, detector_noise=not args.no_detector_noise, robot=robot)
     episodes = []
     for skill in wanted:
         for seed in range(args.seed, args.seed + args.episodes):
@@ -231,7 +231,7 @@ def eval_slap(args: argparse.Namespace) -> int:
         args.json.write_text(json.dumps({"config": {"split": args.split, "episodes": args.episodes,
                                                     "seed": args.seed, "models": str(args.models),
                                                     "detector_noise": config.detector_noise,
-                                                    "wheel_grip": args.wheel_grip},
+                                                    "wheel_grip": robot.base_lateral_kv},
                                          "summary": summary, "episodes": [episode_dict(e) for e in episodes]},
                                         indent=2))
     return 0

@@ -44,7 +44,8 @@ from perception.scan import HeadScanConfig
 from skills.base import SkillContext, SkillFailure, SkillResult, timed_run
 from skills.heuristic.common import NavigationConfig, base_planner, drive_to, masked_scan, stow_arm
 from skills.heuristic.fronts import FrontConfig, receptacle_front
-from skills.motion.base_planner import BasePlanner, GridMap
+from skills.motion.base_planner import BasePath, BasePlanner, GridMap
+from skills.motion.follower import FollowerConfig, PathFollower
 from skills.slap.execution import ExecutionConfig, execute_keyframes
 from skills.slap.skill import arm_obstacles
 from worlds.experts.doors import (
@@ -71,6 +72,10 @@ class DoorConfig:
     front a point must stand is the front finder's ``front.handle_offset``); min_handle_points: fewer means no handle
     was seen; obstacle_radius: map obstacles within this of the hinge constrain the standoff;
     standoff_rounds: base poses tried in turn when the drive to one cannot be planned;
+    face_tolerance: after the drive the base turns in place to within this of the standoff's
+    heading (the drive stops within 2 degrees, and the swing's keyframes are reached by driving
+    up to a metre along the heading: 2 degrees put the last of them 3 cm across it, past the
+    arm's reach where the wheels do not slide sideways);
     closed_share, back_share, panel_tolerance: see the module docstring; min_panel_points: with
     fewer on the best panel the door is taken to be where the opening left it (``open_angle``);
     push_along, push_until: where the closing push starts on the open door and ends on the closed
@@ -89,6 +94,7 @@ class DoorConfig:
     min_handle_points: int = 10
     obstacle_radius: float = 3.0
     standoff_rounds: int = 4
+    face_tolerance: float = math.radians(0.5)
     closed_share: float = 0.3
     back_share: float = 0.1
     panel_tolerance: float = 0.03
@@ -110,6 +116,8 @@ class DoorConfig:
             raise ValueError(f"open_angle must be in (0, pi), got {self.open_angle}")
         if self.standoff_rounds < 1:
             raise ValueError(f"standoff_rounds must be >= 1, got {self.standoff_rounds}")
+        if self.face_tolerance <= 0:
+            raise ValueError(f"face_tolerance must be > 0 rad, got {self.face_tolerance}")
 
 
 @dataclass(frozen=True)
@@ -222,8 +230,18 @@ def _drive_to_first(ctx: SkillContext, argument: str, config: DoorConfig, propos
             if not err.reason.startswith("unreachable"):
                 raise
             continue
+        _face(ctx, pose[2], config.face_tolerance)
         return pose
     raise SkillFailure(f"unreachable: {failure} ({tried} drives tried)")
+
+
+def _face(ctx: SkillContext, heading: float, tolerance: float) -> None:
+    """Turn in place to within ``tolerance`` of ``heading`` (see `DoorConfig.face_tolerance`).
+    A turn that stops early (the base touching something) leaves the base where it stopped:
+    the keyframes are solved from there and the executor reports what it cannot reach."""
+    here = ctx.robot.proprioception().base_pose
+    fine = FollowerConfig(max_linear=0.1, max_angular=0.4, position_tolerance=0.02, heading_tolerance=tolerance)
+    PathFollower(ctx.robot, fine).follow(BasePath((here, (here[0], here[1], heading))))
 
 
 def _handle_points_seen(ctx: SkillContext, argument: str, door: PerceivedDoor, config: DoorConfig) -> int:
@@ -318,7 +336,8 @@ class OpenHingedDoorSkill(_HingedDoorSkill):
             remeasured = False
         base = ctx.robot.proprioception().base_pose
         details = {"standoff": list(standoff), "bar": door.bar.tolist(), "hinge": door.hinge.tolist(),
-                   "remeasured": remeasured}
+                   "remeasured": remeasured,
+                   "heading_error_deg": math.degrees((base[2] - standoff[2] + math.pi) % (2 * math.pi) - math.pi)}
         _execute(ctx, cloud, level_keyframes(*open_path(door.geometry(cfg.door_thickness), cfg.open_angle), base),
                  base, cfg.execution, details)
         if cfg.verify:
