@@ -45,7 +45,8 @@ def test_step_rejects_bad_durations():
     (["bench", "world", "--seeds", "0"], "positive integer"),
     (["eval", "slap", "--wheel-grip", "-1"], "finite non-negative number"),
     (["eval", "slap", "--wheel-grip", "stiff"], "non-negative number, got 'stiff'"),
-    (["demos", "collect", "--skill", "open_fridge", "--episodes", "1", "--wheel-grip", "-5"], "finite non-negative number"),
+    (["demos", "collect", "--skill", "open_fridge", "--episodes", "1", "--wheel-grip", "-5"],
+     "finite non-negative number"),
 ])
 def test_cli_rejects_bad_arguments_with_exit_code_2(argv, message, capsys):
     with pytest.raises(SystemExit) as exc:
