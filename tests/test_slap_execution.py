@@ -6,12 +6,20 @@ import math
 from types import SimpleNamespace
 
 import numpy as np
+import pytest
 
 from perception.detector import DetectorConfig, NoiseModel
 from skills.context import context_for
 from skills.heuristic.grasping import downward_targets
 from skills.motion.ik import IKResult
-from skills.slap.execution import ExecutionConfig, KeyframeExecutor, matrix_quaternion, offset_pose
+from skills.slap.execution import (
+    ExecutionConfig,
+    KeyframeExecutor,
+    arc_points,
+    circle_through,
+    matrix_quaternion,
+    offset_pose,
+)
 from skills.slap.skill import LEARNED_EXECUTION
 from worlds import World, WorldConfig
 from worlds.testbeds import tabletop
@@ -215,3 +223,27 @@ def test_only_a_held_push_followed_by_a_retreat_pushes_on():
     assert not KeyframeExecutor._pushes_on(executor, 2, targets, np.array([True, True, True, False])), \
         "a release after the push is a place, not a shut"
     assert not KeyframeExecutor._pushes_on(SimpleNamespace(config=ExecutionConfig()), 2, targets, held)
+
+
+def _held_move_with_a_short_last_step():
+    """Three held keyframes 5 cm under the downward gripper's top whose last step is short and turns
+    45 degrees down: the circle through them bulges 3.7 cm up between the first two, past the
+    lift's top, while the straight line between them stays within reach."""
+    world = World(WorldConfig(render_gripper_camera=False), scene=tabletop("apple", (0.3, -0.7)))
+    with world:
+        world.step(duration=0.5)
+        ctx = context_for(world, DetectorConfig(noise=NoiseModel.off(), seed=0))
+        positions = np.array([[0.0, -0.35, 0.95], [0.0, -0.55, 0.95], [0.0, -0.565, 0.935]])
+        down = matrix_quaternion(downward_targets(ctx.ik, positions[0], np.array([1.0, 0.0]))[0][:3, :3])
+        executor = KeyframeExecutor(ctx.robot, ctx.ik, ctx.arm)
+        bulge = max(p[2] for p in arc_points(positions[0], positions[1], circle_through(*positions), 20))
+        result = executor.execute(positions, np.array([down] * 3), np.ones(3), (0.0, 0.0, 0.0))
+        return result, bulge, ctx.ik.forward(world.joint_state())[:3, 3], positions[-1]
+
+
+def test_an_arc_that_leaves_the_reach_is_finished_on_the_straight_line():
+    result, bulge, reached, goal = _held_move_with_a_short_last_step()
+    assert bulge == pytest.approx(0.987, abs=0.003), "the arc rises above the keyframes"
+    assert result.success and result.reached == 3, result.reason
+    assert "the arc to keyframe 1 left the reach: straight from there" in result.note
+    assert np.linalg.norm(reached - goal) < 0.02

@@ -27,7 +27,9 @@ How a sequence runs:
   than their chords. A handle held while a door swings moves on a circle about the hinge; the
   chord of a 40 degree arc of radius 0.65 m misses it by 4 cm in the middle, which would pull
   against the hinge. On a drawer's straight pull the three points are collinear and the path is
-  the line.
+  the line. Where a sample of an arc has no IK solution, the rest of the way is the straight
+  line from the last sample reached (a short last step can set a circle that bulges out of the
+  reach).
 * A grasped bar acts as a pivot about its axis, so inside a Cartesian segment the orientation
   about the vertical may be relaxed by up to ``max_yaw_relax`` when the exact orientation has no
   fixed-base solution (the fixed base determines the wrist yaw from the gripper position).
@@ -545,12 +547,14 @@ class KeyframeExecutor:
         if not result.reached:
             raise _Failed(f"blocked: base adjustment failed ({result.reason})")
 
-    def _path(self, k: int, targets: list[np.ndarray], closed: np.ndarray) -> list[np.ndarray]:
-        """Sample poses after keyframe k-1 up to keyframe k, on an arc where one applies."""
-        a, b = targets[k - 1], targets[k]
+    def _path(self, k: int, targets: list[np.ndarray], closed: np.ndarray, start: np.ndarray | None = None
+              ) -> tuple[list[np.ndarray], bool]:
+        """Sample poses after keyframe k-1 (or ``start``, then on the straight line) up to
+        keyframe k, on an arc where one applies; and whether they are on an arc."""
+        a, b = (targets[k - 1] if start is None else start), targets[k]
         pa, pb = a[:3, 3], b[:3, 3]
         circle = None
-        if closed[k - 1]:
+        if closed[k - 1] and start is None:
             for i, j, m in ((k - 2, k - 1, k), (k - 1, k, k + 1)):
                 if i < 0 or m >= len(targets) or not closed[i] or not closed[j]:
                     continue
@@ -572,7 +576,7 @@ class KeyframeExecutor:
         for i, p in enumerate(points, start=1):
             T = pose_matrix(p, _slerp(qa, qb, i / n))
             poses.append(T)
-        return poses
+        return poses, circle is not None
 
     def _pulls_short(self, k: int, closed: np.ndarray, end: IKResult) -> bool:
         """Whether an unreachable keyframe k is followed as far as the arm reaches instead of
@@ -587,7 +591,11 @@ class KeyframeExecutor:
         if short and not self._pulls_short(k, closed, end):
             raise _Failed(f"unreachable: keyframe {k} ({end.reason})")
         state = self._joints()
-        for pose in self._path(k, targets, closed):
+        poses, on_arc = self._path(k, targets, closed)
+        i, last = 0, targets[k - 1]
+        while i < len(poses):
+            pose = poses[i]
+            i += 1
             result = self.sample_ik.solve(pose, state)
             if not result.success:
                 result = self.moving_ik.solve(pose, state)
@@ -595,6 +603,13 @@ class KeyframeExecutor:
                 result = self._solve(pose, state, self.sample_ik)
             if not result.success and (result.position_error > self.config.sample_tolerance
                                        or result.angle_error > math.radians(5.0)):
+                if on_arc:
+                    # Three keyframes a short step apart can set a circle that bulges out of
+                    # the reach (a held object's arc 5 cm above the lift's top on its way into
+                    # a fridge): the rest of the way is the straight line instead.
+                    poses, on_arc, i = self._path(k, targets, closed, start=last)[0], False, 0
+                    self._notes.append(f"the arc to keyframe {k} left the reach: straight from there")
+                    continue
                 if short:
                     break
                 if not closed[k - 1]:
@@ -603,7 +618,7 @@ class KeyframeExecutor:
                     break
                 raise _Failed(f"unreachable: the path to keyframe {k} leaves the arm's reach ({result.reason})")
             self._step_to(result, k)
-            state = replace(result.state, base=self._joints().base)
+            state, last = replace(result.state, base=self._joints().base), pose
         self._settle()
         if short:
             stopped = self.kin.frame_pose(self._joints(), "link_grasp_center")
