@@ -54,8 +54,8 @@ class CollectionConfig:
         execution: how keyframes are connected.
         settle_seconds: physics time after the plan before the success check.
         obstacle_voxel: m; resolution of the collision cloud for the first arm motion.
-        robot: the simulated robot (``StretchConfig(base_lateral_kv=0)`` reproduces the shipped
-            checkpoints' demonstrations, collected before the wheels' sideways grip).
+        robot: the simulated robot (``StretchConfig(base_lateral_kv=0)``: the world before the
+            wheels' sideways grip, in which the shipped baselines' demonstrations were collected).
     """
 
     skill: str

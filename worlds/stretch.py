@@ -114,8 +114,9 @@ class StretchConfig:
             servos alone let a steady sideways force drift the base at force / kv (a 100 N pull
             with the arm: 5 cm/s, 16 cm over a fridge door's pull); a differential-drive base
             does not slide sideways at all below the wheels' friction (with 50000: < 1 cm).
-            On by default; the shipped SLAP checkpoints' demonstrations were collected with it
-            off (``agent demos collect --wheel-grip 0``; BENCHMARKS.md, "The wheels' sideways grip").
+            On by default; the shipped monolithic and PerAct baselines' demonstrations were
+            collected with it off (``agent demos collect --wheel-grip 0``; BENCHMARKS.md, "The
+            wheels' grip by default").
         gripper_force_limit: N*m on the finger joint; ~5 N squeeze per pad.
         pad_friction: sliding friction of the fingertip pads.
         pad_timeconst: s, the pads' contact stiffness (MuJoCo solref time constant; the pads'

@@ -41,7 +41,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                          help="stop a skill once its file holds this many demos")
     collect.add_argument("--wheel-grip", type=non_negative_float, default=None, metavar="KV",
                          help="the base wheels' sideways grip, N s/m (StretchConfig.base_lateral_kv, default "
-                              "its default; 0: off, as the shipped checkpoints' demos were collected)")
+                              "its default; 0: off, as the shipped baselines' demos were collected)")
     collect.add_argument("--json", type=Path, default=None, help="also write the per-skill summary as JSON")
     collect.add_argument("--quiet", action="store_true", help="no progress bar")
     collect.set_defaults(handler=_collect)

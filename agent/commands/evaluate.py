@@ -65,7 +65,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     slap.add_argument("--threads", type=positive_int, default=1, help="torch threads (default 1)")
     slap.add_argument("--wheel-grip", type=non_negative_float, default=None, metavar="KV",
                       help="the base wheels' sideways grip, N s/m (StretchConfig.base_lateral_kv, "
-                           "default its default; 0: off, as the shipped checkpoints' demos were collected)")
+                           "default its default; 0: off, as the shipped baselines' demos were collected)")
     slap.add_argument("--json", type=Path, default=None, help="write the table and every episode here")
     slap.set_defaults(handler=eval_slap)
 
