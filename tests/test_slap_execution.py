@@ -247,3 +247,25 @@ def test_an_arc_that_leaves_the_reach_is_finished_on_the_straight_line():
     assert result.success and result.reached == 3, result.reason
     assert "the arc to keyframe 1 left the reach: straight from there" in result.note
     assert np.linalg.norm(reached - goal) < 0.02
+
+
+def _held_pull_then_release(config: ExecutionConfig):
+    """A held move from 0.5 m to 0.68 m beside the robot, past the reach, then letting go at the
+    same point (a door's slide off its bar): (result, whether the gripper ended open)."""
+    world = World(WorldConfig(render_gripper_camera=False), scene=tabletop("apple", (0.3, -0.7)))
+    with world:
+        world.step(duration=0.5)
+        ctx = context_for(world, DetectorConfig(noise=NoiseModel.off(), seed=0))
+        positions = np.array([[0.0, -0.5, 0.85], [0.0, -0.68, 0.85], [0.0, -0.68, 0.85]])
+        down = matrix_quaternion(downward_targets(ctx.ik, positions[0], np.array([1.0, 0.0]))[0][:3, :3])
+        result = KeyframeExecutor(ctx.robot, ctx.ik, ctx.arm, config).execute(
+            positions, np.array([down] * 3), np.array([1.0, 1.0, 0.0]), (0.0, 0.0, 0.0))
+        return result, world.joint_state().gripper > 0.2
+
+
+def test_the_release_after_a_short_pull_happens_where_the_pull_stopped():
+    result, opened = _held_pull_then_release(ExecutionConfig(pull_reach_slack=0.05, let_go_radius=0.02))
+    assert result.success and result.reached == 3, result.reason
+    assert opened
+    result, _ = _held_pull_then_release(ExecutionConfig(pull_reach_slack=0.05))
+    assert not result.success and result.reason.startswith("unreachable: keyframe 2"), "no let-go radius: no move"

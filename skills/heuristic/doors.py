@@ -82,9 +82,13 @@ class DoorConfig:
     one (shares of the width from the hinge); push_end_out: the push stops this far before the
     perceived closed face (a door within a couple of degrees of shut counts as closed, and a face
     estimated 1-2 cm out would otherwise have the gripper push against the carcass); execution:
-    how the opening's keyframes are followed (as the experts', exactly: the hooked bar must stay
-    on its arc); push_execution: the closing push's keyframes may be met within 2 cm and 8 degrees
-    (the door resists the gripper at the end of the push); verify: whether to look after the motion.
+    how the opening's keyframes are followed (exactly, as the experts': the hooked bar must stay
+    on its arc; but a held keyframe up to 3 cm out of reach, the swing's end or the slide off the
+    bar, is followed as far as the arm reaches and the bar let go there: the base stops a
+    centimetre or two off its standoff, and the last keyframe is a metre's drive away, traced 7-15
+    mm out of reach in three unseen apartments); push_execution: the closing push's keyframes may
+    be met within 2 cm and 8 degrees (the door resists the gripper at the end of the push);
+    verify: whether to look after the motion.
     """
 
     open_angle: float = math.radians(74.0)
@@ -107,7 +111,8 @@ class DoorConfig:
     scan: HeadScanConfig = field(default_factory=HeadScanConfig)
     front: FrontConfig = field(default_factory=FrontConfig)
     navigation: NavigationConfig = field(default_factory=NavigationConfig)
-    execution: ExecutionConfig = field(default_factory=ExecutionConfig)
+    execution: ExecutionConfig = field(default_factory=lambda: ExecutionConfig(pull_reach_slack=0.03,
+                                                                               let_go_radius=0.02))
     push_execution: ExecutionConfig = field(default_factory=lambda: ExecutionConfig(
         keyframe_position_tolerance=0.02, keyframe_angle_tolerance=math.radians(8.0)))
 

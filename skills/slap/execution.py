@@ -127,7 +127,9 @@ class ExecutionConfig:
             has the bar at its tip, and the bar slips out on the pull).
         let_go_radius: m; where the closed gripper is blocked on the move that ends a pull and
             only an open keyframe within this of it follows, it lets go there and the sequence
-            counts as done (`KeyframeExecutor._lets_go_after`). 0: never (the experts).
+            counts as done (`KeyframeExecutor._lets_go_after`); where a pull stops short of its
+            keyframe (``pull_reach_slack``), an open keyframe within this of that keyframe is
+            taken where the pull stopped. 0: never (the experts).
         press: press a held tool onto the surface by feel (`PressConfig`); None: keyframes'
             heights are taken as given (the experts, every skill that wipes nothing).
         pull_reach_slack: m; where the gripper holds from keyframe k-1 to keyframe k and
@@ -515,6 +517,19 @@ class KeyframeExecutor:
                 return err
         return err
 
+    def _release_where_stopped(self, k: int, targets: list[np.ndarray], closed: np.ndarray,
+                               stopped: np.ndarray) -> None:
+        """Keyframe k becomes ``stopped``, where a pull short of it ended; an open keyframe k+1
+        within ``let_go_radius`` of where k was (the release at the pull's end, which would lie
+        out of reach as well) moves there too, keeping its orientation."""
+        planned = targets[k][:3, 3].copy()
+        targets[k] = stopped
+        if (self.config.let_go_radius > 0 and k + 1 < len(targets) and not closed[k + 1]
+                and float(np.linalg.norm(targets[k + 1][:3, 3] - planned)) <= self.config.let_go_radius):
+            release = targets[k + 1].copy()
+            release[:3, 3] = stopped[:3, 3]
+            targets[k + 1] = release
+
     def _closing_axis(self) -> np.ndarray:
         """The axis the fingers close along, in the grasp-centre frame (from the fingertips now)."""
         poses = self.kin.frame_poses(self._joints(), ("link_grasp_center", "link_gripper_fingertip_left",
@@ -626,7 +641,7 @@ class KeyframeExecutor:
             if miss > self.config.pull_reach_slack + self.config.track_tolerance:
                 raise _Failed(f"unreachable: keyframe {k} (the pull stopped {miss * 1000:.0f} mm short of it)")
             self._notes.append(f"pulled to {miss * 1000:.0f} mm short of keyframe {k} (out of reach)")
-            targets[k] = stopped
+            self._release_where_stopped(k, targets, closed, stopped)
 
     def _step_to(self, result: IKResult, k: int) -> None:
         """Command one path sample's IK solution at the joints' speed limits, the base's forward
