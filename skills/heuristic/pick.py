@@ -766,7 +766,7 @@ class PickUpSkill:
                 continue
             spot = np.asarray(details["grasp"][:2]) - shift * outward
             near = np.linalg.norm(scene[:, :2] - spot, axis=1)
-            support = (near < 0.03) & (np.abs(scene[:, 2] - bottom) < 0.015)
+            support = (near < RESEAT_SUPPORT_RADIUS) & (np.abs(scene[:, 2] - bottom) < 0.015)
             in_way = (near < 0.04) & (scene[:, 2] > bottom + 0.02) & (scene[:, 2] < bottom + 0.3)
             if support.sum() >= 5 and not in_way.any():
                 break
@@ -803,6 +803,10 @@ def support_height(scene: np.ndarray, xy: np.ndarray, bottom: float) -> float | 
 # far the open fingers back out along the arm after letting it go.
 RESEAT_SHIFT = 0.08
 RESEAT_BACK_OUT = 0.12
+# How near (m) a spot to set an object down must have 5 points of its support: a table seen
+# obliquely from the head shows 4 within 3 cm of spots on it (traced on a 0.5 m table 0.7-0.8 m
+# out), and the smallest objects set down so are 6-8 cm across.
+RESEAT_SUPPORT_RADIUS = 0.04
 # How far (m) above the height it was taken at an object is set down again (it drops onto its support).
 SET_DOWN_ABOVE = 0.003
 # How far out (m) from the base an object taken tilted is set down: where a downward gripper
