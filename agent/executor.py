@@ -47,12 +47,16 @@ class ExecutorConfig:
         max_replans: how many times the replanner may be asked for a new plan in one run.
         max_steps: a bound on executed calls over all plans, so replanning cannot loop forever.
         free_hands: run plans in hands-free order (module docstring); False runs them as given.
+        map_plan_nouns: while a plan runs, every look that searches for something also maps the
+            plan's other nouns (`WorldModel.also_look_for`), so a later step's object seen on
+            the way is not searched for again.
     """
 
     retries: int = 1
     max_replans: int = 1
     max_steps: int = 24
     free_hands: bool = True
+    map_plan_nouns: bool = True
 
     def __post_init__(self) -> None:
         if self.retries < 0:
@@ -211,7 +215,12 @@ class Executor:
             raise
 
     def _schedule(self, plan: Plan, ctx: SkillContext) -> Plan:
-        return hands_free(plan, ctx.state.held) if self.config.free_hands else plan
+        """The plan in the order it runs; with ``map_plan_nouns`` its nouns become what every
+        look also maps."""
+        scheduled = hands_free(plan, ctx.state.held) if self.config.free_hands else plan
+        if self.config.map_plan_nouns:
+            ctx.world_model.also_look_for = tuple(dict.fromkeys(call.arg for call in scheduled))
+        return scheduled
 
     def _attempt(self, call: SkillCall, ctx: SkillContext, plan_round: int, index: int, report: ExecutionReport,
                  on_outcome: Callable[[StepOutcome], None] | None) -> StepOutcome:

@@ -27,19 +27,28 @@ class WorldModel:
     occupancy: OccupancyMap = field(default_factory=lambda: OccupancyMap(OccupancyConfig()))
     instances: InstanceMap = field(default_factory=InstanceMap)
     rejected: set[int] = field(default_factory=set)
+    # Categories mapped from every frame that looks for anything (`update`), e.g. the nouns of
+    # the plan being run: a bowl in view while the robot looks for the candies is then already
+    # on the map when the plan goes to the bowl. Traced: with only the searched category mapped,
+    # the search for the candies drove past the bowl's table, and the search for the bowl that
+    # followed never inspected that table again (it had been seen from close by) and failed.
+    also_look_for: tuple[str, ...] = ()
 
     def reject(self, instance_id: int) -> None:
         """Forget an instance a closer look did not confirm (a false detection)."""
         self.rejected.add(instance_id)
 
     def update(self, obs: Observation, queries: Sequence[str] = ()) -> list[Detection]:
-        """Add a head frame to the maps; detections of ``queries`` go into the instance map."""
+        """Add a head frame to the maps. With ``queries``, the frame is searched for them and for
+        ``also_look_for``; all those detections go into the instance map, and those of
+        ``queries`` are returned (a caller looking for the candies must not take the bowl for them)."""
         self.occupancy.update_observation(obs)
         if not queries:
             return []
-        detections = self.detector.detect(obs.head, list(queries))
-        self.instances.update(detections, obs.proprio.time, obs.head, queries)
-        return detections
+        searched = list(dict.fromkeys([*queries, *self.also_look_for]))
+        detections = self.detector.detect(obs.head, searched)
+        self.instances.update(detections, obs.proprio.time, obs.head, searched)
+        return [d for d in detections if d.category in queries]
 
     def grid(self, base_pose: tuple[float, float, float] | None = None, margin_cells: int = 10,
              blind_radius: float = 0.55, above: float | None = None) -> GridMap:

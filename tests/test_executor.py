@@ -22,6 +22,7 @@ from planner.grammar import Plan, SkillCodeError, parse_plan
 from skills.base import ExecutionState, SkillRegistry, SkillResult
 from skills.context import context_for
 from skills.heuristic import heuristic_registry
+from skills.world_model import WorldModel
 from worlds.world import World, WorldConfig
 
 
@@ -48,6 +49,7 @@ class ScriptedSkill:
 @dataclass
 class Ctx:
     state: ExecutionState = field(default_factory=ExecutionState)
+    world_model: WorldModel = field(default_factory=lambda: WorldModel(detector=None))
 
 
 class CountingReplanner:
@@ -94,6 +96,26 @@ def test_after_the_retry_the_planner_is_asked_with_the_reason_and_the_state():
     assert replanner.asked == [("move the mug to the desk", PLAN.lines()[:3], 'place_on("desk")', "place_on failed",
                                 "mug")]
     assert report.plans[1].lines() == ['goto("desk")', 'place_on("desk")']
+
+
+def test_every_look_maps_the_nouns_of_the_plan_being_run():
+    seen = []
+    ex, skills, _ = executor_with({"place_on": [False, False, True]}, CountingReplanner(PLAN))
+    original = skills["goto"].run
+
+    def goto(c, argument):
+        seen.append((argument, c.world_model.also_look_for))
+        return original(c, argument)
+
+    skills["goto"].run = goto
+    ctx = Ctx()
+    assert ex.run(PLAN, ctx).completed
+    assert seen[0] == ("table", ("table", "mug", "desk"))
+    assert seen[-1] == ("desk", ("desk",)), "the replan left only the desk to find"
+    ex_off, _, _ = executor_with({}, map_plan_nouns=False)
+    off = Ctx()
+    ex_off.run(PLAN, off)
+    assert off.world_model.also_look_for == ()
 
 
 def test_a_given_plan_is_resumed_from_the_current_state_when_a_step_fails_twice():

@@ -219,3 +219,19 @@ def test_detections_over_a_head_sweep_make_one_instance_per_object(encoder):
             assert np.linalg.norm(inst.position[:2] - w.ground_truth().object_com(name)[:2]) < 0.06, name
     finally:
         w.close()
+
+
+def test_a_look_for_one_object_also_maps_the_plan_s_other_nouns_but_returns_only_it(staged, encoder):
+    from skills.world_model import WorldModel
+
+    w, obs = staged
+    model = WorldModel(perfect(w, encoder), also_look_for=("cup", "sponge", "bottle"))
+    returned = model.update(obs, ["bottle"])
+    assert [d.category for d in returned] == ["bottle"], "a caller looking for the bottle gets only the bottle"
+    for name in ("bottle", "cup", "sponge"):
+        (inst,) = model.instances.instances(name)
+        assert np.linalg.norm(inst.position[:2] - w.ground_truth().object_com(name)[:2]) < 0.06, name
+    assert not model.instances.instances("mug"), "what no one looks for stays off the map"
+    plain = WorldModel(perfect(w, encoder))
+    plain.update(obs, ["bottle"])
+    assert not plain.instances.instances("cup"), "without the plan's nouns only the query is mapped"

@@ -15,7 +15,9 @@ from skills.heuristic.common import PAYLOAD_SLACK, base_planner, carried_footpri
 from skills.heuristic.goto import GotoSkill
 from skills.heuristic.grasping import (
     GRASP_CENTER_BEYOND_PADS,
+    SIDE_MIN_HEIGHT,
     TILT_MIN_HEIGHT,
+    GraspConfig,
     plan_side,
     plan_tilted,
     plan_top_down,
@@ -25,6 +27,7 @@ from skills.heuristic.grasping import (
 )
 from skills.heuristic.pick import (
     FIXED_BASE_IK,
+    SPILLABLE_SIDE_MIN_HEIGHT,
     PickUpSkill,
     gripper_pointing,
     solve_grasp,
@@ -75,6 +78,20 @@ def test_side_grasp_plan_is_level_just_past_the_axis_and_low():
         plan_side(visible_cylinder(centre, 0.03, 0.9, 0.95, robot), robot)
     with pytest.raises(ValueError, match="too wide"):
         plan_side(visible_cylinder(centre, 0.08, 0.9, 1.1, robot), robot)
+
+
+def test_a_short_container_can_be_taken_from_the_side_when_asked_for():
+    # The cup of candies' points show 7.7 cm of its 9 cm: too short for the usual side grasp,
+    # tall enough for the one pick_up asks for on what is poured from.
+    centre, robot = np.array([1.0, 0.2]), np.array([0.0, 0.0])
+    pts = visible_cylinder(centre, 0.04, 0.744, 0.821, robot)
+    with pytest.raises(ValueError, match="tall: too short"):
+        plan_side(pts, robot)
+    plan = plan_side(pts, robot, GraspConfig(side_min_object_height=SPILLABLE_SIDE_MIN_HEIGHT))
+    assert plan.side and plan.position[2] == pytest.approx(plan.bottom + SIDE_MIN_HEIGHT, abs=1e-6)
+    assert plan.top - plan.position[2] >= 0.015, "the fingers close below the rim"
+    with pytest.raises(ValueError, match="shortest object taken from the side"):
+        GraspConfig(side_min_object_height=0.04)
 
 
 def test_side_grasp_reaches_above_the_downward_grippers_limit_without_moving_the_base():

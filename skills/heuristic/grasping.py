@@ -60,6 +60,7 @@ class GraspConfig:
     Side grasps: side_height: height (m) above the object's bottom where the fingers close (at
     most 3 cm below its top, at least ``SIDE_MIN_HEIGHT`` so the gripper clears the support);
     side_first_height: objects at least this tall (m) are taken from the side first;
+    side_min_object_height: shortest object (m, as its points show it) taken from the side;
     side_max_width: widest object (m) taken from the side; side_depth: how far (m) past the
     object's axis the grasp centre goes. The model's grasp centre lies 1.5 cm beyond the
     fingertip frames, so a grasp centred on the axis closes the pads on the near half of a
@@ -72,6 +73,7 @@ class GraspConfig:
     approach_height: float = 0.12
     side_height: float = 0.08
     side_first_height: float = 0.16
+    side_min_object_height: float = SIDE_MIN_HEIGHT + 0.025
     side_max_width: float = 0.1
     side_depth: float = 0.02
     tilt: float = 0.7
@@ -80,8 +82,10 @@ class GraspConfig:
     def __post_init__(self) -> None:
         if self.max_width <= 0 or self.pinch_depth <= 0 or self.approach_height <= 0:
             raise ValueError("grasp sizes must be positive")
-        if self.side_height <= 0 or self.side_first_height <= 0 or self.side_max_width <= 0:
-            raise ValueError("side-grasp sizes must be positive")
+        if (self.side_height <= 0 or self.side_first_height <= 0 or self.side_max_width <= 0
+                or self.side_min_object_height < SIDE_MIN_HEIGHT):
+            raise ValueError("side-grasp sizes must be positive, and the shortest object taken from the side "
+                             f"at least SIDE_MIN_HEIGHT ({SIDE_MIN_HEIGHT} m) tall")
         if self.side_depth < 0:
             raise ValueError("side_depth must be >= 0")
         if not 0.4 <= self.tilt <= 1.2:
@@ -316,7 +320,7 @@ def plan_side(points: np.ndarray, robot_xy: np.ndarray, config: GraspConfig | No
         raise ValueError(f"too few object points ({len(points)}) to plan a grasp")
     top = float(np.percentile(points[:, 2], 97))
     bottom = float(np.percentile(points[:, 2], 1))
-    if top - bottom < SIDE_MIN_HEIGHT + 0.025:
+    if top - bottom < config.side_min_object_height:
         raise ValueError(f"object {(top - bottom) * 100:.0f} cm tall: too short for a side grasp")
     height = max(min(config.side_height, top - bottom - 0.03), SIDE_MIN_HEIGHT)
     z = bottom + height

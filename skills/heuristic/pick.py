@@ -62,6 +62,9 @@ FINE_FOLLOWER = FollowerConfig(max_linear=0.1, max_angular=0.4, position_toleran
 # Short base adjustments next to furniture (the base already stands close to it, maybe nearer than
 # the driving margin after following a path to within a few centimetres): 2 cm of margin.
 ADJUST_PLANNER = PlannerConfig(margin=0.02)
+# The shortest container of something (m, as its points show it) taken from the side, so it can
+# be poured from: the side grasp then closes 5.5 cm above the bottom seen, 1.5 cm below the top.
+SPILLABLE_SIDE_MIN_HEIGHT = SIDE_MIN_HEIGHT + 0.015
 # First try to reach without moving the base; then allow small corrections.
 FIXED_BASE_IK = IKConfig(base_forward_limit=0.0, base_yaw_limit=0.0)
 PICK_IK = IKConfig(base_forward_limit=0.15, base_yaw_limit=0.35)
@@ -690,8 +693,11 @@ class PickUpSkill:
         config = self.config
         if name in VOCABULARY.spillable:
             # Held from above, the gripper's palm would cover the mouth: a container of something
-            # is taken from the side, as a person would, so that it can be poured from.
-            config = replace(config, grasp=replace(config.grasp, side_first_height=SIDE_MIN_HEIGHT))
+            # is taken from the side, as a person would, so that it can be poured from. Traced: the
+            # 9 cm cup of candies showed 7.7 cm of points (the eroded mask lost its bottom cm), was
+            # too short for the usual side grasp, was taken from above and poured nothing.
+            config = replace(config, grasp=replace(config.grasp, side_first_height=SIDE_MIN_HEIGHT,
+                                                   side_min_object_height=SPILLABLE_SIDE_MIN_HEIGHT))
         try:
             details = pick_object(ctx, name, points, obstacles, config)
         except SkillFailure as failure:
