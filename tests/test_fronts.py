@@ -1,5 +1,7 @@
 """The front of a box-like receptacle, found from its points and the map (skills.heuristic.fronts)."""
 
+from types import SimpleNamespace
+
 import numpy as np
 import pytest
 
@@ -11,7 +13,7 @@ from skills.heuristic.fronts import (
     receptacle_front,
     unseen_open_faces,
 )
-from skills.heuristic.goto import look_poses_before
+from skills.heuristic.goto import look_poses_before, open_front_poses
 from skills.motion.base_planner import GridMap
 
 
@@ -106,6 +108,20 @@ def test_look_poses_before_a_face_point_the_arm_at_it_from_within_its_judging_an
         assert out @ np.asarray(normal) / np.linalg.norm(out) >= np.cos(0.7) - 1e-9, "judged face-on from there"
         arm = np.array([np.sin(yaw), -np.cos(yaw)])
         assert arm == pytest.approx(-out / np.linalg.norm(out), abs=1e-9), "the arm points at the centre"
+
+
+def test_the_return_to_an_opened_door_may_stand_off_the_centre_away_from_the_hinge():
+    # The fridge of the traced episode: front centre (9.63, 1.41), normal +x, hinge at y = 1.07.
+    centre, normal = (9.63, 1.41), (1.0, 0.0)
+    door = SimpleNamespace(tangent=np.array([0.0, 1.0]), width=0.68)
+    poses = open_front_poses(centre, normal, (0.8, 0.7), door, (0.1, 0.2, 0.3))
+    yaw = facing_yaw(normal)
+    expected = [(10.43, 1.41, yaw), (10.33, 1.41, yaw), (10.43, 1.51, yaw), (10.33, 1.51, yaw),
+                (10.43, 1.61, yaw), (10.33, 1.61, yaw)]
+    assert np.array(poses) == pytest.approx(np.array(expected)), "0.3 m: the arm 4 cm from the edge"
+    assert np.array(open_front_poses(centre, normal, (0.8, 0.7), None, (0.1, 0.2))) == pytest.approx(
+        np.array(poses[:2])), \
+        "a front the agent did not open: straight before its centre only"
 
 
 def test_facing_yaw_points_the_arm_at_the_face():

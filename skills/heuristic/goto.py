@@ -70,7 +70,11 @@ class GotoConfig:
     min_frontier_distance: frontiers closer than this (m) are not worth a drive; search: the
     reach-aware standoff search; standoff_tries: how many of its best candidates are tried in
     turn when the drive to one cannot be planned; inspection: the look at furniture tops seen only
-    from afar once no frontier is left (`skills.heuristic.inspection`)."""
+    from afar once no frontier is left (`skills.heuristic.inspection`); open_door_shifts: how far
+    (m) along the front, away from the hinge, the return to a door the agent opened may stand
+    when the swung door covers every pose straight before the front's centre (those that keep
+    the arm's line 10 cm inside the opening); inside_depth: how far (m) behind an opened door's
+    front the return to it takes the receptacle to be (where the next skill looks)."""
 
     max_frontiers: int = 12
     confirm_radius: float = 0.35
@@ -84,6 +88,8 @@ class GotoConfig:
     front_targets: tuple[str, ...] = ("fridge", "cabinet", "drawer", "chest of drawers")
     front_distances: tuple[float, ...] = (0.8, 0.7, 0.9, 1.0, 0.6)
     front_looks: int = 2
+    open_door_shifts: tuple[float, ...] = (0.1, 0.2)
+    inside_depth: float = 0.25
     front: FrontConfig = FrontConfig()
     scan: HeadScanConfig = HeadScanConfig()
     person_target: str = "human"
@@ -302,11 +308,23 @@ class GotoSkill:
         centre, normal = ctx.state.fronts[target]
         look_around(ctx, [target])
         planner = base_planner(ctx, self.config.navigation.planner)
-        pose = self._free_pose_before(ctx, planner, centre, normal, self.config.front_distances, target)
+        poses = open_front_poses(centre, normal, self.config.front_distances, ctx.state.doors.get(target),
+                                 self.config.open_door_shifts)
+        pose = self._drive_to_first(ctx, planner, poses, target)
         if pose is None:
             return None
-        return {"standoff": list(pose), "front": {"found": True, "remembered": True, "centre": list(centre),
-                                                  "normal": list(normal)}}
+        details = {"standoff": list(pose), "front": {"found": True, "remembered": True, "centre": list(centre),
+                                                     "normal": list(normal)}}
+        door = ctx.state.doors.get(target)
+        if door is not None:
+            # What comes next looks inside: at the middle of the opening, at the handle's height.
+            # The mapped position is no guide: traced, with the door open it had moved onto the
+            # door's end, and a look aimed there saw no shelf.
+            inside = np.asarray(centre, dtype=float) - self.config.inside_depth * np.asarray(normal, dtype=float)
+            ctx.state.target = target
+            ctx.state.target_position = np.array([inside[0], inside[1], float(door.bar[2])])
+            details["target_position"] = [float(v) for v in ctx.state.target_position]
+        return details
 
     def _free_pose_before(self, ctx: SkillContext, planner: BasePlanner, centre, normal, distances, target: str):
         """Drive to the first free pose ``distances`` out from a face's ``centre`` along its
@@ -408,6 +426,22 @@ class GotoSkill:
         ctx.state.target = target
         ctx.state.target_position = np.array(final, dtype=float)
         return {"standoff": pose, "direction": direction, "target_position": [float(v) for v in final]}
+
+
+def open_front_poses(centre, normal, distances: tuple[float, ...], door, shifts: tuple[float, ...]
+                     ) -> list[tuple[float, float, float]]:
+    """Poses to stand at on the return to a front, arm toward it: ``distances`` (m) out from its
+    ``centre`` along its ``normal``; then, for a door the agent opened (``door``, a
+    `skills.heuristic.doors.PerceivedDoor`, or None), the same moved ``shifts`` (m) along the
+    front away from the hinge, those that keep the arm's line 10 cm inside the opening. Traced: a
+    fridge door swung to 74 degrees stood over all five poses before the front's centre, and the
+    return with the bottle found no front and no shelf."""
+    yaw = facing_yaw(normal)
+    c, n = np.asarray(centre, dtype=float), np.asarray(normal, dtype=float)
+    offsets = [0.0] + ([] if door is None else [s for s in shifts if 0 < s <= door.width / 2 - 0.1])
+    tangent = np.zeros(2) if door is None else np.asarray(door.tangent, dtype=float)
+    return [(float(p[0]), float(p[1]), yaw) for s in offsets for d in distances
+            for p in [c + d * n + s * tangent]]
 
 
 def look_poses_before(centre, normal, distances: tuple[float, ...] = (1.0, 1.2, 0.8),
