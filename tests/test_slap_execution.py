@@ -3,6 +3,7 @@ leaves the arm's reach."""
 
 import contextlib
 import math
+from dataclasses import replace
 from types import SimpleNamespace
 
 import numpy as np
@@ -11,7 +12,8 @@ import pytest
 from perception.detector import DetectorConfig, NoiseModel
 from skills.context import context_for
 from skills.heuristic.grasping import downward_targets
-from skills.motion.ik import IKResult
+from skills.motion.arm import ArmMotion
+from skills.motion.ik import IKResult, StretchIK
 from skills.slap.execution import (
     ExecutionConfig,
     KeyframeExecutor,
@@ -22,6 +24,7 @@ from skills.slap.execution import (
 )
 from skills.slap.skill import LEARNED_EXECUTION
 from worlds import World, WorldConfig
+from worlds.kinematics import JointState
 from worlds.testbeds import tabletop
 
 
@@ -269,3 +272,24 @@ def test_the_release_after_a_short_pull_happens_where_the_pull_stopped():
     assert opened
     result, _ = _held_pull_then_release(ExecutionConfig(pull_reach_slack=0.05))
     assert not result.success and result.reason.startswith("unreachable: keyframe 2"), "no let-go radius: no move"
+
+
+def test_the_first_motion_is_judged_from_a_standoff_the_robot_is_not_at():
+    """A door's closing checks a standoff before driving there: keyframe 0 solved from that base
+    (moving along the heading if need be) and the arm's way to it checked against points."""
+    ik = StretchIK()
+    executor = KeyframeExecutor(None, ik, ArmMotion(None, kinematics=ik.kin))
+    stowed = JointState((2.0, 1.0, 0.0), 0.5, 0.0, 3.0, -0.5, 0.0, 0.45, 0.0, 0.0)
+    goal = JointState((2.0, 1.0, 0.0), 0.7, 0.3, 0.0, -1.57, 0.0, 0.45, 0.0, 0.0)
+    target = ik.forward(goal)
+    assert executor.first_motion_clear(target, stowed, None)
+    # A wall across the arm's way, 10 cm short of the target (the arm points along -y).
+    g = np.arange(-0.4, 0.4, 0.02)
+    x, z = np.meshgrid(target[0, 3] + g, np.arange(0.05, 1.2, 0.02))
+    wall = np.column_stack([x.ravel(), np.full(x.size, target[1, 3] + 0.1), z.ravel()])
+    assert not executor.first_motion_clear(target, stowed, wall)
+    far = target.copy()
+    far[1, 3] -= 0.6
+    assert not executor.first_motion_clear(far, stowed, None), "out of the arm's reach from there"
+    behind = replace(stowed, base=(2.3, 1.0, 0.0))
+    assert executor.first_motion_clear(target, behind, None), "the base drives 30 cm along its heading first"

@@ -35,18 +35,19 @@ there, and the view after the push may be poorer than the one before the opening
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 from scipy.spatial import cKDTree
 
+from perception.pointcloud import voxelize
 from perception.scan import HeadScanConfig
 from skills.base import SkillContext, SkillFailure, SkillResult, timed_run
 from skills.heuristic.common import NavigationConfig, base_planner, drive_to, masked_scan, stow_arm
 from skills.heuristic.fronts import FrontConfig, receptacle_front
 from skills.motion.base_planner import BasePath, BasePlanner, GridMap
 from skills.motion.follower import FollowerConfig, PathFollower
-from skills.slap.execution import ExecutionConfig, execute_keyframes
+from skills.slap.execution import ExecutionConfig, KeyframeExecutor, base_transform, execute_keyframes, pose_matrix
 from skills.slap.skill import arm_obstacles
 from worlds.experts.doors import (
     DoorGeometry,
@@ -58,6 +59,7 @@ from worlds.experts.doors import (
     push_line,
     push_standoff,
 )
+from worlds.kinematics import JointState
 
 HINGED = ("fridge", "cabinet")
 
@@ -88,6 +90,12 @@ class DoorConfig:
     centimetre or two off its standoff, and the last keyframe is a metre's drive away, traced 7-15
     mm out of reach in three unseen apartments); push_execution: the closing push's keyframes may
     be met within 2 cm and 8 degrees (the door resists the gripper at the end of the push);
+    clear_push_start: the closing's standoff must also let the arm move from stowed to the push's
+    first keyframe clear of the scan (traced: a cabinet door swung open toward a wall 41 cm from
+    its hinge was pushed from between door and wall, where the wrist's turn out of its stowed
+    pose swept the wall from every standoff drawn, and the closing failed on its first motion);
+    push_standoffs: standoffs driven to in turn, each checked again from its own scan, before the
+    closing gives up on a clear first motion;
     verify: whether to look after the motion.
     """
 
@@ -106,6 +114,8 @@ class DoorConfig:
     push_along: float = 0.58
     push_until: float = 0.82
     push_end_out: float = 0.02
+    clear_push_start: bool = True
+    push_standoffs: int = 3
     verify: bool = True
     seed: int = 0
     scan: HeadScanConfig = field(default_factory=HeadScanConfig)
@@ -119,8 +129,9 @@ class DoorConfig:
     def __post_init__(self) -> None:
         if not 0 < self.open_angle < math.pi:
             raise ValueError(f"open_angle must be in (0, pi), got {self.open_angle}")
-        if self.standoff_rounds < 1:
-            raise ValueError(f"standoff_rounds must be >= 1, got {self.standoff_rounds}")
+        if self.standoff_rounds < 1 or self.push_standoffs < 1:
+            raise ValueError(f"standoff_rounds and push_standoffs must be >= 1, got {self.standoff_rounds} and "
+                             f"{self.push_standoffs}")
         if self.face_tolerance <= 0:
             raise ValueError(f"face_tolerance must be > 0 rad, got {self.face_tolerance}")
 
@@ -254,6 +265,25 @@ def _handle_points_seen(ctx: SkillContext, argument: str, door: PerceivedDoor, c
     return _points_near(masked_scan(ctx, argument, config.scan)[0], door.handle_points)
 
 
+def _push_start_clear(ctx: SkillContext, cloud, scanned_from: JointState, point: np.ndarray,
+                      direction: np.ndarray, execution: ExecutionConfig):
+    """A test of standoffs: whether from a base pose the arm, stowed as it is now, moves to the
+    push's first keyframe (``point`` with the gripper level along ``direction``, odometry frame)
+    clear of the scan ``cloud`` (odometry frame, taken with the robot at ``scanned_from``), as
+    `_execute` will check it there."""
+    stowed = ctx.robot.proprioception().joints
+    executor = KeyframeExecutor(ctx.robot, ctx.ik, ctx.arm, execution)
+    sparse = voxelize(cloud, 0.02, backend="numpy")
+
+    def clear(pose: tuple[float, float, float]) -> bool:
+        positions, quats, _ = level_keyframes(point[None], direction[None], [True], pose)
+        target = base_transform(pose) @ pose_matrix(positions[0], quats[0])
+        obstacles = arm_obstacles(sparse, scanned_from, positions[0], pose)
+        return executor.first_motion_clear(target, replace(stowed, base=tuple(pose)), obstacles)
+
+    return clear
+
+
 def _execute(ctx: SkillContext, cloud, keyframes: tuple[np.ndarray, np.ndarray, np.ndarray],
              base: tuple[float, float, float], execution: ExecutionConfig, details: dict) -> None:
     """Run keyframes (base frame at ``base``), the first motion checked against the scan
@@ -366,7 +396,9 @@ class CloseHingedDoorSkill(_HingedDoorSkill):
         if not isinstance(door, PerceivedDoor):
             raise SkillFailure(f"no door model of the {argument}: this skill closes doors the agent opened")
         geometry = door.geometry(cfg.door_thickness)
-        theta0, support = self._angle(geometry, masked_scan(ctx, argument, cfg.scan)[0])
+        xyz, cloud = masked_scan(ctx, argument, cfg.scan)
+        scanned_from = ctx.robot.proprioception().joints
+        theta0, support = self._angle(geometry, xyz)
         details: dict = {"door_angle_deg": math.degrees(theta0), "panel_points": support}
         if theta0 < math.radians(5.0):
             ctx.state.opened.discard(argument)
@@ -376,14 +408,31 @@ class CloseHingedDoorSkill(_HingedDoorSkill):
         rng = np.random.default_rng(cfg.seed)
         obstacles = obstacle_rects(ctx.world_model.obstacles(), door.hinge, cfg.obstacle_radius, geometry, theta0)
         directions = np.repeat(line[2][None], len(points), axis=0)
-        details["standoff"] = list(_drive_to_first(
-            ctx, argument, cfg, lambda: push_standoff(geometry, theta0, line, obstacles, rng),
-            lambda pose: moving_reaches(points, directions, pose) is not None,
-            f"no base pose reaches the {argument} door's push"))
-        xyz, cloud = masked_scan(ctx, argument, cfg.scan)
-        theta0, _ = self._angle(geometry, xyz)
-        line, points = self._push(door, geometry, theta0)
-        base = ctx.robot.proprioception().base_pose
+        start_clear = _push_start_clear(ctx, cloud, scanned_from, points[0], directions[0], cfg.push_execution)
+
+        def pushes(pose: tuple[float, float, float]) -> bool:
+            return moving_reaches(points, directions, pose) is not None and (
+                not cfg.clear_push_start or start_clear(pose))
+
+        for tries in range(1, cfg.push_standoffs + 1):
+            details["standoff"] = list(_drive_to_first(
+                ctx, argument, cfg, lambda t=theta0, push=line: push_standoff(geometry, t, push, obstacles, rng),
+                pushes,
+                f"no base pose reaches the {argument} door's push"
+                + (" with a clear first motion" if cfg.clear_push_start else "")))
+            xyz, cloud = masked_scan(ctx, argument, cfg.scan)
+            theta0, _ = self._angle(geometry, xyz)
+            line, points = self._push(door, geometry, theta0)
+            base = ctx.robot.proprioception().base_pose
+            # Seen from the standoff itself, what stands in the first motion's way is seen best
+            # (traced: the wall it struck had been hidden behind the open door).
+            if not cfg.clear_push_start or _push_start_clear(
+                    ctx, cloud, ctx.robot.proprioception().joints, points[0], directions[0], cfg.push_execution)(base):
+                break
+            details["standoffs_refused"] = tries
+        else:
+            raise SkillFailure(f"collision: from none of {cfg.push_standoffs} standoffs could the arm move to the "
+                               "push's start clear of what it saw", **details)
         _execute(ctx, cloud, level_keyframes(points, directions, [True] * len(points), base), base,
                  cfg.push_execution, details)
         if cfg.verify:

@@ -432,13 +432,32 @@ class KeyframeExecutor:
                 return result
         return result
 
+    def first_motion_clear(self, target: np.ndarray, start: JointState, obstacles: np.ndarray | None) -> bool:
+        """Whether the first motion to keyframe 0 (``target``, odometry frame) from ``start``, a
+        state the robot is not in (a standoff being chosen), would be solved and clear of
+        ``obstacles``: the base moved as `execute` would move it, then the arm checked."""
+        result = self._solve(target, start, self.fixed)
+        if not result.success:
+            moved = self._base_for_first(target, start)
+            if not moved.success:
+                return False
+            start = replace(start, base=moved.state.base)
+            result = self._solve(target, start, self.fixed)
+            if not result.success:
+                return False
+        return self.arm.first_clear_order(start, result.state, obstacles) is not None
+
+    def _base_for_first(self, target: np.ndarray, start: JointState) -> IKResult:
+        """The solution (its base: where the base goes) for keyframe 0 when the arm alone does
+        not reach it: driving along the heading first, then with the base's wider freedom."""
+        moved = self.reach_ik.solve(target, start)
+        return moved if moved.success else self.base_ik.solve(target, start)
+
     def _first(self, target: np.ndarray, obstacles: np.ndarray | None) -> None:
         start = self._joints()
         result = self._solve(target, start, self.fixed)
         if not result.success:
-            moved = self.reach_ik.solve(target, start)
-            if not moved.success:
-                moved = self.base_ik.solve(target, start)
+            moved = self._base_for_first(target, start)
             if not moved.success:
                 raise _Failed(f"unreachable: keyframe 0 ({moved.reason})")
             self._move_base(moved.state.base)
