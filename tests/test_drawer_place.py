@@ -32,6 +32,10 @@ def test_the_object_is_let_go_over_the_middle_of_the_opening_above_the_rim():
 def test_a_drawer_open_a_few_centimetres_has_no_opening_to_drop_into():
     with pytest.raises(ValueError, match="open only 10 cm"):
         drawer_opening(_open_drawer(0.10), (0.54, 1.335), (1.0, 0.0))
+    with pytest.raises(ValueError, match="open only 17 cm"):
+        drawer_opening(_open_drawer(0.17), (0.54, 1.335), (1.0, 0.0))
+    # 20 cm out: the centre may go 0.04 .. 0.20 - 0.03 - 0.04 = 0.13, a 9 cm stretch.
+    assert drawer_opening(_open_drawer(0.20), (0.54, 1.335), (1.0, 0.0)).length == pytest.approx(0.09, abs=0.01)
     with pytest.raises(ValueError, match="must be positive"):
         DrawerPlaceConfig(min_opening=0.0)
 

@@ -42,13 +42,16 @@ from worlds.control import GRIPPER_CLOSED
 
 @dataclass(frozen=True)
 class DrawerPlaceConfig:
-    """Lengths in m. min_opening: least length of the opening along the normal to drop into;
+    """Lengths in m. min_opening: least length along the normal of where the object's centre
+    may be let go (the opening less ``wall_margin`` at each end and the front's band): 7 cm
+    leaves a 10 cm sponge 2.5 cm from each wall (traced: a learned opening pulled the top drawer
+    20-22 cm out, and the 12 cm asked before refused a drop the sponge fitted);
     wall_margin: kept from the closed front's plane and from the open front's inner face;
     front_band: points within this of the open front's plane are the front; clearance: gap
     between the object's bottom and the rim when it is let go; approach_height: how far above
     that the object is brought first; rise: how far the open gripper rises after."""
 
-    min_opening: float = 0.12
+    min_opening: float = 0.07
     wall_margin: float = 0.04
     front_band: float = 0.03
     clearance: float = 0.03

@@ -55,8 +55,9 @@ class PourConfig:
     container's lowest point above the rim all along the path; tip_steps: steps of the path;
     aim_tolerance: how near (m) the fully tipped mouth must come to over the centre; aim_rounds:
     base slides toward that; over_tolerance: how far (m) from over the centre the path may start;
-    pour_seconds: time the contents get to fall; step_pause: time (s) held at each step of the
-    path, so the contents trickle out."""
+    pour_seconds: time the contents get to fall at full tilt (traced: the candies trickle out of
+    a cup tipped from the side; 2 s let 5 of 12 leave it, 5 s 11); step_pause: time (s) held at
+    each step of the path, so the contents trickle out."""
 
     tilt: float = 2.0
     rim_clearance: float = 0.03
@@ -64,7 +65,7 @@ class PourConfig:
     aim_tolerance: float = 0.02
     aim_rounds: int = 3
     over_tolerance: float = 0.06
-    pour_seconds: float = 2.0
+    pour_seconds: float = 5.0
     step_pause: float = 0.5
 
     def __post_init__(self) -> None:
