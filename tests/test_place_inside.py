@@ -88,3 +88,27 @@ def test_the_receptacle_above_the_level_is_an_obstacle_and_the_object_comes_in_u
     assert arm.first_clear_order(start, above, low, payload) is not None
     reached = kin.frame_pose(tilted, "link_grasp_center")[:3, 3]
     assert reached == pytest.approx(grasp + [0.0, 0.0, TILTED_RAISE], abs=0.01)
+
+
+def test_the_roof_over_a_spot_inside_comes_from_the_map():
+    """Where the held object hides part of a cabinet's top from the look, the map's tops stand in:
+    occupied cells near the spots, higher than the level by more than INNER_CLEARANCE."""
+    from skills.heuristic.place import ROOF_RADIUS
+    from skills.world_model import WorldModel
+
+    model = WorldModel(detector=None)
+    occ = model.occupancy
+
+    def mark(x, y, top):
+        ix, iy, _ = occ.cells(np.array([[x, y]]))
+        occ.log_odds[ix[0], iy[0]] = 2.0
+        occ.top[ix[0], iy[0]] = top
+
+    mark(1.025, 2.025, 0.86)   # the cabinet's top over the spot
+    mark(1.125, 2.025, 0.86)   # and 10 cm along
+    mark(1.025, 2.125, 0.50)   # the shelf's own edge: not above the level
+    mark(1.025, 2.025 + ROOF_RADIUS + 0.1, 2.0)  # a wall beyond the radius
+    roof = PlaceInSkill._roof(SimpleNamespace(world_model=model), np.array([[1.02, 2.02]]), 0.48)
+    assert len(roof) == 4, "two cells, two layers each"
+    assert set(np.round(roof[:, 2], 3)) == {0.86, 0.84}
+    assert np.all(np.abs(roof[:, 1] - 2.025) < 1e-6)

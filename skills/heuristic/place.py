@@ -142,7 +142,9 @@ class PlaceOnSkill:
         # The held object swings with the gripper: a column from its bottom to (taken from the
         # side) ``held_above`` over the grasp, so that it does not strike a shelf's edge or a wall.
         payload = Payload(ctx.state.held_drop, self.config.held_above if side else 0.0)
-        obstacles = np.concatenate([approach_obstacles(ctx, scene, spot), structure])
+        # What stands over the spot above the held object's top, once set down, is in the way.
+        over = height + ctx.state.held_drop + ctx.state.held_top + OVER_SPOT_MARGIN
+        obstacles = np.concatenate([approach_obstacles(ctx, scene, spot, top=over), structure])
         tilted = False
         found = self._approach_pose(ctx, target, obstacles, payload)
         if found is None:
@@ -317,9 +319,13 @@ def sparse_points(xyz: np.ndarray, voxel: float = 0.02) -> np.ndarray:
                     backend="numpy").xyz.astype(float)
 
 
-def approach_obstacles(ctx: SkillContext, scene: np.ndarray, spot: np.ndarray) -> np.ndarray:
+def approach_obstacles(ctx: SkillContext, scene: np.ndarray, spot: np.ndarray, top: float | None = None
+                       ) -> np.ndarray:
     """The scene at 2 cm, without the robot's own points, the held object (a column around the
-    grasp centre, from the object's bottom up) and the column above the spot."""
+    grasp centre, from the object's bottom up) and the column above the spot, up to ``top`` (m)
+    when given: what hangs over the spot higher than that is in the arm's way (traced: the
+    column took out the front edge of a cabinet's top over the shelf spot, the detector's eroded
+    mask had left it out of the cabinet's points, and the wrist struck it on the way in)."""
     sparse = sparse_points(scene)
     joints = ctx.robot.proprioception().joints
     own = ctx.world_model.occupancy.self_mask(sparse, joints)
@@ -327,6 +333,8 @@ def approach_obstacles(ctx: SkillContext, scene: np.ndarray, spot: np.ndarray) -
     held = ((np.linalg.norm(sparse[:, :2] - grasp[:2], axis=1) < 0.08)
             & (sparse[:, 2] > grasp[2] - ctx.state.held_drop - 0.03) & (sparse[:, 2] < grasp[2] + 0.25))
     far = np.linalg.norm(sparse[:, :2] - spot[:2], axis=1) > 0.12
+    if top is not None:
+        far |= sparse[:, 2] > top
     return sparse[~own & ~held & far]
 
 
@@ -335,6 +343,10 @@ def approach_obstacles(ctx: SkillContext, scene: np.ndarray, spot: np.ndarray) -
 INNER_MARGIN = 0.02
 INNER_CLEARANCE = 0.05
 INNER_MIN_POINTS = 30
+# How far (m) around a spot inside a receptacle the map's obstacle tops count as its roof.
+ROOF_RADIUS = 0.35
+# How far (m) above a set-down object's top the points over its spot start to count as obstacles.
+OVER_SPOT_MARGIN = 0.05
 # How much higher (m) a tilted gripper brings its object (its bottom lies lower under the grasp
 # centre than when held from above: about 1 cm for an apple turned to 0.3 rad).
 TILTED_RAISE = 0.02
@@ -391,6 +403,30 @@ class PlaceInSkill(PlaceOnSkill):
         its door): traced, a cabinet's top was left out of the arm's check with the rest of its
         points, and the wrist struck it on the way over the shelf."""
         return sparse_points(points[points[:, 2] > height + INNER_CLEARANCE])
+
+    def _find_spots(self, ctx: SkillContext, surface: str, count: int = 8, spacing: float = 0.06
+                    ) -> tuple[np.ndarray, float, np.ndarray, np.ndarray]:
+        spots, height, scene, structure = super()._find_spots(ctx, surface, count, spacing)
+        return spots, height, scene, np.concatenate([structure, self._roof(ctx, spots, height)])
+
+    @staticmethod
+    def _roof(ctx: SkillContext, spots: np.ndarray, height: float) -> np.ndarray:
+        """What the map says hangs over the spots: a point at the top of every occupied cell
+        within ``ROOF_RADIUS`` of a spot whose top stands higher than ``INNER_CLEARANCE`` over
+        the level. Traced: the held apple, stowed high before the head, hid the front edge of a
+        cabinet's top from the look for spots, the arm's check passed through it and the wrist
+        struck it; the map had seen that top from the approach."""
+        occ = ctx.world_model.occupancy
+        cfg = occ.config
+        above = occ.occupied & (occ.top > height + INNER_CLEARANCE)
+        i, j = np.nonzero(above)
+        xy = np.column_stack([cfg.bounds[0] + (i + 0.5) * cfg.cell_size, cfg.bounds[1] + (j + 0.5) * cfg.cell_size])
+        if not len(xy) or not len(spots):
+            return np.zeros((0, 3))
+        near = np.min(np.linalg.norm(xy[:, None, :] - np.asarray(spots)[None, :, :2], axis=2), axis=1) <= ROOF_RADIUS
+        tops = occ.top[i[near], j[near]].astype(float)
+        # Two layers 2 cm apart: a slab, not a sheet the spheres' check could graze.
+        return np.concatenate([np.column_stack([xy[near], tops]), np.column_stack([xy[near], tops - 0.02])])
 
     def _usable_level(self, points: np.ndarray, level: np.ndarray, height: float) -> bool:
         """An inner level has the receptacle above it (its top, a shelf); the carcass's top has
