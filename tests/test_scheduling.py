@@ -1,6 +1,7 @@
 """Hands-free order: openings move before the fetch that would fill the gripper, nothing else changes."""
 
 from collections import Counter
+from dataclasses import dataclass, field
 
 import pytest
 
@@ -8,6 +9,7 @@ from agent.executor import Executor, ExecutorConfig
 from planner.grammar import parse_plan
 from planner.scheduling import hands_free
 from skills.base import ExecutionState, SkillRegistry, SkillResult
+from skills.world_model import WorldModel
 
 
 def plan(*lines: str):
@@ -76,16 +78,20 @@ class Recorder:
         return SkillResult(self.verb, argument, True, "", 0.0, 0.0, {})
 
 
+@dataclass
 class Ctx:
-    state = ExecutionState()
+    state: ExecutionState = field(default_factory=ExecutionState)
+    world_model: WorldModel = field(default_factory=lambda: WorldModel(detector=None))
 
 
 def test_the_executor_runs_the_hands_free_order_and_reports_both():
     log: list[str] = []
     verbs = ("goto", "pick_up", "open_object", "place_in", "close_object")
     executor = Executor(SkillRegistry(Recorder(v, log) for v in verbs))
-    report = executor.run(FAMILY_4, Ctx())
+    ctx = Ctx()
+    report = executor.run(FAMILY_4, ctx)
     assert log[:2] == ["goto(fridge)", "open_object(fridge)"]
+    assert sorted(ctx.world_model.also_look_for) == ["bottle", "fridge", "table"]
     assert report.planned == [FAMILY_4] and report.plans == [hands_free(FAMILY_4)]
     log.clear()
     Executor(SkillRegistry(Recorder(v, log) for v in verbs), ExecutorConfig(free_hands=False)).run(FAMILY_4, Ctx())
