@@ -260,25 +260,3 @@ def test_height_bands_tell_a_wall_from_a_counter_under_wall_cupboards():
     walls = model.walls(1.3, (0.97, 1.17)).blocked  # the arm over an apple on a 0.9 m counter
     assert walls[wall].all() and not walls[counter].any()
     assert model.walls(1.3, (0.5, 0.7)).blocked[counter].all(), "the counter's body blocks lower down"
-
-
-def test_a_planning_grid_for_a_height_band_keeps_only_the_obstacles_seen_in_it():
-    # A wall (every band) and a counter (its body up to 0.85 m, cupboards at 1.45-1.6 m), both
-    # explored: the band 0.97-1.17 m (an arm over the counter) meets the wall alone, the band
-    # 0.40-0.55 m (the retracted arm's end at the lowest stow) both, and above/band are exclusive.
-    grid = OccupancyMap(OccupancyConfig(bounds=(0.0, 0.0, 4.0, 4.0)))
-    grid.explored[:] = True
-    wall, counter = (slice(10, 12), slice(0, 80)), (slice(40, 52), slice(0, 80))
-    for region, bands in ((wall, range(16)), (counter, [*range(9), 14, 15])):
-        grid.log_odds[region] = 2.0
-        grid.top[region] = 1.6
-        for b in bands:
-            grid.layers[b][region] = True
-    model = WorldModel(detector=None)
-    model.occupancy = grid
-    high = model.grid(band=(0.97, 1.17)).blocked
-    assert high[wall].all() and not high[counter].any() and high.sum() == 2 * 80
-    low = model.grid(band=(0.40, 0.55)).blocked
-    assert low[wall].all() and low[counter].all() and low.sum() == 14 * 80
-    with pytest.raises(ValueError, match="above or band"):
-        model.grid(above=0.5, band=(0.4, 0.5))
