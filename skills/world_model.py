@@ -51,8 +51,7 @@ class WorldModel:
         return [d for d in detections if d.category in queries]
 
     def grid(self, base_pose: tuple[float, float, float] | None = None, margin_cells: int = 10,
-             blind_radius: float = 0.55, above: float | None = None,
-             band: tuple[float, float] | None = None) -> GridMap:
+             blind_radius: float = 0.55, above: float | None = None) -> GridMap:
         """Occupancy for planning, cropped to the explored area (plus a margin).
 
         Observed obstacles and unexplored cells both block: the robot drives only where it
@@ -60,11 +59,8 @@ class WorldModel:
         driving to frontiers, which lie on seen floor. Around the robot (``base_pose``) the
         head camera has a blind ring, hidden by the robot's own body: unexplored cells within
         ``blind_radius`` of the base count as free (the robot stands there, or saw the area
-        while approaching), while obstacles observed there still block. ``above`` keeps only
-        obstacles reaching that height (m), ``band`` only those seen within (low, high) (m).
+        while approaching), while obstacles observed there still block.
         """
-        if above is not None and band is not None:
-            raise ValueError("grid: give above or band, not both")
         occ = self.occupancy
         cfg = occ.config
         unknown = ~occ.explored
@@ -77,8 +73,7 @@ class WorldModel:
         else:
             i0, j0 = np.maximum(seen.min(axis=0) - margin_cells, 0)
             i1, j1 = np.minimum(seen.max(axis=0) + margin_cells + 1, (nx, ny))
-        occupied = (occ.occupied if above is None and band is None
-                    else occ.occupied_above(above) if above is not None else occ.occupied_between(*band))
+        occupied = occ.occupied if above is None else occ.occupied_above(above)
         blocked = (occupied | unknown)[i0:i1, j0:j1].copy()
         origin = (cfg.bounds[0] + i0 * cfg.cell_size, cfg.bounds[1] + j0 * cfg.cell_size)
         return GridMap(blocked, origin, cfg.cell_size)

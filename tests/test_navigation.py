@@ -104,29 +104,6 @@ def test_a_carried_object_is_kept_off_tall_furniture_and_passes_over_low():
     assert empty.segment_problem(back, beside_fridge) is None
 
 
-def test_the_retracted_arms_end_keeps_the_margin_on_the_right_side_only():
-    # 5 cm cells; a wall fills y in [0.50, 0.55), another y in [1.05, 1.10). At y = 0.80, yaw 0,
-    # the base's right side (y 0.63) lies two cells from the lower wall (0.10 m > the 0.05 margin),
-    # the arm's end (y 0.585) one cell (0.05 m, not more): the rectangle alone passes, the robot
-    # does not. The left side (y 0.97) is two cells from the upper wall either way.
-    blocked = np.zeros((40, 40), dtype=bool)
-    blocked[:, 10] = True
-    lower = GridMap(blocked.copy(), (0.0, 0.0), 0.05)
-    blocked[:, 10], blocked[:, 21] = False, True
-    upper = GridMap(blocked, (0.0, 0.0), 0.05)
-    rectangle = Footprint(arm_end=None)
-    assert BasePlanner(lower, rectangle).valid(1.0, 0.80, 0.0)
-    assert not BasePlanner(lower).valid(1.0, 0.80, 0.0)
-    assert BasePlanner(upper).valid(1.0, 0.80, 0.0)
-    # Turned around (yaw pi) the arm's end is on the +y side: the lower wall is cleared.
-    assert BasePlanner(lower).valid(1.0, 0.80, math.pi)
-    # Checked against the obstacles at its own height (say the wall is a counter's top, above
-    # the wrist, and the cabinet below it stands back): the arm's end passes.
-    assert BasePlanner(lower, arm_grid=GridMap(np.zeros((40, 40), dtype=bool), (0.0, 0.0), 0.05)).valid(1.0, 0.80, 0.0)
-    with pytest.raises(ValueError, match="arm_end"):
-        Footprint(arm_end=(0.1, 0.0, -0.2, -0.1))
-
-
 def test_a_payload_needs_a_positive_radius():
     with pytest.raises(ValueError, match="radius"):
         Footprint(payload=(0.0, -0.4, 0.0))

@@ -33,11 +33,6 @@ STOW_ARM = {"arm": 0.0, "wrist_yaw": 3.0, "wrist_pitch": -0.5, "wrist_roll": 0.0
 # Slack (m) added to a held object's measured radius, and the height below its bottom down to which
 # furniture counts as in its way, when the base plans with it.
 PAYLOAD_SLACK = 0.02
-# The height band (m above the lift's position) of the retracted arm's end with the wrist folded
-# over the base: 0.07-0.17 m measured on the model, with 3 cm either way. The base planners
-# check the arm's end against the obstacles in this band (holding something, against those
-# above the object's bottom, as the object: the wrist is above it).
-ARM_END_BAND = (0.04, 0.20)
 PAYLOAD_CLEARANCE = 0.03
 
 
@@ -81,21 +76,17 @@ def base_planner(ctx: SkillContext, config: PlannerConfig, here: tuple[float, fl
     object is held it is part of the footprint, checked against the obstacles that reach its
     height: it passes over a table, not into a fridge or a wall (`carried_footprint`). The cells
     around the object where it hangs now are free on that map: it is there, so nothing else is
-    (what the map holds there is the object itself, seen before it was taken). The retracted
-    arm's end, beyond the base's right side, is checked against the obstacles at its height
-    (`ARM_END_BAND` above the lift; with an object held, the object's)."""
+    (what the map holds there is the object itself, seen before it was taken)."""
     here = here or ctx.robot.proprioception().base_pose
     grid = ctx.world_model.grid(here)
     footprint, bottom = carried_footprint(ctx)
     if footprint.payload is None:
-        lift = ctx.robot.proprioception().joints.lift
-        arm_grid = ctx.world_model.grid(here, band=(lift + ARM_END_BAND[0], lift + ARM_END_BAND[1]))
-        return BasePlanner(grid, config=config, arm_grid=arm_grid)
+        return BasePlanner(grid, config=config)
     payload_grid = ctx.world_model.grid(here, above=bottom)
     now = footprint.points(*ctx.robot.proprioception().base_pose, footprint.payload_outline)[0]
     clear = footprint.payload[2] + config.margin + payload_grid.resolution
     payload_grid.blocked[_cells_within(payload_grid, now, clear)] = False
-    return BasePlanner(grid, footprint, config, payload_grid=payload_grid, arm_grid=payload_grid)
+    return BasePlanner(grid, footprint, config, payload_grid=payload_grid)
 
 
 def _cells_within(grid: GridMap, centre: np.ndarray, radius: float) -> np.ndarray:

@@ -45,22 +45,6 @@ class GridMap:
                 int(math.floor((y - self.origin[1]) / self.resolution)))
 
 
-# The retracted arm's end (wrist and gripper; x from, x to, y from, y to, m in the base frame):
-# the arm's telescope ends 4.5 cm beyond the base's right side, at 0.42-0.52 m with the arm
-# stowed at its lowest lift, at the height of tables and shelves (measured on the model; traced:
-# a backward drive 3.5 cm off its line put the wrist into a shelf's side that the base's
-# rectangle with its margin cleared).
-RETRACTED_ARM_END = (-0.05, 0.06, -0.215, -0.12)
-
-
-def _rectangle(x0: float, x1: float, y0: float, y1: float, spacing: float) -> np.ndarray:
-    """Points on a rectangle's boundary, corners included, at most ``spacing`` apart."""
-    xs = np.linspace(x0, x1, max(2, int((x1 - x0) / spacing) + 1))
-    ys = np.linspace(y0, y1, max(2, int((y1 - y0) / spacing) + 1))
-    return np.concatenate([np.stack([xs, np.full_like(xs, y0)], 1), np.stack([xs, np.full_like(xs, y1)], 1),
-                           np.stack([np.full_like(ys, x0), ys], 1), np.stack([np.full_like(ys, x1), ys], 1)])
-
-
 @dataclass(frozen=True)
 class Footprint:
     """The robot seen from above: the base's rectangle in the base frame, and what it carries.
@@ -69,14 +53,12 @@ class Footprint:
     base, 0.34 x 0.34 m, axle 5 cm behind the front. ``spacing`` is how densely the outline
     is sampled for clearance checks (m). ``payload`` = (x, y, radius) is a held object's disc in
     the base frame: with the arm retracted it hangs beside the base, beyond the rectangle, and
-    sweeps a wide circle when the base turns. ``arm_end`` = (x from, x to, y from, y to) is the
-    retracted arm's end, part of the outline (None: the rectangle alone).
+    sweeps a wide circle when the base turns.
     """
 
     box: tuple[float, float, float] = (-0.29, 0.05, 0.17)
     spacing: float = 0.03
     payload: tuple[float, float, float] | None = None
-    arm_end: tuple[float, float, float, float] | None = RETRACTED_ARM_END
 
     def __post_init__(self) -> None:
         x0, x1, half = self.box
@@ -84,21 +66,15 @@ class Footprint:
             raise ValueError("box must contain the axle (x0 < 0 <= x1), half width and spacing > 0")
         if self.payload is not None and self.payload[2] <= 0:
             raise ValueError(f"a payload's radius must be positive, got {self.payload[2]}")
-        if self.arm_end is not None and not (self.arm_end[0] < self.arm_end[1] and self.arm_end[2] < self.arm_end[3]):
-            raise ValueError(f"arm_end must be (x from, x to, y from, y to) with from < to, got {self.arm_end}")
 
     @cached_property
     def outline(self) -> np.ndarray:
         """Points on the rectangle's boundary, corners included, in the base frame."""
         x0, x1, half = self.box
-        return _rectangle(x0, x1, -half, half, self.spacing)
-
-    @cached_property
-    def arm_end_outline(self) -> np.ndarray:
-        """Points on the retracted arm end's boundary in the base frame; none without one."""
-        if self.arm_end is None:
-            return np.zeros((0, 2))
-        return _rectangle(*self.arm_end, self.spacing)
+        xs = np.linspace(x0, x1, max(2, int((x1 - x0) / self.spacing) + 1))
+        ys = np.linspace(-half, half, max(2, int(2 * half / self.spacing) + 1))
+        return np.concatenate([np.stack([xs, np.full_like(xs, -half)], 1), np.stack([xs, np.full_like(xs, half)], 1),
+                               np.stack([np.full_like(ys, x0), ys], 1), np.stack([np.full_like(ys, x1), ys], 1)])
 
     @cached_property
     def payload_outline(self) -> np.ndarray:
@@ -182,17 +158,14 @@ class BasePlanner:
     """
 
     def __init__(self, grid: GridMap, footprint: Footprint | None = None, config: PlannerConfig | None = None,
-                 payload_grid: GridMap | None = None, arm_grid: GridMap | None = None):
+                 payload_grid: GridMap | None = None):
         """``payload_grid``: the obstacles the footprint's payload would strike (those reaching the
-        height it is carried at); ``arm_grid``: those the retracted arm's end would strike (those in
-        its height band: it passes over a low bench, under a counter's top); each the base's
-        ``grid`` when not given."""
+        height it is carried at); the base's ``grid`` when not given."""
         self.grid = grid
         self.footprint = footprint or Footprint()
         self.config = config or PlannerConfig()
         self.clearance = ClearanceField(grid)
         self.payload_clearance = self.clearance if payload_grid is None else ClearanceField(payload_grid)
-        self.arm_clearance = self.clearance if arm_grid is None else ClearanceField(arm_grid)
 
     def valid(self, x: float, y: float, yaw: float) -> bool:
         """The footprint's outline keeps ``margin`` from every obstacle (the inside then does too:
@@ -205,11 +178,8 @@ class BasePlanner:
 
     def clearance_many(self, poses: np.ndarray) -> np.ndarray:
         """For each of (N, 3) poses, the least distance (m) from the footprint's outline (and its
-        arm end's and payload's, each against its own obstacles) to an obstacle."""
+        payload's, against the payload's obstacles) to an obstacle."""
         least = self._least(self.clearance, self.footprint.points_many(poses))
-        if self.footprint.arm_end is not None:
-            arm = self.footprint.points_many(poses, self.footprint.arm_end_outline)
-            least = np.minimum(least, self._least(self.arm_clearance, arm))
         if self.footprint.payload is not None:
             outline = self.footprint.payload_outline
             least = np.minimum(least, self._least(self.payload_clearance, self.footprint.points_many(poses, outline)))
