@@ -308,14 +308,13 @@ class GotoSkill:
         centre, normal = ctx.state.fronts[target]
         look_around(ctx, [target])
         planner = base_planner(ctx, self.config.navigation.planner)
-        poses = open_front_poses(centre, normal, self.config.front_distances, ctx.state.doors.get(target),
-                                 self.config.open_door_shifts)
+        door = ctx.state.doors.get(target)
+        poses = open_front_poses(centre, normal, self.config.front_distances, door, self.config.open_door_shifts)
         pose = self._drive_to_first(ctx, planner, poses, target)
         if pose is None:
             return None
         details = {"standoff": list(pose), "front": {"found": True, "remembered": True, "centre": list(centre),
                                                      "normal": list(normal)}}
-        door = ctx.state.doors.get(target)
         if door is not None:
             # What comes next looks inside: at the middle of the opening, at the handle's height.
             # The mapped position is no guide: traced, with the door open it had moved onto the
@@ -329,10 +328,7 @@ class GotoSkill:
     def _free_pose_before(self, ctx: SkillContext, planner: BasePlanner, centre, normal, distances, target: str):
         """Drive to the first free pose ``distances`` out from a face's ``centre`` along its
         ``normal``, arm toward it; the pose, or None when none is free or none can be driven to."""
-        cx, cy = centre
-        nx, ny = normal
-        poses = [(cx + d * nx, cy + d * ny, facing_yaw(normal)) for d in distances]
-        return self._drive_to_first(ctx, planner, poses, target)
+        return self._drive_to_first(ctx, planner, open_front_poses(centre, normal, distances, None, ()), target)
 
     def _drive_to_first(self, ctx: SkillContext, planner: BasePlanner, poses, target: str):
         """Drive to the first of ``poses`` that is free on ``planner``'s map and that a path leads
