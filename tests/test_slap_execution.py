@@ -3,6 +3,7 @@ leaves the arm's reach."""
 
 import contextlib
 import math
+import re
 from dataclasses import replace
 from types import SimpleNamespace
 
@@ -293,3 +294,23 @@ def test_the_first_motion_is_judged_from_a_standoff_the_robot_is_not_at():
     assert not executor.first_motion_clear(far, stowed, None), "out of the arm's reach from there"
     behind = replace(stowed, base=(2.3, 1.0, 0.0))
     assert executor.first_motion_clear(target, behind, None), "the base drives 30 cm along its heading first"
+
+
+def _push_along_the_heading(config: ExecutionConfig):
+    """A held push 10 cm backwards along the base's heading, then a 5 cm retreat, in the open:
+    the arm alone cannot move the gripper along the heading, the base can."""
+    world = World(WorldConfig(render_gripper_camera=False), scene=tabletop("apple", (0.3, -0.7)))
+    with world:
+        world.step(duration=0.5)
+        ctx = context_for(world, DetectorConfig(noise=NoiseModel.off(), seed=0))
+        positions = np.array([[0.0, -0.5, 0.85], [-0.1, -0.5, 0.85], [-0.05, -0.5, 0.85]])
+        down = matrix_quaternion(downward_targets(ctx.ik, positions[0], np.array([1.0, 0.0]))[0][:3, :3])
+        return KeyframeExecutor(ctx.robot, ctx.ik, ctx.arm, config).execute(
+            positions, np.array([down] * 3), np.ones(3), (0.0, 0.0, 0.0))
+
+
+def test_a_push_on_beyond_the_fixed_base_reach_drives_the_base_along_its_heading():
+    result = _push_along_the_heading(ExecutionConfig(push_through=0.10))
+    assert result.success, result.reason
+    gone = re.search(r"pushed on (\d+) mm past keyframe 1 \(covered\)", result.note)
+    assert gone and 95 <= int(gone.group(1)) <= 110, result.note

@@ -45,6 +45,12 @@ _SPHERES = (
 _TUBE = ("link_arm_l4", "link_arm_l0")
 _TUBE_RADIUS = 0.04
 _TUBE_SPACING = 0.05
+# The wrist turned with the gripper hanging down (pitch near its lower limit) sweeps only its
+# own few centimetres instead of the gripper's 0.2 m, above this lift (m): the hanging
+# fingertips then stay about 0.3 m above the floor, clear of the base's top.
+FOLD_PITCH = -1.5
+FOLD_LIFT = 0.45
+FOLDED_TURN = "fold down, turn, unfold"
 
 
 @dataclass(frozen=True)
@@ -144,10 +150,17 @@ class ArmMotion:
         high_turned = _raised(high, b)
         high_out = high_turned.copy()
         high_out[1] = b[1]
+        fold = a.copy()
+        fold[0], fold[3] = max(a[0], FOLD_LIFT), FOLD_PITCH
+        fold_turned = fold.copy()
+        fold_turned[2] = b[2]
+        unfolded = fold_turned.copy()
+        unfolded[3:] = b[3:]
         return {"together": [a, b], "lift first": [a, lift_first, b], "arm first": [a, arm_first, b],
                 "wrist first": [a, wrist_first, b],
                 "retract, raise, extend": [a, retract_raise, _raised(retract_raise, b), b],
-                "retract, rise, turn, extend, lower": [a, high, high_turned, high_out, b]}
+                "retract, rise, turn, extend, lower": [a, high, high_turned, high_out, b],
+                FOLDED_TURN: [a, fold, fold_turned, unfolded, b]}
 
     def _samples(self, corners: list[np.ndarray]) -> list[np.ndarray]:
         out = []
@@ -159,9 +172,12 @@ class ArmMotion:
     def first_clear_order(self, start: JointState, goal: JointState, obstacles: np.ndarray | None,
                           payload: Payload | None = None) -> tuple[str, list[np.ndarray]] | None:
         """The first motion order whose samples all keep the arm (and ``payload``) clear of
-        ``obstacles`` (odometry-frame points)."""
+        ``obstacles`` (odometry-frame points). A held payload is never turned with the gripper
+        hanging down (`FOLDED_TURN`): it would pour out or slip."""
         tree = cKDTree(obstacles) if obstacles is not None and len(obstacles) else None
         for name, corners in self._orders(start, goal).items():
+            if payload is not None and name == FOLDED_TURN:
+                continue
             if tree is None or all(self._clear(_with(start, s), tree, payload) for s in self._samples(corners)):
                 return name, corners
         return None

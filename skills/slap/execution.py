@@ -712,9 +712,10 @@ class KeyframeExecutor:
     def _push_on(self, k: int, targets: list[np.ndarray]) -> None:
         """Go on pushing past keyframe k along the push's horizontal direction, ``spacing`` at a
         time, at keyframe k's orientation and height, until the gripper lags a step by more than
-        ``push_block`` (the drawer or door is home and stops it), a step has no fixed-base IK
-        solution (the end of the reach) or ``push_through`` is covered; keyframe k becomes
-        where the gripper stopped."""
+        ``push_block`` (the drawer or door is home and stops it), a step has no IK solution with
+        the base fixed or driving along its heading (the end of the reach), the base touches
+        something on the way or ``push_through`` is covered; keyframe k becomes where the
+        gripper stopped."""
         push = targets[k][:3, 3] - targets[k - 1][:3, 3]
         push[2] = 0.0
         push /= float(np.linalg.norm(push))
@@ -724,9 +725,15 @@ class KeyframeExecutor:
             pose[:3, 3] = start + min(i * self.config.spacing, self.config.push_through) * push
             result = self.sample_ik.solve(pose, state)
             if not result.success:
+                result = self.moving_ik.solve(pose, state)
+            if not result.success:
                 why = "out of reach"
                 break
-            self._step_to(result, k)
+            try:
+                self._step_to(result, k)
+            except _Failed:
+                why = "the base touched something"
+                break
             if self._error(pose) > self.config.push_block:
                 why = "blocked"
                 break
