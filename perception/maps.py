@@ -287,6 +287,25 @@ class InstanceMapConfig:
             raise ValueError("miss_pixels and doubt_ratio must be positive, occlusion_tolerance and border_px >= 0")
 
 
+def hidden_at(image: CameraImage, point: np.ndarray, tolerance: float, border_px: int = 0) -> bool | None:
+    """Whether something more than ``tolerance`` (m) in front of ``point`` (odometry frame)
+    covers its pixel in ``image`` (the median depth of the 3 x 3 pixels around it); None when
+    the point is behind the camera, outside the image (or within ``border_px`` of its edge), or
+    its pixels have no depth."""
+    (uv,), (z,) = project(image, np.asarray(point, dtype=np.float64))
+    if z <= 0.1:
+        return None
+    h, w = image.shape
+    col, row = int(math.floor(uv[0])), int(math.floor(uv[1]))
+    if not (border_px <= col < w - border_px and border_px <= row < h - border_px):
+        return None
+    window = image.depth[max(row - 1, 0):row + 2, max(col - 1, 0):col + 2]
+    window = window[np.isfinite(window) & (window > 0)]
+    if not len(window):
+        return None
+    return bool(np.median(window) < z - tolerance)
+
+
 @dataclass(eq=False)
 class MappedInstance:
     """An object the robot has seen: map id, category, mean position (odometry, m), how many
@@ -375,16 +394,10 @@ class InstanceMap:
         (away from its border), big enough to detect (``miss_pixels``) and not hidden (the depth
         around its pixel is not nearer than ``occlusion_tolerance`` in front of it)."""
         cfg = self.config
-        (uv,), (z,) = project(image, inst.position)
+        (_,), (z,) = project(image, inst.position)
         if z <= 0.1 or inst.apparent_area / z**2 < cfg.miss_pixels:
             return False
-        h, w = image.shape
-        col, row = int(math.floor(uv[0])), int(math.floor(uv[1]))
-        if not (cfg.border_px <= col < w - cfg.border_px and cfg.border_px <= row < h - cfg.border_px):
-            return False
-        window = image.depth[max(row - 1, 0):row + 2, max(col - 1, 0):col + 2]
-        window = window[np.isfinite(window) & (window > 0)]
-        return bool(len(window) and np.median(window) >= z - cfg.occlusion_tolerance)
+        return hidden_at(image, inst.position, cfg.occlusion_tolerance, cfg.border_px) is False
 
     def doubtful(self, inst: MappedInstance) -> bool:
         """Missed more than ``doubt_ratio`` times per sighting."""

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from perception.detector import Detection
-from perception.maps import InstanceMap, InstanceMapConfig, OccupancyConfig, OccupancyMap
+from perception.maps import InstanceMap, InstanceMapConfig, OccupancyConfig, OccupancyMap, hidden_at
 from perception.pointcloud import deproject
 from skills.world_model import WorldModel
 from worlds import RobotCommand, World, WorldConfig, make
@@ -215,6 +215,19 @@ def test_hidden_small_or_cut_off_instances_are_not_missed():
     assert inst.misses == 0 and small.instances("bottle")[0].misses == 0
     imap.update([], 4.0, looking_down(1.45), ["bottle"])  # 5 cm in front: its own surface, not a cover
     assert inst.misses == 1
+
+
+def test_a_point_is_hidden_where_the_depth_at_its_pixel_lies_in_front_of_it():
+    """`hidden_at` with the camera 2 m up (`looking_down`) and a point 1.5 m below it."""
+    point = np.array([1.0, 1.0, 0.5])
+    assert hidden_at(looking_down(1.2), point, 0.1) is True, "a surface 0.3 m above it covers it"
+    assert hidden_at(looking_down(1.45), point, 0.1) is False, "5 cm in front: the point's own surface"
+    assert hidden_at(looking_down(1.5), point, 0.1) is False
+    assert hidden_at(looking_down(1.5, at=(1.8, 1.0)), point, 0.1) is None, "outside the image"
+    assert hidden_at(looking_down(1.5, at=(1.71, 1.0)), point, 0.1, border_px=4) is None, "within the border"
+    assert hidden_at(looking_down(1.5), np.array([1.0, 1.0, 2.5]), 0.1) is None, "behind the camera"
+    blind = looking_down(float("nan"))
+    assert hidden_at(blind, point, 0.1) is None, "no depth there"
 
 
 def test_the_best_instance_is_the_best_supported_and_never_a_doubtful_one():

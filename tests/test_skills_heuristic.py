@@ -364,3 +364,41 @@ def test_a_second_pick_after_a_slip_that_fails_says_why_it_was_made(monkeypatch)
     result = PickUpSkill().run(SimpleNamespace(robot=robot, state=SimpleNamespace(held=None, held_side=False)), "bowl")
     assert not result.success and result.reason.startswith("blocked: every grasp")
     assert result.reason.endswith("(taken again after the bowl slipped out of the gripper while the arm came in)")
+
+
+def test_goto_confirms_an_object_hidden_from_its_standoff_from_farther_out():
+    """The goto evaluation's unseen seed 108: an apple 25 cm deep on a shelf's 0.43 m level,
+    under the next level at 0.77 m. The head sees it from 1.3 m, not from the standoff (the
+    level above hides it): the close looks are taken again from farther out on the same line,
+    and the robot comes back to the standoff, within reach of the apple."""
+    from agent.skill_eval import within_reach
+
+    world = make(seed=108000, split="unseen", render_gripper_camera=False)
+    with world:
+        world.step(duration=1.0)
+        ctx = context_for(world, DetectorConfig(seed=108))
+        result = GotoSkill().run(ctx, "apple")
+        assert result.success, result.reason
+        assert result.details["seen_from_farther"] is True
+        assert within_reach(world, "apple")
+        truth = world.ground_truth().object_position("apple")
+        assert np.linalg.norm(np.array(result.details["target_position"][:2]) - truth[:2]) < 0.08
+
+
+def test_an_approach_over_a_spot_counts_only_when_the_way_down_onto_it_is_clear_too():
+    """Traced (place_on, unseen seed 103): the way over the first spot was clear, the gripper's
+    body then came down on a basket beside it. A point where the body stands at the target,
+    10 cm under where it waits, blocks only the lowering."""
+    from skills.heuristic.place import held_over
+    from skills.motion.arm import ArmMotion, Payload
+
+    arm = ArmMotion(robot=None)
+    target = JointState((0.0, 0.0, 0.0), 0.6, 0.25, 0.0, -1.57, 0.0, 0.1, 0.0, 0.0)
+    above = held_over(target, 0.1)
+    ctx = SimpleNamespace(arm=arm, robot=SimpleNamespace(proprioception=lambda: SimpleNamespace(joints=above)))
+    body = arm.spheres(target)[0][3]  # link_gripper_s3_body at the target
+    payload = Payload(0.05, 0.0)
+    skill = PlaceOnSkill()
+    assert skill._approach_pose(ctx, target, np.zeros((0, 3)), payload) == (0.1, above)
+    assert arm.first_clear_order(above, above, body[None]) is not None, "not in the way where it waits"
+    assert skill._approach_pose(ctx, target, body[None], payload) is None

@@ -1,10 +1,11 @@
 """Building blocks the heuristic skills share: looking around, looking at a point, planning on
-the robot's map with what it carries, driving to a pose with re-planning, stowing the arm."""
+the robot's map with what it carries, driving to a pose with re-planning, looking again from
+farther out, stowing the arm."""
 
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -15,6 +16,7 @@ from skills.base import SkillContext, SkillFailure
 from skills.motion.base_planner import BasePath, BasePlanner, Footprint, GridMap, PlannerConfig
 from skills.motion.follower import PathFollower
 from worlds.control import RobotCommand
+from worlds.observation import Observation
 
 HEAD_HEIGHT = 1.3
 # All around at two tilts, far (furniture, the person) and near (table tops, the floor); the
@@ -34,6 +36,10 @@ STOW_ARM = {"arm": 0.0, "wrist_yaw": 3.0, "wrist_pitch": -0.5, "wrist_roll": 0.0
 # furniture counts as in its way, when the base plans with it.
 PAYLOAD_SLACK = 0.02
 PAYLOAD_CLEARANCE = 0.03
+# Where an object hidden from close by is looked for instead (m out from it; `look_from_farther`)
+# and how far (m) in front of it the depth at its pixel must be for it to count as hidden.
+FARTHER_LOOKS = (0.9, 1.2)
+HIDDEN_TOLERANCE = 0.1
 
 
 @dataclass(frozen=True)
@@ -163,6 +169,118 @@ def find_in_view(ctx: SkillContext, name: str, guess: np.ndarray, radius: float 
         if seen == needed:
             return obs, near
     return obs, []
+
+
+def look_from_farther(ctx: SkillContext, name: str, position: np.ndarray, distances: Sequence[float],
+                      navigation: NavigationConfig, look: Callable[[], tuple[Observation | None, list]]
+                      ) -> tuple[Observation | None, list]:
+    """For ``name`` hidden from where the base stands: drive out to each of ``distances`` (m
+    from ``position``, on the line from it through the base, the heading kept) in turn and
+    ``look()`` there (returns an observation and detections); at the first look that detects
+    it, drive back and return that look. (None, []) when none did (the base then stays at the
+    last pose it reached). What hides an object on a shelf's lower level from close by, the
+    level above, lets the head see under it from farther out."""
+    here = ctx.robot.proprioception().base_pose
+    away = np.asarray(here[:2], dtype=float) - np.asarray(position[:2], dtype=float)
+    if np.linalg.norm(away) < 1e-6:
+        return None, []
+    away /= np.linalg.norm(away)
+    planner = base_planner(ctx, navigation.planner, here)
+    for distance in distances:
+        pose = (float(position[0] + distance * away[0]), float(position[1] + distance * away[1]), here[2])
+        if not planner.valid(*pose):
+            continue
+        try:
+            drive_to(ctx, pose, navigation, [name])
+        except SkillFailure as failure:
+            if not failure.reason.startswith("unreachable"):
+                raise
+            continue
+        obs, found = look()
+        if found:
+            drive_to(ctx, here, navigation, [name])
+            return obs, found
+    return None, []
+
+
+# A level gripper holding something from the side points along the arm: with the arm in, the
+# object hangs 0.41 m out from the axle beside the base and sweeps a circle 0.98 m across when
+# the base turns. Turned to point backwards (this wrist yaw), it hangs over the base's rear
+# corner, 0.15 m out: the footprint the base plans with is then hardly wider than the base.
+TUCK_YAW = -math.pi / 2
+# Held level: wrist pitch and roll within this (rad) of zero; tucked only where that leaves the
+# object at least this much (m) less beyond the base's rectangle (`overhang`).
+LEVEL_TOLERANCE = 0.35
+TUCK_GAIN = 0.05
+
+
+def _grasp_in_base(ctx: SkillContext, joints) -> np.ndarray:
+    """The grasp centre at ``joints`` in the base frame (m)."""
+    grasp = ctx.ik.forward(joints)[:3, 3]
+    x, y, yaw = joints.base
+    dx, dy = grasp[0] - x, grasp[1] - y
+    return np.array([math.cos(yaw) * dx + math.sin(yaw) * dy, -math.sin(yaw) * dx + math.cos(yaw) * dy, grasp[2]])
+
+
+def overhang(centre: np.ndarray, radius: float, box: tuple[float, float, float] = Footprint().box) -> float:
+    """How far (m) a held object's disc (``centre`` in the base frame, ``radius``) reaches
+    beyond the base's rectangle ``box`` (x from, x to, half width; `Footprint`)."""
+    x0, x1, half = box
+    dx = max(x0 - (centre[0] - radius), centre[0] + radius - x1, 0.0)
+    dy = max(abs(centre[1]) + radius - half, 0.0)
+    return math.hypot(dx, dy)
+
+
+def _held_turn_clear(ctx: SkillContext, joints, yaw: float, samples: int = 9) -> bool:
+    """Whether the held object, turned with the wrist from ``joints`` to ``yaw``, stays off
+    what the map has at its height (the obstacles above its bottom, as the base planner checks
+    it; the cells around where it hangs now are free: it is there)."""
+    here = joints.base
+    grasp = ctx.ik.forward(joints)[:3, 3]
+    bottom = float(grasp[2] - ctx.state.held_drop - PAYLOAD_CLEARANCE)
+    grid = ctx.world_model.grid(here, above=bottom)
+    radius = ctx.state.held_radius + PAYLOAD_SLACK
+    blocked = grid.blocked.copy()
+    blocked[_cells_within(grid, grasp[:2], radius + grid.resolution)] = False
+    for value in np.linspace(joints.wrist_yaw, yaw, samples)[1:]:
+        centre = ctx.ik.forward(replace(joints, wrist_yaw=float(value)))[:3, 3]
+        if np.any(blocked & _cells_within(grid, centre[:2], radius)):
+            return False
+    return True
+
+
+def _turn_wrist(ctx: SkillContext, yaw: float) -> None:
+    ctx.robot.step(RobotCommand(wrist_yaw=yaw), duration=0.1)
+    _wait(ctx, lambda j: abs(j.wrist_yaw - yaw) < 0.05, 6.0)
+
+
+def tuck_held(ctx: SkillContext) -> float | None:
+    """With something held level from the side, turn it to point backwards (`TUCK_YAW`) for
+    driving where that leaves it `TUCK_GAIN` less beyond the base (`overhang`) and the turn is
+    clear on the map; the wrist yaw it had (for `untuck_held`), or None when it was not turned."""
+    if ctx.state.held is None:
+        return None
+    joints = ctx.robot.proprioception().joints
+    if abs(joints.wrist_pitch) >= LEVEL_TOLERANCE or abs(joints.wrist_roll) >= LEVEL_TOLERANCE:
+        return None
+    radius = ctx.state.held_radius + PAYLOAD_SLACK
+    now = overhang(_grasp_in_base(ctx, joints), radius)
+    tucked = overhang(_grasp_in_base(ctx, replace(joints, wrist_yaw=TUCK_YAW)), radius)
+    if tucked > now - TUCK_GAIN or not _held_turn_clear(ctx, joints, TUCK_YAW):
+        return None
+    _turn_wrist(ctx, TUCK_YAW)
+    return float(joints.wrist_yaw)
+
+
+def untuck_held(ctx: SkillContext, yaw: float) -> bool:
+    """Turn a tucked object back to the wrist ``yaw`` it was held at (the skills that act with
+    it, and the learned ones' proprioception, know that posture), where that turn is clear on
+    the map; whether it was turned."""
+    joints = ctx.robot.proprioception().joints
+    if ctx.state.held is None or not _held_turn_clear(ctx, joints, yaw):
+        return False
+    _turn_wrist(ctx, yaw)
+    return True
 
 
 def stow_arm(ctx: SkillContext, holding: bool = False) -> None:

@@ -11,7 +11,11 @@ the arm's reach on the arm side (never through a wall, for an object):
 picked up, poses the arm cannot grasp it from come last), clearance and
 directness, and when the drive to the best one cannot be planned the next
 distinct ones are tried. A final look from there refines X's position
-for the skill that follows.
+for the skill that follows; when X is hidden there (the depth at its pixel lies in
+front of it: an object under a shelf's next level), the look is taken from farther out on
+the same line and the robot comes back. Holding something level from the side, the robot
+drives with it turned to point backwards, over the base's rear corner, and turns it back on
+arrival (`skills.heuristic.common.tuck_held`).
 
 For box-like receptacles (``front_targets``: fridge, cabinet, drawers) the standoff is then
 moved before the receptacle's front (`skills.heuristic.fronts`): a head scan with the detector's
@@ -39,17 +43,23 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from perception.maps import hidden_at
 from perception.scan import HeadScanConfig
 from planner.vocabulary import VOCABULARY, Kind
 from skills.base import SkillContext, SkillFailure, SkillResult, timed_run
 from skills.heuristic.common import (
+    FARTHER_LOOKS,
+    HIDDEN_TOLERANCE,
     NavigationConfig,
     base_planner,
     drive_to,
     find_in_view,
     look_around,
+    look_from_farther,
     masked_scan,
     stow_arm,
+    tuck_held,
+    untuck_held,
 )
 from skills.heuristic.fronts import FrontConfig, face_candidates, facing_yaw, unseen_open_faces
 from skills.heuristic.handover import HandOverConfig, hand_spots
@@ -90,6 +100,9 @@ class GotoConfig:
     front_looks: int = 2
     open_door_shifts: tuple[float, ...] = (0.1, 0.2)
     inside_depth: float = 0.25
+    tuck_held: bool = True
+    farther_looks: tuple[float, ...] = FARTHER_LOOKS
+    hidden_tolerance: float = HIDDEN_TOLERANCE
     front: FrontConfig = FrontConfig()
     scan: HeadScanConfig = HeadScanConfig()
     person_target: str = "human"
@@ -116,6 +129,16 @@ class GotoSkill:
 
     def _run(self, ctx: SkillContext, target: str) -> dict:
         stow_arm(ctx, holding=ctx.state.held is not None)
+        tucked = tuck_held(ctx) if self.config.tuck_held else None
+        try:
+            details = self._search_and_approach(ctx, target)
+        finally:
+            untucked = tucked is not None and untuck_held(ctx, tucked)
+        if tucked is not None:
+            details["held_tucked"] = {"from_yaw": tucked, "untucked": untucked}
+        return details
+
+    def _search_and_approach(self, ctx: SkillContext, target: str) -> dict:
         if target in ctx.state.opened and target in ctx.state.fronts and self._wants_front(target):
             details = self._back_to_open_front(ctx, target)
             if details is not None:
@@ -414,14 +437,32 @@ class GotoSkill:
             position = refined.position if refined is not None else position
         else:
             raise SkillFailure(f"unreachable: no free floor to stand at near {target!r}")
-        _, confirmed = find_in_view(ctx, target, position, radius=self.config.confirm_radius,
-                                    tries=self.config.confirm_looks + 2, needed=self.config.confirm_looks)
+        obs, confirmed = self._confirm(ctx, target, position)
+        farther = not confirmed and obs is not None and bool(
+            hidden_at(obs.head, position, self.config.hidden_tolerance))
+        if farther:
+            confirmed = self._confirm_from_farther(ctx, target, position)
         if not confirmed:
             return None
         final = np.mean([d.centroid for d in confirmed], axis=0)
         ctx.state.target = target
         ctx.state.target_position = np.array(final, dtype=float)
-        return {"standoff": pose, "direction": direction, "target_position": [float(v) for v in final]}
+        return {"standoff": pose, "direction": direction, "target_position": [float(v) for v in final],
+                "seen_from_farther": farther}
+
+    def _confirm(self, ctx: SkillContext, target: str, position: np.ndarray):
+        """The close looks at ``position`` (`find_in_view`): the last observation and the
+        detections of the looks that saw ``target``, empty unless ``confirm_looks`` did."""
+        return find_in_view(ctx, target, position, radius=self.config.confirm_radius,
+                            tries=self.config.confirm_looks + 2, needed=self.config.confirm_looks)
+
+    def _confirm_from_farther(self, ctx: SkillContext, target: str, position: np.ndarray) -> list:
+        """The close looks again from ``farther_looks`` (`look_from_farther`) for ``target``
+        hidden from the standoff; the confirming detections, or []. Traced (goto, unseen seed
+        108): an apple 25 cm deep on a shelf's 0.43 m level, under the next level at 0.77 m, is
+        seen by the 1.3 m high head from 1.3 m away and hidden from 0.66 m in."""
+        return look_from_farther(ctx, target, position, self.config.farther_looks, self.config.navigation,
+                                 lambda: self._confirm(ctx, target, position))[1]
 
 
 def open_front_poses(centre, normal, distances: tuple[float, ...], door, shifts: tuple[float, ...]

@@ -21,16 +21,20 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from perception.maps import hidden_at
 from perception.pointcloud import deproject, voxelize
 from planner.vocabulary import VOCABULARY
 from skills.base import SkillContext, SkillFailure, SkillResult, timed_run
 from skills.heuristic.common import (
+    FARTHER_LOOKS,
+    HIDDEN_TOLERANCE,
     NavigationConfig,
     arm_direction,
     base_planner,
     believed_position,
     drive_to,
     find_in_view,
+    look_from_farther,
     stow_arm,
 )
 from skills.heuristic.grasping import (
@@ -393,9 +397,14 @@ LOCATE_RADIUS = 0.15
 
 
 def locate(ctx: SkillContext, name: str):
-    """Look at the object's believed position; return (its points, the scene's other points)."""
+    """Look at the object's believed position; return (its points, the scene's other points).
+    Hidden from here (under a shelf's next level), it is looked for from farther out and the base
+    comes back (`look_from_farther`): the points are where they are in the odometry frame."""
     guess = believed_position(ctx, name)
     obs, near = find_in_view(ctx, name, guess, radius=LOCATE_RADIUS)
+    if not near and obs is not None and hidden_at(obs.head, guess, HIDDEN_TOLERANCE):
+        obs, near = look_from_farther(ctx, name, guess, FARTHER_LOOKS, NavigationConfig(),
+                                      lambda: find_in_view(ctx, name, guess, radius=LOCATE_RADIUS))
     if not near:
         raise SkillFailure(f"not found: {name!r} is not visible from here")
     best = min(near, key=lambda d: float(np.linalg.norm(d.centroid - guess)))

@@ -51,7 +51,9 @@ class PlaceConfig:
     table); rise: how far (m) the open gripper rises after letting go, at most the approach's
     height plus 2 cm (the room it came down through); tilts: how far (rad below level) a gripper
     holding an object from above may be turned toward level where the downward gripper does not
-    fit over a spot inside a receptacle (`PlaceInSkill`), tried in order."""
+    fit over a spot inside a receptacle (`PlaceInSkill`), tried in order; other_spots: where the
+    way over the first reachable spot and down onto it is not clear, try the next reachable
+    spots before the first one's fall-back."""
 
     cell: float = 0.02
     footprint: float = 0.06
@@ -66,6 +68,7 @@ class PlaceConfig:
     approach_heights: tuple[float, ...] = (0.1,)
     rise: float = 0.12
     tilts: tuple[float, ...] = (0.9, 0.6, 0.3, 0.0)
+    other_spots: bool = True
 
     def __post_init__(self) -> None:
         if min(self.cell, self.footprint, self.reach) <= 0 or self.edge_margin < 0:
@@ -135,20 +138,37 @@ class PlaceOnSkill:
         target_z = height + ctx.state.held_drop + self.config.release_height
         side = ctx.state.held_side
         goals = [np.array([x, y, target_z]) for x, y in spots]
-        k, reached = reach_first(ctx, goals, side, None if side else finger_closing(ctx))
-        check_still_held(ctx, "while moving into position")
-        spot = spots[k]
-        target = replace(reached, gripper=ctx.robot.proprioception().joints.gripper)
         # The held object swings with the gripper: a column from its bottom to (taken from the
         # side) ``held_above`` over the grasp, so that it does not strike a shelf's edge or a wall.
         payload = Payload(ctx.state.held_drop, self.config.held_above if side else 0.0)
         # What stands over the spot above the held object's top, once set down, is in the way.
         over = height + ctx.state.held_drop + ctx.state.held_top + OVER_SPOT_MARGIN
-        obstacles = np.concatenate([approach_obstacles(ctx, scene, spot, top=over), structure])
+        # Spots in turn until one has a clear way over it and down onto it (traced: the gripper's
+        # body came down on a basket 19 cm from the first spot); where none has, the first
+        # reachable spot's fall-back (`_lowered`).
+        left = list(range(len(spots)))
+        first = None
+        found = None
+        while left:
+            try:
+                i, reached = reach_first(ctx, [goals[j] for j in left], side, None if side else finger_closing(ctx))
+            except SkillFailure:
+                if first is None:
+                    raise
+                break
+            k = left.pop(i)
+            target = replace(reached, gripper=ctx.robot.proprioception().joints.gripper)
+            obstacles = np.concatenate([approach_obstacles(ctx, scene, spots[k], top=over), structure])
+            first = first or (k, target, obstacles)
+            found = self._approach_pose(ctx, target, obstacles, payload)
+            if found is not None or not self.config.other_spots:
+                break
         tilted = False
-        found = self._approach_pose(ctx, target, obstacles, payload)
         if found is None:
+            k, target, obstacles = first
             target, found, tilted = self._lowered(ctx, goals[k], target, obstacles, payload)
+        check_still_held(ctx, "while moving into position")
+        spot = spots[k]
         height_used, above = found
         approach = ctx.arm.move_to(above, obstacles, gripper=GRIPPER_CLOSED, payload=payload)
         if not approach.success:
@@ -202,11 +222,13 @@ class PlaceOnSkill:
     def _approach_pose(self, ctx: SkillContext, target: JointState, obstacles: np.ndarray, payload: Payload
                        ) -> tuple[float, JointState] | None:
         """The first of the approach heights (m) whose pose over the target the arm reaches
-        clear of ``obstacles`` from where it is, and that pose; None when none is clear."""
+        clear of ``obstacles`` from where it is, and lowers the object from onto the target
+        clear of them too, and that pose; None when none is clear."""
         now = ctx.robot.proprioception().joints
         for h in self.config.approach_heights:
             above = held_over(target, h)
-            if ctx.arm.first_clear_order(now, above, obstacles, payload) is not None:
+            if (ctx.arm.first_clear_order(now, above, obstacles, payload) is not None
+                    and ctx.arm.first_clear_order(above, target, obstacles, payload) is not None):
                 return h, above
         return None
 
