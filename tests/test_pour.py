@@ -114,3 +114,19 @@ def test_the_cup_of_candies_is_poured_into_the_bowl():
         offsets = [np.round(truth.object_com(c) - bowl, 3).tolist() for c in truth.object_names(role="candy")]
         assert S.candies_in(truth, "bowl"), (results["pour_into"].details, results["goto"].details, offsets)
         assert S.object_held(truth, cup), "still held after pouring"
+
+
+def test_the_last_tip_goes_on_the_way_the_container_was_tipped():
+    from skills.heuristic.pour import tipped_further
+
+    side = joints(pitch=0.0, roll=0.5)
+    rolled = tipped(side, side=True, tilt=2.0)
+    assert tipped_further(side, rolled, 0.5).wrist_roll == pytest.approx(3.0)
+    back = joints(pitch=0.0, roll=2.0)
+    rolled_back = tipped(back, side=True, tilt=2.0)  # rolled the other way, 2 + 2 is out of range
+    assert tipped_further(back, rolled_back, 0.5).wrist_roll == pytest.approx(-0.5)
+    assert tipped_further(back, tipped(back, side=True, tilt=2.0), 4.0).wrist_roll == pytest.approx(-math.pi, abs=0.01)
+    down = joints(pitch=-1.57)
+    pitched = tipped(down, side=False, tilt=1.0)
+    assert tipped_further(down, pitched, 0.5).wrist_pitch == pytest.approx(-0.07)
+    assert tipped_further(down, pitched, 0.5).wrist_roll == down.wrist_roll

@@ -57,7 +57,11 @@ class PourConfig:
     base slides toward that; over_tolerance: how far (m) from over the centre the path may start;
     pour_seconds: time the contents get to fall at full tilt (traced: the candies trickle out of
     a cup tipped from the side; 2 s let 5 of 12 leave it, 5 s 11); step_pause: time (s) held at
-    each step of the path, so the contents trickle out."""
+    each step of the path, so the contents trickle out; last_tip: after ``pour_seconds`` the
+    container tips this much further (rad) for ``last_tip_seconds`` (traced, candies-into-bowl
+    seed 100: rolled 1.92 rad from the side, its mouth 20 degrees below level, the cup let 3 of
+    12 candies out in 6 s; tipping all the way at once, 2.5 rad, emptied it but, on seed 101,
+    mostly before the mouth was over the bowl)."""
 
     tilt: float = 2.0
     rim_clearance: float = 0.03
@@ -67,10 +71,14 @@ class PourConfig:
     over_tolerance: float = 0.06
     pour_seconds: float = 5.0
     step_pause: float = 0.5
+    last_tip: float = 0.5
+    last_tip_seconds: float = 2.0
 
     def __post_init__(self) -> None:
         if not 0 < self.tilt <= math.pi or self.rim_clearance < 0 or self.aim_rounds < 1 or self.tip_steps < 1:
             raise ValueError("tilt in (0, pi], rim_clearance >= 0, aim_rounds >= 1 and tip_steps >= 1 are required")
+        if self.last_tip < 0 or self.last_tip_seconds < 0:
+            raise ValueError("last_tip and last_tip_seconds must be >= 0")
 
 
 def tipped(joints: JointState, side: bool, tilt: float) -> JointState:
@@ -82,6 +90,17 @@ def tipped(joints: JointState, side: bool, tilt: float) -> JointState:
     if roll > ROLL_RANGE[1]:
         roll = joints.wrist_roll - tilt
     return replace(joints, wrist_roll=float(np.clip(roll, *ROLL_RANGE)))
+
+
+def tipped_further(start: JointState, tipped_state: JointState, more: float) -> JointState:
+    """``tipped_state`` (tipped from ``start`` by `tipped`) tipped ``more`` (rad) the same way,
+    within the wrist's range."""
+    rolled = tipped_state.wrist_roll - start.wrist_roll
+    pitched = tipped_state.wrist_pitch - start.wrist_pitch
+    roll = tipped_state.wrist_roll + (math.copysign(more, rolled) if rolled else 0.0)
+    pitch = tipped_state.wrist_pitch + (more if pitched > 0 else 0.0)
+    return replace(tipped_state, wrist_roll=float(np.clip(roll, *ROLL_RANGE)),
+                   wrist_pitch=float(min(PITCH_RANGE[1], pitch)))
 
 
 def wrist_turns(joints: JointState, side: bool) -> list[JointState]:
@@ -136,6 +155,10 @@ class PourIntoSkill:
             ctx.arm.move_to(state, None, gripper=GRIPPER_CLOSED)
             ctx.robot.step(duration=self.config.step_pause)
         ctx.robot.step(duration=self.config.pour_seconds)
+        if self.config.last_tip > 0:
+            # What stayed in: tip further, the mouth still about over the centre, and hold.
+            ctx.arm.move_to(tipped_further(path[0], path[-1], self.config.last_tip), None, gripper=GRIPPER_CLOSED)
+            ctx.robot.step(duration=self.config.last_tip_seconds)
         for state in reversed(path[:-1]):
             ctx.arm.move_to(state, None, gripper=GRIPPER_CLOSED)
         check_still_held(ctx, "after pouring")
