@@ -4,7 +4,7 @@ close_cabinet evaluation's seed 100, unseen split)."""
 
 import numpy as np
 
-from skills.motion.arm import FOLD_LIFT, FOLD_PITCH, FOLDED_TURN, ArmMotion, Payload
+from skills.motion.arm import FOLD_LIFT, FOLD_PITCH, FOLDED_REACH, FOLDED_TURN, ArmMotion, Payload
 from worlds.kinematics import JointState
 
 STOWED = JointState((0.0, 0.0, 0.0), 0.35, 0.0, 3.0, -0.5, 0.0, 0.0, 0.0, 0.0)
@@ -48,3 +48,17 @@ def test_the_folded_turn_passes_a_wall_the_other_orders_strike():
 def test_a_held_object_is_never_turned_hanging_down():
     arm = ArmMotion(robot=None)
     assert arm.first_clear_order(STOWED, BACKWARDS, _wall(0.19), Payload(below=0.05, above=0.05)) is None
+
+
+def test_the_folded_reach_unfolds_at_the_goal_past_what_stands_where_the_arm_starts():
+    """A post where the gripper would unfold with the arm still in (an open door beside the
+    robot, apple-into-cabinet seed 100): the folded turn strikes it, the folded reach does not."""
+    arm = ArmMotion(robot=None)
+    wall = _wall(0.19)
+    corners = dict(arm._orders(STOWED, BACKWARDS))[FOLDED_TURN]
+    unfolded = corners[3]
+    c, r = arm.spheres(JointState((0.0, 0.0, 0.0), *unfolded[:5], 0.0, 0.0, 0.0))
+    post = c[0][None]  # the grasp centre, unfolded over the retracted arm
+    name, reach = arm.first_clear_order(STOWED, BACKWARDS, np.concatenate([wall, post]))
+    assert name == FOLDED_REACH
+    assert np.allclose(reach[3][:2], [0.318, 0.141]) and reach[3][3] == FOLD_PITCH, "lift and arm there, hanging"

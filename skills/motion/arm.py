@@ -51,6 +51,9 @@ _TUBE_SPACING = 0.05
 FOLD_PITCH = -1.5
 FOLD_LIFT = 0.45
 FOLDED_TURN = "fold down, turn, unfold"
+# The same, the gripper still hanging while lift and arm go to the goal, unfolded there (an open
+# door beside the arm's start leaves no room to unfold there).
+FOLDED_REACH = "fold down, turn, reach, unfold"
 
 
 @dataclass(frozen=True)
@@ -156,11 +159,14 @@ class ArmMotion:
         fold_turned[2] = b[2]
         unfolded = fold_turned.copy()
         unfolded[3:] = b[3:]
+        reached_folded = fold_turned.copy()
+        reached_folded[:2] = b[:2]
         return {"together": [a, b], "lift first": [a, lift_first, b], "arm first": [a, arm_first, b],
                 "wrist first": [a, wrist_first, b],
                 "retract, raise, extend": [a, retract_raise, _raised(retract_raise, b), b],
                 "retract, rise, turn, extend, lower": [a, high, high_turned, high_out, b],
-                FOLDED_TURN: [a, fold, fold_turned, unfolded, b]}
+                FOLDED_TURN: [a, fold, fold_turned, unfolded, b],
+                FOLDED_REACH: [a, fold, fold_turned, reached_folded, b]}
 
     def _samples(self, corners: list[np.ndarray]) -> list[np.ndarray]:
         out = []
@@ -173,10 +179,10 @@ class ArmMotion:
                           payload: Payload | None = None) -> tuple[str, list[np.ndarray]] | None:
         """The first motion order whose samples all keep the arm (and ``payload``) clear of
         ``obstacles`` (odometry-frame points). A held payload is never turned with the gripper
-        hanging down (`FOLDED_TURN`): it would pour out or slip."""
+        hanging down (`FOLDED_TURN`, `FOLDED_REACH`): it would pour out or slip."""
         tree = cKDTree(obstacles) if obstacles is not None and len(obstacles) else None
         for name, corners in self._orders(start, goal).items():
-            if payload is not None and name == FOLDED_TURN:
+            if payload is not None and name in (FOLDED_TURN, FOLDED_REACH):
                 continue
             if tree is None or all(self._clear(_with(start, s), tree, payload) for s in self._samples(corners)):
                 return name, corners
