@@ -438,8 +438,8 @@ class GotoSkill:
         else:
             raise SkillFailure(f"unreachable: no free floor to stand at near {target!r}")
         obs, confirmed = self._confirm(ctx, target, position)
-        farther = not confirmed and obs is not None and bool(
-            hidden_at(obs.head, position, self.config.hidden_tolerance))
+        farther = (not confirmed and obs is not None and Kind.MOVABLE in VOCABULARY.kinds_of(target)
+                   and bool(hidden_at(obs.head, position, self.config.hidden_tolerance)))
         if farther:
             confirmed = self._confirm_from_farther(ctx, target, position)
         if not confirmed:
