@@ -60,6 +60,14 @@ def arm_direction(yaw: float) -> np.ndarray:
     return np.array([math.cos(yaw - math.pi / 2), math.sin(yaw - math.pi / 2)])
 
 
+def _grasp_in_base(ctx: SkillContext, joints) -> np.ndarray:
+    """The grasp centre at ``joints`` in the base frame (m)."""
+    grasp = ctx.ik.forward(joints)[:3, 3]
+    x, y, yaw = joints.base
+    dx, dy = grasp[0] - x, grasp[1] - y
+    return np.array([math.cos(yaw) * dx + math.sin(yaw) * dy, -math.sin(yaw) * dx + math.cos(yaw) * dy, grasp[2]])
+
+
 def carried_footprint(ctx: SkillContext) -> tuple[Footprint, float]:
     """The robot's footprint with the held object (if any) as its payload, where the arm holds it
     now, and the height (m) of the object's bottom less ``PAYLOAD_CLEARANCE`` (-inf when nothing
@@ -67,13 +75,9 @@ def carried_footprint(ctx: SkillContext) -> tuple[Footprint, float]:
     turns: this is what drove a bottle into a fridge's side before the planners knew of it."""
     if ctx.state.held is None:
         return Footprint(), -math.inf
-    joints = ctx.robot.proprioception().joints
-    grasp = ctx.ik.forward(joints)[:3, 3]
-    x, y, yaw = joints.base
-    dx, dy = grasp[0] - x, grasp[1] - y
-    local = (math.cos(yaw) * dx + math.sin(yaw) * dy, -math.sin(yaw) * dx + math.cos(yaw) * dy)
+    local = _grasp_in_base(ctx, ctx.robot.proprioception().joints)
     payload = (float(local[0]), float(local[1]), ctx.state.held_radius + PAYLOAD_SLACK)
-    return Footprint(payload=payload), float(grasp[2] - ctx.state.held_drop - PAYLOAD_CLEARANCE)
+    return Footprint(payload=payload), float(local[2] - ctx.state.held_drop - PAYLOAD_CLEARANCE)
 
 
 def base_planner(ctx: SkillContext, config: PlannerConfig, here: tuple[float, float, float] | None = None
@@ -214,14 +218,6 @@ LEVEL_TOLERANCE = 0.35
 TUCK_GAIN = 0.05
 
 
-def _grasp_in_base(ctx: SkillContext, joints) -> np.ndarray:
-    """The grasp centre at ``joints`` in the base frame (m)."""
-    grasp = ctx.ik.forward(joints)[:3, 3]
-    x, y, yaw = joints.base
-    dx, dy = grasp[0] - x, grasp[1] - y
-    return np.array([math.cos(yaw) * dx + math.sin(yaw) * dy, -math.sin(yaw) * dx + math.cos(yaw) * dy, grasp[2]])
-
-
 def overhang(centre: np.ndarray, radius: float, box: tuple[float, float, float] = Footprint().box) -> float:
     """How far (m) a held object's disc (``centre`` in the base frame, ``radius``) reaches
     beyond the base's rectangle ``box`` (x from, x to, half width; `Footprint`)."""
@@ -231,15 +227,15 @@ def overhang(centre: np.ndarray, radius: float, box: tuple[float, float, float] 
     return math.hypot(dx, dy)
 
 
-def _held_turn_clear(ctx: SkillContext, joints, yaw: float, samples: int = 9) -> bool:
-    """Whether the held object, turned with the wrist from ``joints`` to ``yaw``, stays off
+def _held_turn_clear(ctx: SkillContext, yaw: float, samples: int = 9) -> bool:
+    """Whether the held object, turned with the wrist from where it is to ``yaw``, stays off
     what the map has at its height (the obstacles above its bottom, as the base planner checks
     it; the cells around where it hangs now are free: it is there)."""
-    here = joints.base
+    joints = ctx.robot.proprioception().joints
+    footprint, bottom = carried_footprint(ctx)
+    radius = footprint.payload[2]
     grasp = ctx.ik.forward(joints)[:3, 3]
-    bottom = float(grasp[2] - ctx.state.held_drop - PAYLOAD_CLEARANCE)
-    grid = ctx.world_model.grid(here, above=bottom)
-    radius = ctx.state.held_radius + PAYLOAD_SLACK
+    grid = ctx.world_model.grid(joints.base, above=bottom)
     blocked = grid.blocked.copy()
     blocked[_cells_within(grid, grasp[:2], radius + grid.resolution)] = False
     for value in np.linspace(joints.wrist_yaw, yaw, samples)[1:]:
@@ -263,10 +259,10 @@ def tuck_held(ctx: SkillContext) -> float | None:
     joints = ctx.robot.proprioception().joints
     if abs(joints.wrist_pitch) >= LEVEL_TOLERANCE or abs(joints.wrist_roll) >= LEVEL_TOLERANCE:
         return None
-    radius = ctx.state.held_radius + PAYLOAD_SLACK
+    radius = carried_footprint(ctx)[0].payload[2]
     now = overhang(_grasp_in_base(ctx, joints), radius)
     tucked = overhang(_grasp_in_base(ctx, replace(joints, wrist_yaw=TUCK_YAW)), radius)
-    if tucked > now - TUCK_GAIN or not _held_turn_clear(ctx, joints, TUCK_YAW):
+    if tucked > now - TUCK_GAIN or not _held_turn_clear(ctx, TUCK_YAW):
         return None
     _turn_wrist(ctx, TUCK_YAW)
     return float(joints.wrist_yaw)
@@ -276,8 +272,7 @@ def untuck_held(ctx: SkillContext, yaw: float) -> bool:
     """Turn a tucked object back to the wrist ``yaw`` it was held at (the skills that act with
     it, and the learned ones' proprioception, know that posture), where that turn is clear on
     the map; whether it was turned."""
-    joints = ctx.robot.proprioception().joints
-    if ctx.state.held is None or not _held_turn_clear(ctx, joints, yaw):
+    if ctx.state.held is None or not _held_turn_clear(ctx, yaw):
         return False
     _turn_wrist(ctx, yaw)
     return True
