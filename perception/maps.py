@@ -174,6 +174,20 @@ class OccupancyMap:
         out[inside] = grid[ix[inside], iy[inside]]
         return out
 
+    def top_points(self, centre_xy: np.ndarray, radius: float, depth: float = 0.04) -> np.ndarray:
+        """(N, 3) points at the centres of the occupied cells within ``radius`` (m) of
+        ``centre_xy``: at each cell's highest point seen and ``depth`` (m) below it, where a
+        furniture top's edge and its slab are. The map remembers what the camera's current view
+        may leave out: looking at an object 0.8 m away, the head camera's view begins about
+        0.3 m out, beyond a kitchen counter's edge beside the base."""
+        nx, ny = self.config.shape
+        ix, iy = np.nonzero(self.occupied & np.isfinite(self.top))
+        x0, y0, _, _ = self.config.bounds
+        xy = np.stack([x0 + (ix + 0.5) * self.config.cell_size, y0 + (iy + 0.5) * self.config.cell_size], axis=1)
+        near = np.linalg.norm(xy - np.asarray(centre_xy, dtype=float)[:2], axis=1) <= radius
+        xy, top = xy[near], self.top[ix[near], iy[near]].astype(np.float64)
+        return np.concatenate([np.column_stack([xy, top]), np.column_stack([xy, top - depth])])
+
     def self_mask(self, xyz: np.ndarray, joints: JointState) -> np.ndarray:
         """Points that lie on the robot: its base footprint column and its arm."""
         cfg = self.config

@@ -20,6 +20,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, replace
 
 import numpy as np
+from scipy.spatial import cKDTree
 
 from perception.maps import hidden_at
 from perception.pointcloud import deproject, voxelize
@@ -72,35 +73,6 @@ SPILLABLE_SIDE_MIN_HEIGHT = SIDE_MIN_HEIGHT + 0.015
 # First try to reach without moving the base; then allow small corrections.
 FIXED_BASE_IK = IKConfig(base_forward_limit=0.0, base_yaw_limit=0.0)
 PICK_IK = IKConfig(base_forward_limit=0.15, base_yaw_limit=0.35)
-
-
-def reach_down(ctx: SkillContext, position: np.ndarray, closing: np.ndarray) -> JointState:
-    """A joint state with the gripper pointing down at ``position``, the base moved there if it
-    must be (as little as possible); raises SkillFailure when neither works."""
-    joints = ctx.robot.proprioception().joints
-    fixed = solve_downward(ctx.ik, position, closing, joints, FIXED_BASE_IK)
-    if fixed.success:
-        return fixed.state
-    moved = solve_downward(ctx.ik, position, closing, joints, PICK_IK)
-    if not moved.success:
-        raise SkillFailure(f"unreachable: no arm pose reaches there ({moved.reason})")
-    move_base_to(ctx, moved.state.base)
-    return moved.state
-
-
-def reach_side(ctx: SkillContext, position: np.ndarray) -> JointState:
-    """A joint state with the gripper level at ``position`` (any horizontal direction the wrist
-    allows), the base moved there if it must be; raises SkillFailure when neither works."""
-    joints = ctx.robot.proprioception().joints
-    pointings = side_pointings(ctx.ik, joints, position)
-    fixed = solve_side(ctx.ik, position, pointings, joints, FIXED_BASE_IK)
-    if fixed.success:
-        return fixed.state
-    moved = solve_side(ctx.ik, position, pointings, joints, PICK_IK)
-    if not moved.success:
-        raise SkillFailure(f"unreachable: no arm pose reaches there ({moved.reason})")
-    move_base_to(ctx, moved.state.base)
-    return moved.state
 
 
 def reach_first(ctx: SkillContext, positions: list[np.ndarray], side: bool,
@@ -412,7 +384,27 @@ def locate(ctx: SkillContext, name: str):
     scene = deproject(obs.head, mask=~best.mask, max_range=2.5)
     scene_xyz = voxelize(scene, PickConfig().obstacle_voxel, backend="numpy").xyz.astype(float)
     own = ctx.world_model.occupancy.self_mask(scene_xyz, obs.proprio.joints)
-    return obj, scene_xyz[~own]
+    return obj, np.concatenate([scene_xyz[~own], mapped_tops(ctx, obj, obs.proprio.joints)])
+
+
+# How far (m) around the base the map's furniture tops join the collision cloud, and how far
+# (m) from the object's points a cell must lie to count (the object's own cells are its top).
+MAPPED_TOPS_RADIUS = 1.0
+MAPPED_TOPS_CLEAR = 0.05
+
+
+def mapped_tops(ctx: SkillContext, obj: np.ndarray, joints: JointState) -> np.ndarray:
+    """The occupancy map's furniture tops around the base (`OccupancyMap.top_points`), away
+    from the object, for the arm's collision checks: traced, a lift rising with the arm
+    retracted over a kitchen counter's edge, out of the head camera's view, met the counter's
+    top with the bracket under the wrist."""
+    occupancy = ctx.world_model.occupancy
+    tops = occupancy.top_points(np.asarray(joints.base[:2]), MAPPED_TOPS_RADIUS)
+    if len(tops) == 0 or len(obj) == 0:
+        return tops
+    gap, _ = cKDTree(obj[:, :2]).query(tops[:, :2])
+    tops = tops[gap > MAPPED_TOPS_CLEAR]
+    return tops[~occupancy.self_mask(tops, joints)]
 
 
 def move_base_to(ctx: SkillContext, pose: tuple[float, float, float]) -> None:
@@ -430,16 +422,6 @@ def move_base_to(ctx: SkillContext, pose: tuple[float, float, float]) -> None:
         raise SkillFailure(f"blocked: base adjustment failed ({result.reason})")
 
 
-def grasp_from_above(ctx: SkillContext, name: str, points: np.ndarray, obstacles: np.ndarray,
-                     config: PickConfig) -> dict:
-    """Approach, descend, close and lift; raises SkillFailure with a reason on any failure."""
-    joints = ctx.robot.proprioception().joints
-    heading = np.array([math.cos(joints.base[2]), math.sin(joints.base[2])])
-    grasp: GraspPlan = plan_top_down(points, np.array(joints.base[:2]), config.grasp, round_closing=heading)
-    target = reach_down(ctx, grasp.position, grasp.closing)
-    return execute_grasp(ctx, name, grasp, target, points, obstacles, config)
-
-
 def pick_object(ctx: SkillContext, name: str, points: np.ndarray, obstacles: np.ndarray,
                 config: PickConfig) -> dict:
     """Choose a grasp the arm reaches with a clear approach (`choose_grasp`, `approach_clear`),
@@ -449,31 +431,55 @@ def pick_object(ctx: SkillContext, name: str, points: np.ndarray, obstacles: np.
     return execute_grasp(ctx, name, grasp, target, points, obstacles, config)
 
 
-def _approach(ctx: SkillContext, grasp: GraspPlan, target: JointState, clutter: np.ndarray, config: PickConfig
-              ) -> tuple[JointState, JointState | None, np.ndarray]:
-    """The pre-grasp, the high unfolding pose of a side grasp (else None) and the clutter the
-    approach must miss (without the final move's corridor)."""
-    pre = side_pre_grasp(target, config, grasp.tilt) if grasp.side else pre_grasp(
-        target, config, needed=grasp.top - grasp.position[2] + TOP_CLEARANCE)
-    clutter = clutter[~_in_corridor(ctx, clutter, pre, target)]
-    # A level gripper unfolding next to the support would sweep its fingertips over it (and over
-    # whatever the camera has not seen): turn the wrist out retracted and high, then come down.
-    high = replace(pre, lift=min(LIFT_TOP, pre.lift + 0.15), arm=0.0) if grasp.side else None
-    return pre, high, clutter
+# A way in to a grasp: the pre-grasp, a side grasp's high unfolding pose (else None), the clutter to miss.
+Way = tuple[JointState, JointState | None, np.ndarray]
+
+
+def _approaches(ctx: SkillContext, grasp: GraspPlan, target: JointState, clutter: np.ndarray, config: PickConfig
+                ) -> list[Way]:
+    """The ways in, in order of preference: each a pre-grasp, the high unfolding pose of a side
+    grasp (else None) and the clutter the approach must miss (without the final move's
+    corridor). A top-down grasp waits `approach_height` above, or lower (`lower_pre_grasps`); a
+    side grasp `approach_height` back along its axis (a tilted one also as far back along the
+    arm but only `SHALLOW_RISE` above), coming through the high pose first, else straight."""
+    if not grasp.side:
+        needed = grasp.top - grasp.position[2] + TOP_CLEARANCE
+        first = pre_grasp(target, config, needed=needed)
+        return [(pre, None, clutter[~_in_corridor(ctx, clutter, pre, target)])
+                for pre in (first, *lower_pre_grasps(target, first, needed))]
+    ways = []
+    for pre in side_pre_grasps(target, config, grasp.tilt):
+        free = clutter[~_in_corridor(ctx, clutter, pre, target)]
+        # A level gripper unfolding next to the support would sweep its fingertips over it (and
+        # over whatever the camera has not seen): turn the wrist out retracted and high, then
+        # come down; where that is blocked (a shelf's next level above), unfold on the way.
+        ways += [(pre, replace(pre, lift=min(LIFT_TOP, pre.lift + 0.15), arm=0.0), free), (pre, None, free)]
+    return ways
+
+
+def clear_approach(ctx: SkillContext, grasp: GraspPlan, target: JointState, points: np.ndarray,
+                   obstacles: np.ndarray, config: PickConfig) -> Way | None:
+    """The first way in (`_approaches`) on which the arm has a collision-free way from its current
+    joints (at the target's base pose) to the pre-grasp, through the high pose for a side grasp,
+    and, for a side grasp, whose final move has a finger opening that clears what stands beside
+    the object (`side_opening`); None when there is none."""
+    start = replace(ctx.robot.proprioception().joints, base=target.base)
+    for pre, high, clutter in _approaches(ctx, grasp, target, np.concatenate([obstacles, points]), config):
+        if pushes_ahead(grasp, pre, target):
+            continue
+        legs = [start, *([high] if high is not None else []), pre]
+        if not all(ctx.arm.first_clear_order(a, b, clutter) is not None for a, b in zip(legs, legs[1:], strict=False)):
+            continue
+        if grasp.side and side_opening(ctx, grasp, pre, target, obstacles) is None:
+            continue
+        return pre, high, clutter
+    return None
 
 
 def approach_clear(ctx: SkillContext, grasp: GraspPlan, target: JointState, points: np.ndarray,
                    obstacles: np.ndarray, config: PickConfig) -> bool:
-    """Whether the arm has a collision-free way from its current joints (at the target's base
-    pose) to the grasp's pre-grasp, through the high pose for a side grasp, and a side grasp's
-    final move has a finger opening that clears what stands beside the object (`side_opening`)."""
-    pre, high, clutter = _approach(ctx, grasp, target, np.concatenate([obstacles, points]), config)
-    if pushes_ahead(grasp, pre, target):
-        return False
-    legs = [replace(ctx.robot.proprioception().joints, base=target.base), *([high] if high is not None else []), pre]
-    if not all(ctx.arm.first_clear_order(a, b, clutter) is not None for a, b in zip(legs, legs[1:], strict=False)):
-        return False
-    return not grasp.side or side_opening(ctx, grasp, pre, target, obstacles) is not None
+    """Whether the grasp has a clear way in (`clear_approach`)."""
+    return clear_approach(ctx, grasp, target, points, obstacles, config) is not None
 
 
 # Most |cos| between a downward grasp's closing direction and the arm for the fingers to slide in
@@ -521,7 +527,8 @@ def execute_grasp(ctx: SkillContext, name: str, grasp: GraspPlan, target: JointS
     along the arm for a side grasp), close, lift and check the fingers hold something."""
     # The fingers keep their opening on the way (the collision check models them as they are) and
     # open wide only at the pre-grasp.
-    pre, high, clutter = _approach(ctx, grasp, target, np.concatenate([obstacles, points]), config)
+    way = clear_approach(ctx, grasp, target, points, obstacles, config)
+    pre, high, clutter = way or _approaches(ctx, grasp, target, np.concatenate([obstacles, points]), config)[0]
     if high is not None:
         unfold = ctx.arm.move_to(high, clutter)
         if not unfold.success:
@@ -645,10 +652,40 @@ MIN_ABOVE = 0.045
 TOP_CLEARANCE = 0.008
 
 
-def side_pre_grasp(target: JointState, config: PickConfig, tilt: float = 0.0) -> JointState:
-    """Where the gripper waits before a side grasp: pulled back along its axis, ``tilt`` (rad)
-    below level (level: along the arm at the grasp's height; tilted: back and up)."""
-    return back_along_axis(target, config.grasp.approach_height, tilt)
+
+def lower_pre_grasps(target: JointState, first: JointState, needed: float) -> list[JointState]:
+    """Pre-grasps straight above a top-down grasp lower than ``first``: `LOWER_APPROACH` above
+    it, and the least that leaves ``needed`` (m) above it; none when ``first`` waits level with
+    the grasp."""
+    above = first.lift - target.lift
+    if above < 0.01:
+        return []
+    heights = sorted({h for h in (LOWER_APPROACH, needed) if needed <= h < above - 0.005}, reverse=True)
+    return [replace(target, lift=target.lift + h) for h in heights]
+
+
+# Height (m) above a top-down grasp that its pre-grasp is also tried at, before the lowest, when
+# the way to the higher one is blocked: under a shelf's next level, 30 cm above an apple on the
+# level below, the arm raised to 12 cm above the grasp met the upper board from every base pose tried.
+LOWER_APPROACH = 0.08
+
+
+# How far (m) above a tilted side grasp its pre-grasp also waits, as far back along the arm as
+# the one back along the gripper's axis: under a shelf's next level, a gripper tilted down 0.7
+# rad and pulled back 12 cm along its axis from an apple rose 8 cm, which put the arm against
+# the upper board; pulled back along the arm at this height, the open fingers still straddle
+# the object on the final move.
+SHALLOW_RISE = 0.015
+
+
+def side_pre_grasps(target: JointState, config: PickConfig, tilt: float) -> list[JointState]:
+    """Where the gripper waits before a side grasp tilted ``tilt`` (rad) below level: pulled
+    back `approach_height` along its axis; tilted, also as far back along the arm but only
+    `SHALLOW_RISE` above the grasp."""
+    full = back_along_axis(target, config.grasp.approach_height, tilt)
+    if tilt <= 0 or full.lift <= target.lift + SHALLOW_RISE:
+        return [full]
+    return [full, replace(full, lift=target.lift + SHALLOW_RISE)]
 
 
 def back_along_axis(state: JointState, distance: float, tilt: float) -> JointState:

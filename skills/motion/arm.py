@@ -37,6 +37,11 @@ _SPHERES = (
     ("link_gripper_s3_body", (0.0, 0.0, 0.05), 0.045),
     ("link_wrist_pitch", (0.0, 0.0, 0.0), 0.04),
     ("link_wrist_yaw", (0.0, 0.0, 0.0), 0.035),
+    # The bracket under the wrist's yaw joint, 8 x 5.5 x 5.3 cm (measured on the model), that
+    # the pitch and yaw spheres leave out: it met a kitchen counter's top from below while the
+    # lift rose with the arm retracted over the counter's edge.
+    ("link_wrist_yaw_bottom", (-0.036, -0.048, -0.029), 0.035),
+    ("link_wrist_yaw_bottom", (0.001, -0.048, -0.029), 0.035),
     ("link_arm_l0", (0.0, 0.0, 0.0), 0.04),
 )
 

@@ -1,0 +1,102 @@
+"""The ways in to a grasp under what stands above it, and the map's furniture tops in the arm's
+collision cloud (skills.heuristic.pick; the pick_up evaluation's unseen seeds 108 and 122)."""
+
+import math
+
+import mujoco
+import numpy as np
+import pytest
+
+from perception.maps import OccupancyConfig, OccupancyMap
+from skills.heuristic.pick import (
+    LOWER_APPROACH,
+    SHALLOW_RISE,
+    PickConfig,
+    back_along_axis,
+    lower_pre_grasps,
+    pre_grasp,
+    side_pre_grasps,
+)
+from skills.motion.arm import ArmMotion
+from worlds import make
+from worlds.kinematics import JointState
+
+# A downward grasp on a shelf level (seed 108's apple): the lift at 0.578 m.
+DOWN = JointState((0.0, 0.0, 0.0), 0.578, 0.444, 0.0, -1.57, 0.0, 0.0, 0.0, 0.0)
+
+
+def test_a_downward_grasp_also_waits_lower_but_never_below_what_it_needs():
+    first = pre_grasp(DOWN, PickConfig())
+    assert first.lift == pytest.approx(0.578 + 0.12)
+    lower = lower_pre_grasps(DOWN, first, needed=0.065)
+    assert [p.lift for p in lower] == pytest.approx([0.578 + LOWER_APPROACH, 0.578 + 0.065])
+    assert all(p.arm == DOWN.arm and p.wrist_pitch == DOWN.wrist_pitch for p in lower), "straight above"
+    # An object taller than the lower approach leaves only the least height it needs.
+    assert [p.lift for p in lower_pre_grasps(DOWN, first, needed=0.1)] == pytest.approx([0.678])
+    # A pre-grasp already level with the grasp (no room above, e.g. a kitchen counter) has nothing lower.
+    level = pre_grasp(DOWN, PickConfig(), needed=0.2)
+    assert level.lift < 0.9 and lower_pre_grasps(DOWN, level, needed=0.2) == []
+
+
+def test_a_tilted_side_grasp_also_waits_as_far_back_but_only_a_little_higher():
+    target = JointState((0.0, 0.0, 0.0), 0.506, 0.443, 0.0, -0.7, 0.0, 0.0, 0.0, 0.0)
+    full, shallow = side_pre_grasps(target, PickConfig(), tilt=0.7)
+    # Back 12 cm along an axis 0.7 rad below level: 12 cos 0.7 = 9.18 cm along the arm, 12 sin 0.7 = 7.73 cm up.
+    assert full.arm == pytest.approx(0.443 - 0.12 * math.cos(0.7))
+    assert full.lift == pytest.approx(0.506 + 0.12 * math.sin(0.7))
+    assert shallow.arm == pytest.approx(full.arm) and shallow.lift == pytest.approx(0.506 + SHALLOW_RISE)
+    level = replace_pitch(target, 0.0)
+    assert side_pre_grasps(level, PickConfig(), tilt=0.0) == [back_along_axis(level, 0.12, 0.0)], "a level one: one"
+
+
+def replace_pitch(state: JointState, pitch: float) -> JointState:
+    return JointState(state.base, state.lift, state.arm, state.wrist_yaw, pitch, state.wrist_roll,
+                      state.gripper, state.head_pan, state.head_tilt)
+
+
+def test_the_map_gives_each_occupied_cell_its_top_and_a_point_a_slab_below():
+    occ = OccupancyMap(OccupancyConfig(bounds=(0.0, 0.0, 4.0, 4.0)))
+    ix, iy = occ.cells(np.array([[1.02, 1.02], [1.52, 1.02], [3.52, 3.52]]))[:2]
+    occ.log_odds[ix, iy] = 1.0
+    occ.top[ix, iy] = [0.92, 0.75, 0.92]
+    occ.top[occ.cells(np.array([[1.02, 1.52]]))[:2]] = 0.5  # seen once, not occupied: left out
+    points = occ.top_points(np.array([1.0, 1.0]), radius=1.0, depth=0.04)
+    assert len(points) == 4, "two occupied cells within 1 m, two points each"
+    by_cell = {(round(x, 3), round(y, 3)): sorted(p[2] for p in points if (p[0], p[1]) == (x, y))
+               for x, y in {(p[0], p[1]) for p in points}}
+    assert by_cell == {(1.025, 1.025): pytest.approx([0.88, 0.92]), (1.525, 1.025): pytest.approx([0.71, 0.75])}
+
+
+def _pose_arm(m: mujoco.MjModel, d: mujoco.MjData, state: JointState) -> None:
+    """Put the model's lift, arm (four equal segments) and wrist at ``state`` (kinematics only)."""
+    values = {"joint_lift": state.lift, "joint_wrist_yaw": state.wrist_yaw, "joint_wrist_pitch": state.wrist_pitch,
+              "joint_wrist_roll": state.wrist_roll, **{f"joint_arm_l{k}": state.arm / 4 for k in range(4)}}
+    for name, value in values.items():
+        d.qpos[m.jnt_qposadr[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, name)]] = value
+    mujoco.mj_forward(m, d)
+
+
+def test_the_arm_spheres_cover_the_bracket_under_the_wrist():
+    world = make(seed=0, render_gripper_camera=False)
+    m, d = world.model, world.data
+    arm = ArmMotion(robot=None)
+    body = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, "link_wrist_yaw_bottom")
+    geoms = [g for g in range(m.ngeom) if m.geom_bodyid[g] == body and m.geom_type[g] == mujoco.mjtGeom.mjGEOM_MESH
+             and m.geom_contype[g] + m.geom_conaffinity[g] > 0]
+    assert geoms, "the model has the bracket's collision mesh"
+    rng = np.random.default_rng(0)
+    worst = 0.0
+    for _ in range(5):
+        state = JointState(world.joint_state().base, float(rng.uniform(0.3, 1.0)), float(rng.uniform(0.0, 0.5)),
+                           float(rng.uniform(-1.5, 3.0)), float(rng.uniform(-1.5, 0.0)), 0.0, 0.0, 0.0, 0.0)
+        _pose_arm(m, d, state)
+        centres, radii = arm.spheres(state)
+        for g in geoms:
+            adr, n = m.mesh_vertadr[m.geom_dataid[g]], m.mesh_vertnum[m.geom_dataid[g]]
+            verts = d.geom_xpos[g] + m.mesh_vert[adr:adr + n] @ d.geom_xmat[g].reshape(3, 3).T
+            gap = np.min(np.linalg.norm(verts[:, None] - centres[None], axis=2) - radii[None], axis=1)
+            worst = max(worst, float(gap.max()))
+    world.close()
+    # The corners of its 8 x 5.5 x 5.3 cm box stick out of the two 3.5 cm spheres by under 1.5 cm
+    # (before they were added, by 2.5 cm beyond the wrist's other spheres).
+    assert worst < 0.015
