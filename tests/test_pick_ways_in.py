@@ -100,3 +100,24 @@ def test_the_arm_spheres_cover_the_bracket_under_the_wrist():
     # The corners of its 8 x 5.5 x 5.3 cm box stick out of the two 3.5 cm spheres by under 1.5 cm
     # (before they were added, by 2.5 cm beyond the wrist's other spheres).
     assert worst < 0.015
+
+
+def test_only_the_unseen_furniture_tops_near_the_base_join_the_collision_cloud():
+    from types import SimpleNamespace
+
+    from skills.heuristic.pick import MAPPED_TOPS_RADIUS, mapped_tops
+
+    occ = OccupancyMap(OccupancyConfig(bounds=(0.0, 0.0, 4.0, 4.0)))
+    # The base at (1, 1) facing +x (the arm reaches toward -y). Occupied, 0.9 m tops: a counter edge
+    # 0.3 m to the arm's side (out of view), one the camera sees now, one beyond the radius, the object's.
+    cells = np.array([[1.02, 0.72], [1.22, 0.72], [1.02, 1.0 - MAPPED_TOPS_RADIUS - 0.1], [0.82, 0.72]])
+    ix, iy = occ.cells(cells)[:2]
+    occ.log_odds[ix, iy] = 1.0
+    occ.top[ix, iy] = 0.9
+    ctx = SimpleNamespace(world_model=SimpleNamespace(occupancy=occ))
+    joints = JointState((1.0, 1.0, 0.0), 0.5, 0.0, 3.0, -0.5, 0.0, 0.0, 0.0, 0.0)
+    scene = np.array([[1.21, 0.71, 0.9]])
+    obj = np.array([[0.82, 0.73, 0.95], [0.83, 0.71, 0.93]])
+    tops = mapped_tops(ctx, obj, scene, joints)
+    assert len(tops) == 2 and np.allclose(tops[:, :2], [1.025, 0.725]), "only the unseen edge beside the base"
+    assert sorted(tops[:, 2]) == pytest.approx([0.86, 0.9])

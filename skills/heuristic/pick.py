@@ -384,26 +384,38 @@ def locate(ctx: SkillContext, name: str):
     scene = deproject(obs.head, mask=~best.mask, max_range=2.5)
     scene_xyz = voxelize(scene, PickConfig().obstacle_voxel, backend="numpy").xyz.astype(float)
     own = ctx.world_model.occupancy.self_mask(scene_xyz, obs.proprio.joints)
-    return obj, np.concatenate([scene_xyz[~own], mapped_tops(ctx, obj, obs.proprio.joints)])
+    scene_xyz = scene_xyz[~own]
+    return obj, np.concatenate([scene_xyz, mapped_tops(ctx, obj, scene_xyz, obs.proprio.joints)])
 
 
-# How far (m) around the base the map's furniture tops join the collision cloud, and how far
-# (m) from the object's points a cell must lie to count (the object's own cells are its top).
-MAPPED_TOPS_RADIUS = 1.0
+# How far (m) around the base the map's furniture tops join the collision cloud: the retracted
+# wrist stands 0.3 m out, its gripper and bracket 0.1 m more, and the head camera looking at the
+# object leaves that near ring out of view. Farther out the map's tops may be stale (its top is
+# the highest point ever seen in a cell: a cup set down 14 cm nearer left its old cells 0.99 m
+# high, hidden behind it, and blocked the fingers' way past it). How far (m) from the object's
+# points a cell must lie to count (the object's own cells are its top).
+MAPPED_TOPS_RADIUS = 0.45
 MAPPED_TOPS_CLEAR = 0.05
 
 
-def mapped_tops(ctx: SkillContext, obj: np.ndarray, joints: JointState) -> np.ndarray:
-    """The occupancy map's furniture tops around the base (`OccupancyMap.top_points`), away
-    from the object, for the arm's collision checks: traced, a lift rising with the arm
-    retracted over a kitchen counter's edge, out of the head camera's view, met the counter's
-    top with the bracket under the wrist."""
+def mapped_tops(ctx: SkillContext, obj: np.ndarray, scene: np.ndarray, joints: JointState) -> np.ndarray:
+    """The occupancy map's furniture tops around the base (`OccupancyMap.top_points`) in the
+    cells the current view leaves empty, away from the object, for the arm's collision checks:
+    traced, a lift rising with the arm retracted over a kitchen counter's edge, out of the head
+    camera's view, met the counter's top with the bracket under the wrist. Where the camera sees
+    now, its points are kept instead: a cell's centre stands up to half a cell off an edge (a
+    bowl's cells, 2.5 cm wider than its rim, blocked the way past it to a cup behind)."""
     occupancy = ctx.world_model.occupancy
     tops = occupancy.top_points(np.asarray(joints.base[:2]), MAPPED_TOPS_RADIUS)
-    if len(tops) == 0 or len(obj) == 0:
+    if len(tops) == 0:
         return tops
-    gap, _ = cKDTree(obj[:, :2]).query(tops[:, :2])
-    tops = tops[gap > MAPPED_TOPS_CLEAR]
+    seen = np.zeros(occupancy.config.shape, dtype=bool)
+    ix, iy, inside = occupancy.cells(np.concatenate([scene[:, :2], obj[:, :2]]))
+    seen[ix[inside], iy[inside]] = True
+    tops = tops[~occupancy.value_at(seen, tops[:, :2])]
+    if len(obj) and len(tops):
+        gap, _ = cKDTree(obj[:, :2]).query(tops[:, :2])
+        tops = tops[gap > MAPPED_TOPS_CLEAR]
     return tops[~occupancy.self_mask(tops, joints)]
 
 
