@@ -15,8 +15,10 @@ from skills.context import context_for
 from skills.heuristic.common import SEARCH_POSES, observe_views
 from skills.heuristic.goto import GotoSkill
 from skills.heuristic.grasping import (
+    FLAT_TOP_MIN_SPAN,
     GRASP_CENTER_BEYOND_PADS,
     across_arm,
+    flat_topped,
     plan_top_down,
     under_pads,
 )
@@ -97,6 +99,23 @@ def test_a_ball_seen_from_one_side_is_still_round():
     assert plan.position[:2] == pytest.approx([1.0, 2.0], abs=0.01)
     pads = plan.position[2] + GRASP_CENTER_BEYOND_PADS
     assert centre[2] - 0.012 < pads < centre[2], "the pads close just below the middle, where they hold"
+
+
+def test_a_small_ball_seen_only_at_its_top_is_round_not_a_flat_box():
+    # A 4 cm lemon 1 m from the head camera, its eroded mask leaving the top 1.1 cm (the pick_up
+    # evaluation's unseen seed 110): half its points lie within 4 mm of the top, as on a box's lid.
+    rng = np.random.default_rng(1)
+    d = rng.normal(size=(3000, 3))
+    d /= np.linalg.norm(d, axis=1, keepdims=True)
+    centre = np.array([1.0, 2.0, 0.475])
+    pts = centre + 0.02 * d
+    viewer = np.array([0.3, 2.0])
+    pts = pts[(pts[:, 2] > centre[2] + 0.0085) & (d @ (np.array([*viewer, 1.3]) - centre) > 0)]
+    assert np.ptp(pts[:, 2]) < FLAT_TOP_MIN_SPAN and not flat_topped(pts, float(np.percentile(pts[:, 2], 97)))
+    plan = plan_top_down(pts, viewer, round_closing=np.array([0.0, 1.0]))
+    assert plan.width == pytest.approx(0.04, abs=0.006), "the silhouette's width, not the cap's depth"
+    pads = plan.position[2] + GRASP_CENTER_BEYOND_PADS
+    assert pads < centre[2] + 0.005, "the pads close about its middle, not above its top"
 
 
 def test_a_mugs_pads_close_beside_its_handle_not_on_it():

@@ -130,10 +130,17 @@ ROUND_AXES = 1.5
 # sponge more than half.
 FLAT_TOP_BAND = 0.004
 FLAT_TOP_SHARE = 0.4
+# Points spanning less height (m) than this show no top face apart from the rest: a lemon's
+# eroded mask at 1 m left its top 1.1 cm, half of it within the band, and the lemon, taken for
+# a 1.2 cm box with its bottom there, was pinched above its top.
+FLAT_TOP_MIN_SPAN = 0.015
 
 
 def flat_topped(points: np.ndarray, top: float) -> bool:
-    """Whether an object's points (N x 3) show a flat top at height ``top`` (`FLAT_TOP_SHARE`)."""
+    """Whether an object's points (N x 3) show a flat top at height ``top`` (`FLAT_TOP_SHARE`),
+    over more than `FLAT_TOP_MIN_SPAN` of height."""
+    if top - float(np.percentile(points[:, 2], 1)) < FLAT_TOP_MIN_SPAN:
+        return False
     return bool(np.mean(points[:, 2] > top - FLAT_TOP_BAND) >= FLAT_TOP_SHARE)
 
 
