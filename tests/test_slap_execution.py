@@ -16,6 +16,7 @@ from skills.heuristic.grasping import downward_targets
 from skills.motion.arm import ArmMotion
 from skills.motion.ik import IKResult, StretchIK
 from skills.slap.execution import (
+    HALF_TURN,
     ExecutionConfig,
     KeyframeExecutor,
     arc_points,
@@ -314,3 +315,33 @@ def test_a_push_on_beyond_the_fixed_base_reach_drives_the_base_along_its_heading
     assert result.success, result.reason
     gone = re.search(r"pushed on (\d+) mm past keyframe 1 \(covered\)", result.note)
     assert gone and 95 <= int(gone.group(1)) <= 110, result.note
+
+
+def test_a_keyframe_whose_way_collides_is_taken_with_the_gripper_turned_half_a_turn():
+    """The bracket under the wrist stands on one side of the gripper: where a point sits there at
+    keyframe 0, the same grasp with the fingers traded (a half turn about the gripper's axis)
+    keeps it clear."""
+    world = World(WorldConfig(render_gripper_camera=False), scene=tabletop("apple", (0.3, -0.7)))
+    with world:
+        world.step(duration=0.5)
+        ctx = context_for(world, DetectorConfig(noise=NoiseModel.off(), seed=0))
+        position = np.array([0.0, -0.5, 0.85])
+        target = downward_targets(ctx.ik, position, np.array([1.0, 0.0]))[0]
+        quaternion = matrix_quaternion(target[:3, :3])
+        executor = KeyframeExecutor(ctx.robot, ctx.ik, ctx.arm)
+        as_predicted = executor.fixed.solve(target, world.joint_state())
+        turned = executor.fixed.solve(target @ HALF_TURN, world.joint_state())
+        assert as_predicted.success and turned.success
+        # A point 1 cm beyond the bracket's outer end, inside its outer sphere.
+        bracket = ctx.arm.spheres(as_predicted.state)[0][6:9]
+        out = (bracket[2] - bracket[0]) / np.linalg.norm(bracket[2] - bracket[0])
+        obstacle = bracket[2] + 0.01 * out + np.random.default_rng(0).normal(0.0, 0.002, size=(20, 3))
+        centres, radii = ctx.arm.spheres(turned.state)
+        gaps = np.linalg.norm(centres[:, None] - obstacle[None], axis=2).min(axis=1) - radii
+        assert gaps.min() > ctx.arm.config.clearance, "turned, the gripper keeps clear of the point"
+        result = executor.execute(position[None], quaternion[None], np.zeros(1), (0.0, 0.0, 0.0), obstacles=obstacle)
+        assert result.success and "half a turn" in result.note, result.reason
+        reached = ctx.ik.forward(world.joint_state())
+        assert reached[:3, 0] @ target[:3, 0] > 0.99, "the gripper points the same way"
+        assert reached[:3, 1] @ target[:3, 1] < -0.99, "its fingers traded places"
+        assert np.linalg.norm(reached[:3, 3] - position) < 0.02, "the same grasp centre"

@@ -39,9 +39,12 @@ _SPHERES = (
     ("link_wrist_yaw", (0.0, 0.0, 0.0), 0.035),
     # The bracket under the wrist's yaw joint, 8 x 5.5 x 5.3 cm (measured on the model), that
     # the pitch and yaw spheres leave out: it met a kitchen counter's top from below while the
-    # lift rose with the arm retracted over the counter's edge.
-    ("link_wrist_yaw_bottom", (-0.036, -0.048, -0.029), 0.035),
-    ("link_wrist_yaw_bottom", (0.001, -0.048, -0.029), 0.035),
+    # lift rose with the arm retracted over the counter's edge. Three spheres no wider than its
+    # faces: two 3.5 cm ones stood 8 mm proud of them and blocked a gripper reaching down to a
+    # bottom drawer's handle 4 cm under the top drawer's.
+    ("link_wrist_yaw_bottom", (-0.044, -0.0485, -0.0295), 0.028),
+    ("link_wrist_yaw_bottom", (-0.0175, -0.0485, -0.0295), 0.028),
+    ("link_wrist_yaw_bottom", (0.009, -0.0485, -0.0295), 0.028),
     ("link_arm_l0", (0.0, 0.0, 0.0), 0.04),
 )
 

@@ -205,6 +205,11 @@ class _Failed(Exception):
         self.reason = reason
 
 
+# A half turn about the gripper's axis (the grasp frame's x, pointing out of the fingers),
+# applied on the right of a gripper pose: the parallel fingers trade places.
+HALF_TURN = np.diag([1.0, -1.0, -1.0, 1.0])
+
+
 def pose_matrix(position: np.ndarray, quaternion: np.ndarray) -> np.ndarray:
     """4x4 from a position and a unit (w, x, y, z) quaternion."""
     w, x, y, z = np.asarray(quaternion, dtype=float) / np.linalg.norm(quaternion)
@@ -359,7 +364,7 @@ class KeyframeExecutor:
             for k in range(len(targets)):
                 if k == 0:
                     self._closed = bool(closed[0])
-                    self._first(targets[0], obstacles)
+                    targets = self._first_either_way(targets, obstacles)
                 elif not pressed and self._touches_down(k, targets, closed):
                     self._press(k, targets)
                     pressed = True
@@ -446,6 +451,26 @@ class KeyframeExecutor:
             if not result.success:
                 return False
         return self.arm.first_clear_order(start, result.state, obstacles) is not None
+
+    def _first_either_way(self, targets: list[np.ndarray], obstacles: np.ndarray | None) -> list[np.ndarray]:
+        """The first motion (`_first`) to the keyframes as predicted, else, when every way
+        there collides, to the keyframes with the gripper turned half a turn about its axis
+        (`HALF_TURN`: the two fingers trade places, the same grasp). Returns the keyframes
+        used. Traced: keyframe 0 of a learned bottom-drawer opening put the bracket under the
+        wrist 5 mm into the top drawer's handle; turned, the bracket stands on the other side."""
+        try:
+            self._first(targets[0], obstacles)
+            return targets
+        except _Failed as failure:
+            if not failure.reason.startswith("collision"):
+                raise
+            turned = [target @ HALF_TURN for target in targets]
+            try:
+                self._first(turned[0], obstacles)
+            except _Failed:
+                raise failure from None
+        self._notes.append("gripper turned half a turn about its axis (the way to keyframe 0 as predicted collided)")
+        return turned
 
     def _base_for_first(self, target: np.ndarray, start: JointState) -> IKResult:
         """The solution (its base: where the base goes) for keyframe 0 when the arm alone does
