@@ -77,3 +77,26 @@ def test_overhang_is_the_reach_of_the_disc_beyond_the_base_rectangle():
     assert overhang(np.array([-0.29, -0.145]), 0.07, box) == pytest.approx(math.hypot(0.07, 0.045))
     assert overhang(np.array([0.21, -0.28]), 0.08, box) == pytest.approx(math.hypot(0.24, 0.19))
     assert overhang(np.array([-0.1, 0.0]), 0.05, box) == 0.0
+
+
+def test_a_hold_tilted_down_is_tucked_too_but_not_one_hanging_lower(holding_a_bottle):
+    """The tilted side grasp (0.7 rad down) held, not set down again (an apple from under a
+    shelf's next level): tucked like a level one; pitched past `TUCK_MAX_TILT`, not."""
+    from skills.heuristic.common import TUCK_MAX_TILT
+    from worlds import RobotCommand
+
+    world, ctx = holding_a_bottle
+    level = ctx.robot.proprioception().joints  # as the tests before left it (maybe tucked)
+    try:
+        for pitch, tucks in ((-0.7, True), (-(TUCK_MAX_TILT + 0.2), False)):
+            # Held out beside the base, pointing along the arm.
+            ctx.robot.step(RobotCommand(wrist_pitch=pitch, wrist_yaw=0.0), duration=2.0)
+            assert ctx.robot.proprioception().joints.wrist_pitch == pytest.approx(pitch, abs=0.05)
+            tucked = tuck_held(ctx)
+            assert (tucked is not None) == tucks, pitch
+            if tucks:
+                world.step(duration=0.5)
+                assert ctx.robot.proprioception().joints.wrist_yaw == pytest.approx(TUCK_YAW, abs=0.05)
+    finally:
+        ctx.robot.step(RobotCommand(wrist_pitch=level.wrist_pitch, wrist_yaw=level.wrist_yaw), duration=2.0)
+    assert ctx.robot.proprioception().joints.wrist_yaw == pytest.approx(level.wrist_yaw, abs=0.05)

@@ -121,3 +121,50 @@ def test_only_the_unseen_furniture_tops_near_the_base_join_the_collision_cloud()
     tops = mapped_tops(ctx, obj, scene, joints)
     assert len(tops) == 2 and np.allclose(tops[:, :2], [1.025, 0.725]), "only the unseen edge beside the base"
     assert sorted(tops[:, 2]) == pytest.approx([0.86, 0.9])
+
+
+class _Held:
+    """A robot stand-in that reports fixed joints, and an arm that checks with the real spheres
+    and records where it is sent."""
+
+    def __init__(self, joints: JointState) -> None:
+        self.joints = joints
+        self.sent: list[JointState] = []
+        self.motion = ArmMotion(robot=None)
+
+    def proprioception(self):
+        from types import SimpleNamespace
+        return SimpleNamespace(joints=self.joints)
+
+    def first_clear_order(self, start, goal, obstacles, payload=None):
+        return self.motion.first_clear_order(start, goal, obstacles, payload)
+
+    def move_to(self, goal, obstacles=None, gripper=None, payload=None):
+        self.sent.append(goal)
+
+
+def _board(z: float) -> np.ndarray:
+    """A shelf board's underside at height z over the arm's side (the arm reaches toward -y), 2 cm points."""
+    x, y = np.meshgrid(np.arange(-0.4, 0.4, 0.02), np.arange(-0.9, -0.35, 0.02))
+    return np.column_stack([x.ravel(), y.ravel(), np.full(x.size, z)])
+
+
+def test_the_lift_after_a_grasp_stops_short_of_a_board_above_and_the_arm_comes_in_under_it():
+    from types import SimpleNamespace
+
+    from skills.heuristic.pick import LIFT_FRACTIONS, _in_from_under, lift_clear
+
+    # A tilted side grasp on a shelf level (seed 108): lift 0.507, arm 0.28; the arm's tube rides
+    # 0.195 m above the lift with a 4 cm radius, so a board at 0.79 leaves about 5 cm to rise.
+    grasped = JointState((0.0, 0.0, 0.0), 0.507, 0.28, 0.0, -0.7, 0.0, 0.0, 0.0, 0.0)
+    held = _Held(grasped)
+    ctx = SimpleNamespace(robot=held, arm=held)
+    assert lift_clear(ctx, grasped, np.zeros((0, 3)), 0.15).lift == pytest.approx(0.657), "nothing above: all of it"
+    under = lift_clear(ctx, grasped, _board(0.79), 0.15)
+    assert under.lift == pytest.approx(0.507 + LIFT_FRACTIONS[2] * 0.15), "a quarter of it fits under the board"
+    held.joints = under
+    _in_from_under(ctx, _board(0.79))
+    assert len(held.sent) == 1 and held.sent[0].arm == 0.0 and held.sent[0].lift == pytest.approx(under.lift)
+    held.sent.clear()
+    _in_from_under(ctx, np.zeros((0, 3)))
+    assert held.sent == [], "nothing above: the stow raises it first"

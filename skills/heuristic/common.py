@@ -215,6 +215,10 @@ TUCK_YAW = -math.pi / 2
 # Held level: wrist pitch and roll within this (rad) of zero; tucked only where that leaves the
 # object at least this much (m) less beyond the base's rectangle (`overhang`).
 LEVEL_TOLERANCE = 0.35
+# A side grasp tilted down up to this (rad; the tilted grasp's 0.7 rad) is tucked too: an apple
+# taken so from under a shelf's next level and not set down again stuck out 0.5 m beside the
+# base, and no path left the living room.
+TUCK_MAX_TILT = 0.8
 TUCK_GAIN = 0.05
 
 
@@ -251,13 +255,14 @@ def _turn_wrist(ctx: SkillContext, yaw: float) -> None:
 
 
 def tuck_held(ctx: SkillContext) -> float | None:
-    """With something held level from the side, turn it to point backwards (`TUCK_YAW`) for
-    driving where that leaves it `TUCK_GAIN` less beyond the base (`overhang`) and the turn is
-    clear on the map; the wrist yaw it had (for `untuck_held`), or None when it was not turned."""
+    """With something held from the side (level, or tilted down up to `TUCK_MAX_TILT`), turn it
+    to point backwards (`TUCK_YAW`) for driving where that leaves it `TUCK_GAIN` less beyond the
+    base (`overhang`) and the turn is clear on the map; the wrist yaw it had (for
+    `untuck_held`), or None when it was not turned."""
     if ctx.state.held is None:
         return None
     joints = ctx.robot.proprioception().joints
-    if abs(joints.wrist_pitch) >= LEVEL_TOLERANCE or abs(joints.wrist_roll) >= LEVEL_TOLERANCE:
+    if not -TUCK_MAX_TILT < joints.wrist_pitch < LEVEL_TOLERANCE or abs(joints.wrist_roll) >= LEVEL_TOLERANCE:
         return None
     radius = carried_footprint(ctx)[0].payload[2]
     now = overhang(_grasp_in_base(ctx, joints), radius)
@@ -285,8 +290,14 @@ def stow_arm(ctx: SkillContext, holding: bool = False) -> None:
     joints = ctx.robot.proprioception().joints
     lift = max(joints.lift, 0.9) if holding else max(joints.lift, 0.35)
     ctx.robot.step(RobotCommand(lift=lift), duration=0.1)
-    _wait(ctx, lambda j: abs(j.lift - lift) < 0.01, 6.0)
+    raised = _wait(ctx, lambda j: abs(j.lift - lift) < 0.01, 6.0)
     if holding:
+        if not raised:
+            # Blocked above (a shelf's next level over the arm): in first, where the lift stopped, then up.
+            ctx.robot.step(RobotCommand(lift=ctx.robot.proprioception().joints.lift, arm=0.0), duration=0.1)
+            _wait(ctx, lambda j: j.arm < 0.01, 6.0)
+            ctx.robot.step(RobotCommand(lift=lift), duration=0.1)
+            _wait(ctx, lambda j: abs(j.lift - lift) < 0.01, 6.0)
         ctx.robot.step(RobotCommand(arm=0.0), duration=0.1)
         _wait(ctx, lambda j: j.arm < 0.01, 6.0)
         return

@@ -569,8 +569,7 @@ def execute_grasp(ctx: SkillContext, name: str, grasp: GraspPlan, target: JointS
         _turn_fingers(ctx, grasp, opening)
     ctx.robot.step(RobotCommand(gripper=GRIPPER_CLOSED), duration=1.5)
     width = ctx.robot.proprioception().gripper_width
-    lifted = replace(ctx.robot.proprioception().joints, lift=min(1.1, target.lift + config.lift))
-    ctx.arm.move_to(lifted, None, gripper=GRIPPER_CLOSED)
+    ctx.arm.move_to(lift_clear(ctx, target, obstacles, config.lift), None, gripper=GRIPPER_CLOSED)
     width = ctx.robot.proprioception().gripper_width
     if width < config.held_width:
         _back_off(ctx, replace(pre, lift=ctx.robot.proprioception().joints.lift))
@@ -582,6 +581,38 @@ def execute_grasp(ctx: SkillContext, name: str, grasp: GraspPlan, target: JointS
     ctx.state.held_side = grasp.side
     return {"grasp": [float(v) for v in grasp.position], "rim": grasp.rim, "side": grasp.side,
             "tilt": grasp.tilt, "depth": grasp.depth, "bottom": grasp.bottom, "finger_gap": width}
+
+
+def lift_clear(ctx: SkillContext, target: JointState, obstacles: np.ndarray, lift: float) -> JointState:
+    """The joints with the lift raised ``lift`` (m) above the grasp, or less (`LIFT_FRACTIONS`)
+    where the arm would meet what was seen above (a shelf's next level: the arm lifted 15 cm
+    into it and, pressed there, neither rose nor came in when stowed)."""
+    now = ctx.robot.proprioception().joints
+    for fraction in LIFT_FRACTIONS:
+        lifted = replace(now, lift=min(1.1, target.lift + fraction * lift))
+        if ctx.arm.first_clear_order(now, lifted, obstacles) is not None:
+            return lifted
+    return replace(now, lift=min(1.1, target.lift + LIFT_FRACTIONS[-1] * lift))
+
+
+# Shares of the pick's lift tried, highest first, until the arm's way up is clear.
+LIFT_FRACTIONS = (1.0, 0.5, 0.25)
+
+
+def _in_from_under(ctx: SkillContext, obstacles: np.ndarray) -> None:
+    """Holding something under what was seen above the arm (a shelf's next level), bring the
+    arm in at its height before the stow raises it: raised first, the arm pressed into the
+    board for the stow's 6 s and the apple, pinched from the side, fell out as it then came in."""
+    now = ctx.robot.proprioception().joints
+    if now.arm < 0.01:
+        return
+    order = ctx.arm.first_clear_order(now, replace(now, lift=max(now.lift, STOW_HELD_LIFT)), obstacles)
+    if order is None or order[0] != "together":
+        ctx.arm.move_to(replace(now, arm=0.0), None, gripper=GRIPPER_CLOSED)
+
+
+# The lift a held object is stowed at (`stow_arm`).
+STOW_HELD_LIFT = 0.9
 
 
 def _turn_fingers(ctx: SkillContext, grasp: GraspPlan, opening: float) -> None:
@@ -778,6 +809,7 @@ class PickUpSkill:
                 ctx, name, details, obstacles, (RESEAT_SHIFT,)):
             points, obstacles = locate(ctx, name)
             details = {**pick_object(ctx, name, points, obstacles, config), "reseated": True}
+        _in_from_under(ctx, obstacles)
         stow_arm(ctx, holding=True)
         return details
 
