@@ -168,3 +168,18 @@ def test_the_lift_after_a_grasp_stops_short_of_a_board_above_and_the_arm_comes_i
     held.sent.clear()
     _in_from_under(ctx, np.zeros((0, 3)))
     assert held.sent == [], "nothing above: the stow raises it first"
+
+
+def test_the_held_objects_own_leftover_points_are_not_in_the_way_of_its_lift():
+    from skills.heuristic.pick import OWN_MARGIN, away_from
+
+    points = np.array([
+        [1.00, 2.03, 0.95],   # the cup's rim, 3 cm from the grasp centre: its own
+        [1.00, 2.03, 1.20],   # above the cup's top: kept
+        [1.10, 2.00, 0.95],   # a neighbour 10 cm away: kept
+        [1.00, 2.00, 0.85],   # the counter under it, below its bottom: kept
+    ])
+    kept = away_from(points, np.array([1.0, 2.0, 0.96]), radius=0.04, bottom=0.9, top=1.0)
+    assert kept.tolist() == points[1:].tolist()
+    wider = away_from(points, np.array([1.0, 2.0, 0.96]), 0.1 - OWN_MARGIN + 0.001, 0.9, 1.0)
+    assert len(wider) == 2, "wider: the neighbour too"

@@ -569,7 +569,8 @@ def execute_grasp(ctx: SkillContext, name: str, grasp: GraspPlan, target: JointS
         _turn_fingers(ctx, grasp, opening)
     ctx.robot.step(RobotCommand(gripper=GRIPPER_CLOSED), duration=1.5)
     width = ctx.robot.proprioception().gripper_width
-    ctx.arm.move_to(lift_clear(ctx, target, obstacles, config.lift), None, gripper=GRIPPER_CLOSED)
+    around = away_from(obstacles, grasp.position, held_radius(points, grasp.position), grasp.bottom, grasp.top)
+    ctx.arm.move_to(lift_clear(ctx, target, around, config.lift), None, gripper=GRIPPER_CLOSED)
     width = ctx.robot.proprioception().gripper_width
     if width < config.held_width:
         _back_off(ctx, replace(pre, lift=ctx.robot.proprioception().joints.lift))
@@ -581,6 +582,21 @@ def execute_grasp(ctx: SkillContext, name: str, grasp: GraspPlan, target: JointS
     ctx.state.held_side = grasp.side
     return {"grasp": [float(v) for v in grasp.position], "rim": grasp.rim, "side": grasp.side,
             "tilt": grasp.tilt, "depth": grasp.depth, "bottom": grasp.bottom, "finger_gap": width}
+
+
+def away_from(obstacles: np.ndarray, centre: np.ndarray, radius: float, bottom: float, top: float) -> np.ndarray:
+    """``obstacles`` without the points within ``radius`` (m, plus `OWN_MARGIN`) of ``centre``
+    horizontally between ``bottom`` and ``top`` (m, widened by the margin): the held object's
+    own rim, which its eroded mask leaves among the scene's points, is not in the way of the
+    lift that takes it up (traced: a cup's rim held the lift to a quarter, the arm came in at
+    that height and the cup slipped out against the counter)."""
+    near = np.linalg.norm(obstacles[:, :2] - np.asarray(centre)[:2], axis=1) < radius + OWN_MARGIN
+    inside = (obstacles[:, 2] > bottom - OWN_MARGIN) & (obstacles[:, 2] < top + OWN_MARGIN)
+    return obstacles[~(near & inside)]
+
+
+# How far (m) beyond the held object's extent its own leftover points may lie.
+OWN_MARGIN = 0.02
 
 
 def lift_clear(ctx: SkillContext, target: JointState, obstacles: np.ndarray, lift: float) -> JointState:
@@ -809,7 +825,9 @@ class PickUpSkill:
                 ctx, name, details, obstacles, (RESEAT_SHIFT,)):
             points, obstacles = locate(ctx, name)
             details = {**pick_object(ctx, name, points, obstacles, config), "reseated": True}
-        _in_from_under(ctx, obstacles)
+        if ctx.state.held is not None:
+            _in_from_under(ctx, away_from(obstacles, np.asarray(details["grasp"]), ctx.state.held_radius,
+                                          float(details["bottom"]), float(details["grasp"][2]) + ctx.state.held_top))
         stow_arm(ctx, holding=True)
         return details
 
