@@ -180,7 +180,6 @@ class OccupancyMap:
         furniture top's edge and its slab are. The map remembers what the camera's current view
         may leave out: looking at an object 0.8 m away, the head camera's view begins about
         0.3 m out, beyond a kitchen counter's edge beside the base."""
-        nx, ny = self.config.shape
         ix, iy = np.nonzero(self.occupied & np.isfinite(self.top))
         x0, y0, _, _ = self.config.bounds
         xy = np.stack([x0 + (ix + 0.5) * self.config.cell_size, y0 + (iy + 0.5) * self.config.cell_size], axis=1)

@@ -283,12 +283,16 @@ def untuck_held(ctx: SkillContext, yaw: float) -> bool:
     return True
 
 
+# The lift (m) a held object is stowed at, high enough for it to pass over furniture.
+STOW_HELD_LIFT = 0.9
+
+
 def stow_arm(ctx: SkillContext, holding: bool = False) -> None:
     """Arm in for driving. Empty-handed the wrist folds over the base; holding something, the
     wrist stays as it is (the object hangs clear beside the base) and the lift goes high enough
     for the object to pass over furniture."""
     joints = ctx.robot.proprioception().joints
-    lift = max(joints.lift, 0.9) if holding else max(joints.lift, 0.35)
+    lift = max(joints.lift, STOW_HELD_LIFT) if holding else max(joints.lift, 0.35)
     ctx.robot.step(RobotCommand(lift=lift), duration=0.1)
     raised = _wait(ctx, lambda j: abs(j.lift - lift) < 0.01, 6.0)
     if holding:

@@ -29,6 +29,7 @@ from skills.base import SkillContext, SkillFailure, SkillResult, timed_run
 from skills.heuristic.common import (
     FARTHER_LOOKS,
     HIDDEN_TOLERANCE,
+    STOW_HELD_LIFT,
     NavigationConfig,
     arm_direction,
     base_planner,
@@ -436,11 +437,19 @@ def move_base_to(ctx: SkillContext, pose: tuple[float, float, float]) -> None:
 
 def pick_object(ctx: SkillContext, name: str, points: np.ndarray, obstacles: np.ndarray,
                 config: PickConfig) -> dict:
-    """Choose a grasp the arm reaches with a clear approach (`choose_grasp`, `approach_clear`),
+    """Choose a grasp the arm reaches with a clear approach (`choose_grasp`, `clear_approach`),
     then approach, close and lift."""
     plans = plan_grasps(points, ctx.robot.proprioception().joints, config.grasp)
-    grasp, target = choose_grasp(ctx, plans, lambda g, t: approach_clear(ctx, g, t, points, obstacles, config))
-    return execute_grasp(ctx, name, grasp, target, points, obstacles, config)
+    ways: list[Way | None] = []
+
+    def clear(grasp: GraspPlan, target: JointState) -> bool:
+        ways.append(clear_approach(ctx, grasp, target, points, obstacles, config))
+        return ways[-1] is not None
+
+    grasp, target = choose_grasp(ctx, plans, clear)
+    # choose_grasp returns the last grasp and joints it found clear: that check's way in.
+    way = next(w for w in reversed(ways) if w is not None)
+    return execute_grasp(ctx, name, grasp, target, points, obstacles, config, way)
 
 
 # A way in to a grasp: the pre-grasp, a side grasp's high unfolding pose (else None), the clutter to miss.
@@ -488,12 +497,6 @@ def clear_approach(ctx: SkillContext, grasp: GraspPlan, target: JointState, poin
     return None
 
 
-def approach_clear(ctx: SkillContext, grasp: GraspPlan, target: JointState, points: np.ndarray,
-                   obstacles: np.ndarray, config: PickConfig) -> bool:
-    """Whether the grasp has a clear way in (`clear_approach`)."""
-    return clear_approach(ctx, grasp, target, points, obstacles, config) is not None
-
-
 # Most |cos| between a downward grasp's closing direction and the arm for the fingers to slide in
 # along the arm at grasp height and straddle the object (about 25 degrees off square).
 LEVEL_CLOSING_MAX = 0.42
@@ -534,12 +537,12 @@ def side_opening(ctx: SkillContext, grasp: GraspPlan, pre: JointState, target: J
 
 
 def execute_grasp(ctx: SkillContext, name: str, grasp: GraspPlan, target: JointState, points: np.ndarray,
-                  obstacles: np.ndarray, config: PickConfig) -> dict:
+                  obstacles: np.ndarray, config: PickConfig, way: Way | None = None) -> dict:
     """From a reachable grasp: approach clear of everything seen, make the final move (down, or
     along the arm for a side grasp), close, lift and check the fingers hold something."""
     # The fingers keep their opening on the way (the collision check models them as they are) and
     # open wide only at the pre-grasp.
-    way = clear_approach(ctx, grasp, target, points, obstacles, config)
+    way = way or clear_approach(ctx, grasp, target, points, obstacles, config)
     pre, high, clutter = way or _approaches(ctx, grasp, target, np.concatenate([obstacles, points]), config)[0]
     if high is not None:
         unfold = ctx.arm.move_to(high, clutter)
@@ -607,8 +610,8 @@ def lift_clear(ctx: SkillContext, target: JointState, obstacles: np.ndarray, lif
     for fraction in LIFT_FRACTIONS:
         lifted = replace(now, lift=min(1.1, target.lift + fraction * lift))
         if ctx.arm.first_clear_order(now, lifted, obstacles) is not None:
-            return lifted
-    return replace(now, lift=min(1.1, target.lift + LIFT_FRACTIONS[-1] * lift))
+            break
+    return lifted
 
 
 # Shares of the pick's lift tried, highest first, until the arm's way up is clear.
@@ -625,10 +628,6 @@ def _in_from_under(ctx: SkillContext, obstacles: np.ndarray) -> None:
     order = ctx.arm.first_clear_order(now, replace(now, lift=max(now.lift, STOW_HELD_LIFT)), obstacles)
     if order is None or order[0] != "together":
         ctx.arm.move_to(replace(now, arm=0.0), None, gripper=GRIPPER_CLOSED)
-
-
-# The lift a held object is stowed at (`stow_arm`).
-STOW_HELD_LIFT = 0.9
 
 
 def _turn_fingers(ctx: SkillContext, grasp: GraspPlan, opening: float) -> None:
@@ -709,7 +708,6 @@ MIN_ABOVE = 0.045
 # approach along the arm at grasp height, the alternative, pushes a low object away (a sponge
 # on a kitchen counter, 3.7 cm under the lift's reach, slid 3 cm off its grasp).
 TOP_CLEARANCE = 0.008
-
 
 
 def lower_pre_grasps(target: JointState, first: JointState, needed: float) -> list[JointState]:
