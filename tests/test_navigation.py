@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from helpers import ground_truth_grid
 
-from skills.motion.base_planner import BasePlanner, Footprint, GridMap, PlannerConfig
+from skills.motion.base_planner import BasePlanner, Footprint, GridMap, PlannerConfig, _solve_ompl, iteration_budget
 from skills.motion.follower import PathFollower
 from worlds import make
 
@@ -44,9 +44,40 @@ def test_fails_cleanly_when_the_goal_is_enclosed():
     blocked = grid.blocked.copy()
     blocked[50:70, 10] = blocked[50:70, 30] = True
     blocked[50, 10:31] = blocked[70, 10:31] = True
-    planner = BasePlanner(GridMap(blocked, grid.origin, grid.resolution), config=PlannerConfig(solve_time=0.5))
+    planner = BasePlanner(GridMap(blocked, grid.origin, grid.resolution), config=PlannerConfig(solve_iterations=3_000))
     path = planner.plan((1.0, 1.0, 0.0), (3.0, 1.0, 0.0))
     assert not path.ok and "enclosed" in path.reason
+
+
+def test_the_budget_ends_a_solve_after_its_count_of_checks():
+    budget = iteration_budget(3)
+    assert [bool(budget()) for _ in range(5)] == [False, False, False, True, True]
+
+
+class CountingPlanner(BasePlanner):
+    """Counts the state checks OMPL asks for."""
+
+    checks = 0
+
+    def valid(self, x: float, y: float, yaw: float) -> bool:
+        self.checks += 1
+        return super().valid(x, y, yaw)
+
+
+def test_a_failed_solve_does_the_same_work_however_long_it_takes():
+    """Counted, not timed: a solve that finds nothing stops after the same states were checked,
+    so whether a plan is found cannot depend on how busy the machine is."""
+    grid = room_with_wall()
+    blocked = grid.blocked.copy()
+    blocked[38:42, :] = True
+    counts = []
+    for iterations in (400, 400, 800):
+        planner = CountingPlanner(GridMap(blocked, grid.origin, grid.resolution),
+                                  config=PlannerConfig(solve_iterations=iterations))
+        assert _solve_ompl(planner, (1.0, 1.0, 0.0), (3.0, 1.0, 0.0)) is None
+        counts.append(planner.checks)
+    assert counts[0] == counts[1] > 0
+    assert counts[2] > counts[0], "a larger budget checks more states"
 
 
 def test_start_or_goal_in_collision_is_reported():

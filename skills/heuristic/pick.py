@@ -141,7 +141,7 @@ def reach_first(ctx: SkillContext, positions: list[np.ndarray], side: bool,
                     move_base_to(ctx, pose)
                 else:
                     planned += 1
-                    path = base_planner(ctx, replace(ADJUST_PLANNER, solve_time=1.0), here).plan(here, pose)
+                    path = base_planner(ctx, replace(ADJUST_PLANNER, solve_iterations=6_000), here).plan(here, pose)
                     if not path.ok or not PathFollower(ctx.robot, FINE_FOLLOWER).follow(path).reached:
                         here = ctx.robot.proprioception().base_pose
                         continue

@@ -100,19 +100,21 @@ class Footprint:
 
 @dataclass(frozen=True)
 class PlannerConfig:
-    """margin: extra clearance (m) beyond the footprint; solve_time: OMPL budget (s);
+    """margin: extra clearance (m) beyond the footprint; solve_iterations: OMPL's budget, counted
+    in RRT-Connect iterations rather than seconds (30,000 take about 5 s on a 2-core machine), so
+    that whether a plan is found does not depend on how fast or how busy the machine is;
     check_step: spacing (m / rad) at which straight drives and in-place turns are checked;
     max_step: longest motion (m) RRT-Connect tries in one extension."""
 
     margin: float = 0.05
-    solve_time: float = 5.0
+    solve_iterations: int = 30_000
     check_step: float = 0.05
     max_step: float = 0.8
     seed: int = 0
 
     def __post_init__(self) -> None:
-        if self.margin < 0 or self.solve_time <= 0 or self.check_step <= 0:
-            raise ValueError("margin >= 0, solve_time > 0 and check_step > 0 are required")
+        if self.margin < 0 or self.solve_iterations <= 0 or self.check_step <= 0:
+            raise ValueError("margin >= 0, solve_iterations > 0 and check_step > 0 are required")
 
 
 @dataclass(frozen=True)
@@ -274,7 +276,7 @@ class BasePlanner:
         if self.segment_problem(start, goal) is not None:
             states = _solve_ompl(self, start, goal)
             if states is None:
-                return BasePath((), f"no collision-free path found in {self.config.solve_time:.1f} s")
+                return BasePath((), f"no collision-free path found in {self.config.solve_iterations} iterations")
             states[0], states[-1] = tuple(start), tuple(goal)
         waypoints = [tuple(start)]
         for a, b in zip(states, states[1:], strict=False):
@@ -337,6 +339,22 @@ def _seed_ompl(seed: int) -> None:
     ou.setLogLevel(ou.LogLevel.LOG_ERROR)
 
 
+def iteration_budget(iterations: int):
+    """An OMPL termination condition that ends a solve after ``iterations`` checks of it:
+    RRT-Connect checks once per iteration, so a seeded solve ends at the same point on any
+    machine, where a timed one ends wherever the clock says."""
+    from ompl import base as ob
+
+    count = 0
+
+    def spent() -> bool:
+        nonlocal count
+        count += 1
+        return count > iterations
+
+    return ob.PlannerTerminationCondition(spent)
+
+
 def _solve_ompl(planner: BasePlanner, start, goal) -> list[tuple[float, float, float]] | None:
     """RRT-Connect in SE(2) plus OMPL's path simplifier. Planner objects stay local to this call
     (nanobind reports leaks for OMPL objects that outlive the interpreter)."""
@@ -367,7 +385,7 @@ def _solve_ompl(planner: BasePlanner, start, goal) -> list[tuple[float, float, f
     rrt = og.RRTConnect(space_info)
     rrt.setRange(planner.config.max_step)
     setup.setPlanner(rrt)
-    status = setup.solve(planner.config.solve_time)
+    status = setup.solve(iteration_budget(planner.config.solve_iterations))
     if not setup.haveExactSolutionPath() or "Exact" not in str(status):
         return None
     path = setup.getSolutionPath()
