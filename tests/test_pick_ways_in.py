@@ -8,10 +8,10 @@ import numpy as np
 import pytest
 
 from perception.maps import OccupancyConfig, OccupancyMap
-from skills.heuristic.pick import (
+from skills.heuristic.pick import PickConfig
+from skills.heuristic.ways_in import (
     LOWER_APPROACH,
     SHALLOW_RISE,
-    PickConfig,
     back_along_axis,
     lower_pre_grasps,
     pre_grasp,
@@ -152,7 +152,7 @@ def _board(z: float) -> np.ndarray:
 def test_the_lift_after_a_grasp_stops_short_of_a_board_above_and_the_arm_comes_in_under_it():
     from types import SimpleNamespace
 
-    from skills.heuristic.pick import LIFT_FRACTIONS, _in_from_under, lift_clear
+    from skills.heuristic.lifting import LIFT_FRACTIONS, in_from_under, lift_clear
 
     # A tilted side grasp on a shelf level (seed 108): lift 0.507, arm 0.28; the arm's tube rides
     # 0.195 m above the lift with a 4 cm radius, so a board at 0.79 leaves about 5 cm to rise.
@@ -163,15 +163,15 @@ def test_the_lift_after_a_grasp_stops_short_of_a_board_above_and_the_arm_comes_i
     under = lift_clear(ctx, grasped, _board(0.79), 0.15)
     assert under.lift == pytest.approx(0.507 + LIFT_FRACTIONS[2] * 0.15), "a quarter of it fits under the board"
     held.joints = under
-    _in_from_under(ctx, _board(0.79))
+    in_from_under(ctx, _board(0.79))
     assert len(held.sent) == 1 and held.sent[0].arm == 0.0 and held.sent[0].lift == pytest.approx(under.lift)
     held.sent.clear()
-    _in_from_under(ctx, np.zeros((0, 3)))
+    in_from_under(ctx, np.zeros((0, 3)))
     assert held.sent == [], "nothing above: the stow raises it first"
 
 
 def test_the_held_objects_own_leftover_points_are_not_in_the_way_of_its_lift():
-    from skills.heuristic.pick import OWN_MARGIN, away_from
+    from skills.heuristic.lifting import OWN_MARGIN, away_from
 
     points = np.array([
         [1.00, 2.03, 0.95],   # the cup's rim, 3 cm from the grasp centre: its own

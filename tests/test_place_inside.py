@@ -7,8 +7,9 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from skills.heuristic.pick import PickConfig, pre_grasp
+from skills.heuristic.pick import PickConfig
 from skills.heuristic.place import INNER_CLEARANCE, TILTED_RAISE, PlaceInSkill, PlaceOnSkill
+from skills.heuristic.ways_in import pre_grasp
 from skills.motion.arm import ArmMotion, Payload
 from skills.motion.ik import StretchIK
 from worlds.kinematics import JointState, StretchKinematics

@@ -6,7 +6,7 @@ from types import SimpleNamespace
 import numpy as np
 
 from skills.heuristic.grasping import GraspPlan
-from skills.heuristic.pick import side_opening
+from skills.heuristic.ways_in import side_opening
 from skills.motion.arm import ArmMotion
 from skills.motion.ik import StretchIK
 from worlds.control import GRIPPER_OPEN

@@ -22,8 +22,9 @@ from skills.heuristic.grasping import (
     plan_top_down,
     under_pads,
 )
-from skills.heuristic.pick import PickConfig, PickUpSkill, pre_grasp, pushes_ahead
+from skills.heuristic.pick import PickConfig, PickUpSkill
 from skills.heuristic.place import PlaceConfig, PlaceOnSkill, free_spots, surface_levels
+from skills.heuristic.ways_in import pre_grasp, pushes_ahead
 from skills.motion.standoff import standoff_pose
 from tests.helpers import sponge_seen_from
 from worlds import World, WorldConfig, make

@@ -382,7 +382,8 @@ def escape_path(ctx: SkillContext, config: PlannerConfig) -> BasePath | None:
     footprint, which the pose the robot stands in still has, to the nearest pose that the full
     margin accepts (`ESCAPE_RADII`, facing as now or along the way out); None if there is none."""
     here = ctx.robot.proprioception().base_pose
-    relaxed = base_planner(ctx, replace(config, margin=0.0, solve_iterations=min(config.solve_iterations, 6_000)), here)
+    quick = min(config.solve_iterations, 14_000)
+    relaxed = base_planner(ctx, replace(config, margin=0.0, solve_iterations=quick), here)
     strict = base_planner(ctx, config, here)
     if not relaxed.valid(*here):
         return None

@@ -6,8 +6,9 @@ the arm can reach: a top-down grasp first (a side grasp first for tall objects,
 like a bottle), the other when IK cannot reach the first; when neither reaches
 from where the base stands, nearby base poses at each grasp's comfortable
 distance are tried (the arm reaches 0.12-0.64 m out pointing down, 0.45-0.9 m
-level). The arm approaches along a collision-checked motion, makes the final
-move (down, or along the arm), closes and lifts; the grasp is believed to have
+level). The arm approaches along a collision-checked motion (`skills.heuristic.ways_in`),
+makes the final move (down, or along the arm), closes and lifts as high as what was
+seen above allows (`skills.heuristic.lifting`); the grasp is believed to have
 worked when the fingers stop short of closing (something is between them). The
 world's success check judges it in evaluations.
 """
@@ -29,7 +30,6 @@ from skills.base import SkillContext, SkillFailure, SkillResult, timed_run
 from skills.heuristic.common import (
     FARTHER_LOOKS,
     HIDDEN_TOLERANCE,
-    STOW_HELD_LIFT,
     NavigationConfig,
     arm_direction,
     base_planner,
@@ -44,7 +44,6 @@ from skills.heuristic.grasping import (
     GraspConfig,
     GraspPlan,
     across_arm,
-    opening_for,
     pad_gap,
     plan_side,
     plan_tilted,
@@ -53,8 +52,17 @@ from skills.heuristic.grasping import (
     solve_downward,
     solve_side,
 )
+from skills.heuristic.lifting import away_from, held_radius, in_from_under, lift_clear
 from skills.heuristic.other_sides import other_side_standoffs
-from skills.motion.arm import ArmMotion
+from skills.heuristic.ways_in import (
+    LIFT_TOP,
+    Way,
+    approaches,
+    back_along_axis,
+    clear_approach,
+    descent_opening,
+    side_opening,
+)
 from skills.motion.base_planner import BasePath, PlannerConfig
 from skills.motion.follower import FollowerConfig, PathFollower
 from skills.motion.ik import IKConfig, IKResult
@@ -141,7 +149,7 @@ def reach_first(ctx: SkillContext, positions: list[np.ndarray], side: bool,
                     move_base_to(ctx, pose)
                 else:
                     planned += 1
-                    path = base_planner(ctx, replace(ADJUST_PLANNER, solve_iterations=6_000), here).plan(here, pose)
+                    path = base_planner(ctx, replace(ADJUST_PLANNER, solve_iterations=14_000), here).plan(here, pose)
                     if not path.ok or not PathFollower(ctx.robot, FINE_FOLLOWER).follow(path).reached:
                         here = ctx.robot.proprioception().base_pose
                         continue
@@ -195,9 +203,14 @@ def turned(direction: np.ndarray, angles: tuple[float, ...]) -> list[np.ndarray]
     return [np.array([math.cos(base + a), math.sin(base + a)]) for a in angles]
 
 
+# |cos| above which a quarter-turned closing is as good as one already planned.
+SQUARE_PARALLEL = 0.9
+
+
 def plan_grasps(points: np.ndarray, joints: JointState, config: GraspConfig) -> list[GraspPlan]:
     """Grasps for an object's points in order of preference: top-down first, side first for
-    objects at least ``side_first_height`` tall, a tilted grasp last (when ``config.tilted``: it
+    objects at least ``side_first_height`` tall; after the first top-down grasp, one a quarter
+    turn from it and one closing across the arm), a tilted grasp last (when ``config.tilted``: it
     reaches farther than a downward gripper, and what it holds is set down nearer and taken
     again, `PickUpSkill`). A side grasp comes twice: ``side_depth`` past the axis (the firmer
     hold), then on the axis, which the fingers may reach past a close neighbour when the deeper
@@ -205,10 +218,16 @@ def plan_grasps(points: np.ndarray, joints: JointState, config: GraspConfig) -> 
     heading = np.array([math.cos(joints.base[2]), math.sin(joints.base[2])])
     robot_xy = np.array(joints.base[:2])
     plans = [plan_top_down(points, robot_xy, config, round_closing=heading)]
-    # For where the lift leaves no room above and the gripper slides in along the arm
-    # (`pushes_ahead`): the fingers then close across it.
-    if (across := across_arm(plans[0], points, heading, config)) is not None:
-        plans.append(across)
+    # Where the lift leaves no room above and the gripper slides in along the arm (`pushes_ahead`),
+    # the fingers close across the arm; where those closing across the narrow side would come
+    # down onto something beside the object (`descent_clear`: the end of a forearm beside a
+    # sponge in a palm), a quarter turn from them, across its length, unless that is across the arm.
+    across = across_arm(plans[0], points, heading, config)
+    square = np.array([-plans[0].closing[1], plans[0].closing[0]])
+    quarter = across_arm(plans[0], points, square, config)
+    if quarter is not None and (across is None or abs(float(across.closing @ square)) < SQUARE_PARALLEL):
+        plans.append(replace(quarter, turn_to=None))
+    plans += [across] if across is not None else []
     tilted = []
     if config.tilted:
         with contextlib.suppress(ValueError):  # too wide for it
@@ -452,90 +471,6 @@ def pick_object(ctx: SkillContext, name: str, points: np.ndarray, obstacles: np.
     return execute_grasp(ctx, name, grasp, target, points, obstacles, config, way)
 
 
-# A way in to a grasp: the pre-grasp, a side grasp's high unfolding pose (else None), the clutter to miss.
-Way = tuple[JointState, JointState | None, np.ndarray]
-
-
-def _approaches(ctx: SkillContext, grasp: GraspPlan, target: JointState, clutter: np.ndarray, config: PickConfig
-                ) -> list[Way]:
-    """The ways in, in order of preference: each a pre-grasp, the high unfolding pose of a side
-    grasp (else None) and the clutter the approach must miss (without the final move's
-    corridor). A top-down grasp waits `approach_height` above, or lower (`lower_pre_grasps`); a
-    side grasp `approach_height` back along its axis (a tilted one also as far back along the
-    arm but only `SHALLOW_RISE` above), coming through the high pose first, else straight."""
-    if not grasp.side:
-        needed = grasp.top - grasp.position[2] + TOP_CLEARANCE
-        first = pre_grasp(target, config, needed=needed)
-        return [(pre, None, clutter[~_in_corridor(ctx, clutter, pre, target)])
-                for pre in (first, *lower_pre_grasps(target, first, needed))]
-    ways = []
-    for pre in side_pre_grasps(target, config, grasp.tilt):
-        free = clutter[~_in_corridor(ctx, clutter, pre, target)]
-        # A level gripper unfolding next to the support would sweep its fingertips over it (and
-        # over whatever the camera has not seen): turn the wrist out retracted and high, then
-        # come down; where that is blocked (a shelf's next level above), unfold on the way.
-        ways += [(pre, replace(pre, lift=min(LIFT_TOP, pre.lift + 0.15), arm=0.0), free), (pre, None, free)]
-    return ways
-
-
-def clear_approach(ctx: SkillContext, grasp: GraspPlan, target: JointState, points: np.ndarray,
-                   obstacles: np.ndarray, config: PickConfig) -> Way | None:
-    """The first way in (`_approaches`) on which the arm has a collision-free way from its current
-    joints (at the target's base pose) to the pre-grasp, through the high pose for a side grasp,
-    and, for a side grasp, whose final move has a finger opening that clears what stands beside
-    the object (`side_opening`); None when there is none."""
-    start = replace(ctx.robot.proprioception().joints, base=target.base)
-    for pre, high, clutter in _approaches(ctx, grasp, target, np.concatenate([obstacles, points]), config):
-        if pushes_ahead(grasp, pre, target):
-            continue
-        legs = [start, *([high] if high is not None else []), pre]
-        if not all(ctx.arm.first_clear_order(a, b, clutter) is not None for a, b in zip(legs, legs[1:], strict=False)):
-            continue
-        if grasp.side and side_opening(ctx, grasp, pre, target, obstacles) is None:
-            continue
-        return pre, high, clutter
-    return None
-
-
-# Most |cos| between a downward grasp's closing direction and the arm for the fingers to slide in
-# along the arm at grasp height and straddle the object (about 25 degrees off square).
-LEVEL_CLOSING_MAX = 0.42
-
-
-def pushes_ahead(grasp: GraspPlan, pre: JointState, target: JointState) -> bool:
-    """Whether a top-down grasp's final move runs along the arm at grasp height (no room above,
-    `pre_grasp`) with the fingers closing along the arm: the leading finger then pushes the object
-    ahead of it instead of passing beside it (`across_arm` is the grasp that does not)."""
-    if grasp.side or grasp.rim or pre.lift >= target.lift + 0.01:
-        return False
-    return abs(float(grasp.closing @ arm_direction(target.base[2]))) > LEVEL_CLOSING_MAX
-
-
-def side_opening(ctx: SkillContext, grasp: GraspPlan, pre: JointState, target: JointState,
-                 obstacles: np.ndarray) -> float | None:
-    """The finger opening for a side grasp's straight final move along the arm: wide open if
-    that misses what stands beside the object (points more than 2 cm above its bottom, so not
-    its support, and more than 1.5 cm outside its width: the detector's eroded mask leaves the
-    object's own rim among the scene points), else the pads opened `SIDE_MARGINS` wider than
-    it (a bottle 8 cm from a cup), else None."""
-    # Around the grasp centre and around the object's axis (``depth`` nearer the robot): a tilted
-    # gripper comes down over the object's near top, where its mask's eroded edge leaves points.
-    toward = np.array([grasp.closing[1], -grasp.closing[0]])
-    toward = toward if toward @ (grasp.position[:2] - np.asarray(pre.base[:2])) > 0 else -toward
-    keep = grasp.width / 2 + 0.015
-    outside = ((np.linalg.norm(obstacles[:, :2] - grasp.position[:2], axis=1) > keep)
-               & (np.linalg.norm(obstacles[:, :2] - (grasp.position[:2] - grasp.depth * toward), axis=1) > keep))
-    beside = obstacles[(obstacles[:, 2] > grasp.bottom + 0.02) & outside]
-    # The final move is slow and may end on contact: its spheres need not keep the approach's margin.
-    touching = ArmMotion(ctx.arm.robot, replace(ctx.arm.config, clearance=0.0), ctx.arm.kin)
-    narrow = (opening_for(ctx.ik, grasp.width, margin, fully_open=GRIPPER_OPEN) for margin in SIDE_MARGINS)
-    for opening in (GRIPPER_OPEN, *narrow):
-        order = touching.first_clear_order(replace(pre, gripper=opening), replace(target, gripper=opening), beside)
-        if order is not None and order[0] == "together":
-            return opening
-    return None
-
-
 def execute_grasp(ctx: SkillContext, name: str, grasp: GraspPlan, target: JointState, points: np.ndarray,
                   obstacles: np.ndarray, config: PickConfig, way: Way | None = None) -> dict:
     """From a reachable grasp: approach clear of everything seen, make the final move (down, or
@@ -543,7 +478,7 @@ def execute_grasp(ctx: SkillContext, name: str, grasp: GraspPlan, target: JointS
     # The fingers keep their opening on the way (the collision check models them as they are) and
     # open wide only at the pre-grasp.
     way = way or clear_approach(ctx, grasp, target, points, obstacles, config)
-    pre, high, clutter = way or _approaches(ctx, grasp, target, np.concatenate([obstacles, points]), config)[0]
+    pre, high, clutter = way or approaches(ctx, grasp, target, np.concatenate([obstacles, points]), config)[0]
     if high is not None:
         unfold = ctx.arm.move_to(high, clutter)
         if not unfold.success:
@@ -556,9 +491,7 @@ def execute_grasp(ctx: SkillContext, name: str, grasp: GraspPlan, target: JointS
     if grasp.side:
         opening = side_opening(ctx, grasp, pre, target, obstacles) or GRIPPER_OPEN
     else:
-        level = pre.lift < target.lift + 0.01  # along the arm at grasp height: the object comes in between the pads
-        margin = LEVEL_APPROACH_MARGIN if level else DESCENT_MARGIN
-        opening = opening_for(ctx.ik, grasp.width, margin, fully_open=GRIPPER_OPEN)
+        opening = descent_opening(ctx, grasp, pre, target)
     ctx.robot.step(RobotCommand(gripper=opening), duration=1.0)
     final = ctx.arm.move_to(target, None, gripper=opening)
     short = float(np.linalg.norm(ctx.ik.forward(ctx.robot.proprioception().joints)[:3, 3] - grasp.position))
@@ -587,48 +520,6 @@ def execute_grasp(ctx: SkillContext, name: str, grasp: GraspPlan, target: JointS
             "tilt": grasp.tilt, "depth": grasp.depth, "bottom": grasp.bottom, "finger_gap": width}
 
 
-def away_from(obstacles: np.ndarray, centre: np.ndarray, radius: float, bottom: float, top: float) -> np.ndarray:
-    """``obstacles`` without the points within ``radius`` (m, plus `OWN_MARGIN`) of ``centre``
-    horizontally between ``bottom`` and ``top`` (m, widened by the margin): the held object's
-    own rim, which its eroded mask leaves among the scene's points, is not in the way of the
-    lift that takes it up (traced: a cup's rim held the lift to a quarter, the arm came in at
-    that height and the cup slipped out against the counter)."""
-    near = np.linalg.norm(obstacles[:, :2] - np.asarray(centre)[:2], axis=1) < radius + OWN_MARGIN
-    inside = (obstacles[:, 2] > bottom - OWN_MARGIN) & (obstacles[:, 2] < top + OWN_MARGIN)
-    return obstacles[~(near & inside)]
-
-
-# How far (m) beyond the held object's extent its own leftover points may lie.
-OWN_MARGIN = 0.02
-
-
-def lift_clear(ctx: SkillContext, target: JointState, obstacles: np.ndarray, lift: float) -> JointState:
-    """The joints with the lift raised ``lift`` (m) above the grasp, or less (`LIFT_FRACTIONS`)
-    where the arm would meet what was seen above (a shelf's next level: the arm lifted 15 cm
-    into it and, pressed there, neither rose nor came in when stowed)."""
-    now = ctx.robot.proprioception().joints
-    for fraction in LIFT_FRACTIONS:
-        lifted = replace(now, lift=min(1.1, target.lift + fraction * lift))
-        if ctx.arm.first_clear_order(now, lifted, obstacles) is not None:
-            break
-    return lifted
-
-
-# Shares of the pick's lift tried, highest first, until the arm's way up is clear.
-LIFT_FRACTIONS = (1.0, 0.5, 0.25)
-
-
-def _in_from_under(ctx: SkillContext, obstacles: np.ndarray) -> None:
-    """Holding something under what was seen above the arm (a shelf's next level), bring the
-    arm in at its height before the stow raises it: raised first, the arm pressed into the
-    board for the stow's 6 s and the apple, pinched from the side, fell out as it then came in."""
-    now = ctx.robot.proprioception().joints
-    if now.arm < 0.01:
-        return
-    order = ctx.arm.first_clear_order(now, replace(now, lift=max(now.lift, STOW_HELD_LIFT)), obstacles)
-    if order is None or order[0] != "together":
-        ctx.arm.move_to(replace(now, arm=0.0), None, gripper=GRIPPER_CLOSED)
-
 
 def _turn_fingers(ctx: SkillContext, grasp: GraspPlan, opening: float) -> None:
     """Turn the open fingers, in place around the object, to close along ``grasp.turn_to``
@@ -645,15 +536,6 @@ def _turn_fingers(ctx: SkillContext, grasp: GraspPlan, opening: float) -> None:
 TURN_CLEARANCE = 0.01
 
 
-def held_radius(points: np.ndarray, grasp: np.ndarray, low: float = 0.02, high: float = 0.2) -> float:
-    """How far (m) the object's points reach horizontally from the grasp centre (95th
-    percentile, so stray depth does not count), within [low, high]."""
-    if len(points) == 0:
-        return high
-    reach = np.linalg.norm(points[:, :2] - np.asarray(grasp)[:2], axis=1)
-    return float(np.clip(np.percentile(reach, 95), low, high))
-
-
 def _back_off(ctx: SkillContext, pre: JointState) -> None:
     """After a failed final move: open the fingers, return to the pre-grasp (straight back up or
     out along the arm, the way the gripper came) and stow the arm."""
@@ -662,94 +544,7 @@ def _back_off(ctx: SkillContext, pre: JointState) -> None:
     stow_arm(ctx)
 
 
-LIFT_TOP = 1.09
-# How much wider (m) than the object the pads open for a top-down grasp's final move: coming
-# down, 2 cm (a cupped hand or a basket's walls leave little more); coming along the arm at
-# grasp height (no room above), 6 cm: the object's wall passes between the pads across the
-# whole move (a cup on a kitchen counter met a pad with 1.7 cm, and a mask's centre is off by
-# up to a centimetre).
-DESCENT_MARGIN = 0.02
-LEVEL_APPROACH_MARGIN = 0.06
-# Pad openings (m wider than the object) tried, after wide open, for a side grasp's final move.
-SIDE_MARGINS = (0.02, 0.0)
-# Radius (m) of the final move's corridor, left out of the approach's collision check.
-CORRIDOR_RADIUS = 0.025
 
-
-def _in_corridor(ctx: SkillContext, points: np.ndarray, pre: JointState, target: JointState) -> np.ndarray:
-    """Points within ``CORRIDOR_RADIUS`` of the grasp centre's straight final move (pre -> target),
-    between the fingers. That move goes unchecked; the approach only ends at its start, so what
-    lies in it (an object's rim just below a pre-grasp squeezed under the lift's top) must not
-    block the approach."""
-    a = ctx.ik.forward(pre)[:3, 3]
-    b = ctx.ik.forward(target)[:3, 3]
-    ab = b - a
-    t = np.clip((points - a) @ ab / max(float(ab @ ab), 1e-12), 0.0, 1.0)
-    return np.linalg.norm(points - (a + t[:, None] * ab), axis=1) < CORRIDOR_RADIUS
-
-
-def pre_grasp(target: JointState, config: PickConfig, needed: float | None = None) -> JointState:
-    """Where the gripper waits before the final move: above the grasp if the lift reaches that
-    high, else as high as the lift goes if that leaves ``needed`` (m) above the grasp (default
-    `MIN_ABOVE`), else level with it and pulled back along the arm (near the lift's top, e.g. on
-    a kitchen counter, there is no room above)."""
-    # The lift moves the gripper straight up, so "above" is the grasp with the lift raised.
-    if target.lift + config.grasp.approach_height <= LIFT_TOP:
-        return replace(target, lift=target.lift + config.grasp.approach_height)
-    if LIFT_TOP - target.lift >= (MIN_ABOVE if needed is None else needed):
-        return replace(target, lift=LIFT_TOP)
-    return replace(target, arm=max(0.0, target.arm - config.grasp.approach_height))
-
-
-# Least room (m) above a grasp worth approaching from when the object's top is not known (the
-# fingertips then clear a rim).
-MIN_ABOVE = 0.045
-# How far (m) the fingertips must clear an object's top when they come down onto it: the
-# approach along the arm at grasp height, the alternative, pushes a low object away (a sponge
-# on a kitchen counter, 3.7 cm under the lift's reach, slid 3 cm off its grasp).
-TOP_CLEARANCE = 0.008
-
-
-def lower_pre_grasps(target: JointState, first: JointState, needed: float) -> list[JointState]:
-    """Pre-grasps straight above a top-down grasp lower than ``first``: `LOWER_APPROACH` above
-    it, and the least that leaves ``needed`` (m) above it; none when ``first`` waits level with
-    the grasp."""
-    above = first.lift - target.lift
-    if above < 0.01:
-        return []
-    heights = sorted({h for h in (LOWER_APPROACH, needed) if needed <= h < above - 0.005}, reverse=True)
-    return [replace(target, lift=target.lift + h) for h in heights]
-
-
-# Height (m) above a top-down grasp that its pre-grasp is also tried at, before the lowest, when
-# the way to the higher one is blocked: under a shelf's next level, 30 cm above an apple on the
-# level below, the arm raised to 12 cm above the grasp met the upper board from every base pose tried.
-LOWER_APPROACH = 0.08
-
-
-# How far (m) above a tilted side grasp its pre-grasp also waits, as far back along the arm as
-# the one back along the gripper's axis: under a shelf's next level, a gripper tilted down 0.7
-# rad and pulled back 12 cm along its axis from an apple rose 8 cm, which put the arm against
-# the upper board; pulled back along the arm at this height, the open fingers still straddle
-# the object on the final move.
-SHALLOW_RISE = 0.015
-
-
-def side_pre_grasps(target: JointState, config: PickConfig, tilt: float) -> list[JointState]:
-    """Where the gripper waits before a side grasp tilted ``tilt`` (rad) below level: pulled
-    back `approach_height` along its axis; tilted, also as far back along the arm but only
-    `SHALLOW_RISE` above the grasp."""
-    full = back_along_axis(target, config.grasp.approach_height, tilt)
-    if tilt <= 0 or full.lift <= target.lift + SHALLOW_RISE:
-        return [full]
-    return [full, replace(full, lift=target.lift + SHALLOW_RISE)]
-
-
-def back_along_axis(state: JointState, distance: float, tilt: float) -> JointState:
-    """``state`` with the gripper moved ``distance`` (m) back along its axis when it points
-    ``tilt`` (rad) below level along the arm: the arm retracts, the lift rises (within limits)."""
-    return replace(state, arm=max(0.0, state.arm - distance * math.cos(tilt)),
-                   lift=min(LIFT_TOP, state.lift + distance * math.sin(tilt)))
 
 
 class PickUpSkill:
@@ -824,7 +619,7 @@ class PickUpSkill:
             points, obstacles = locate(ctx, name)
             details = {**pick_object(ctx, name, points, obstacles, config), "reseated": True}
         if ctx.state.held is not None:
-            _in_from_under(ctx, away_from(obstacles, np.asarray(details["grasp"]), ctx.state.held_radius,
+            in_from_under(ctx, away_from(obstacles, np.asarray(details["grasp"]), ctx.state.held_radius,
                                           float(details["bottom"]), float(details["grasp"][2]) + ctx.state.held_top))
         stow_arm(ctx, holding=True)
         return details
@@ -928,9 +723,12 @@ REGRASP_REACH = 0.55
 LOOK_LIFT = 0.35
 
 # In the person's cupped hand an object's lower part is hidden and the visible bottom is not a
-# support: the pads close lower, and a fingertip meeting the (soft) hand stops the descent. The
-# hand is held out where the person stands: no other side of it is driven to.
-TAKE_CONFIG = PickConfig(grasp=GraspConfig(min_height=0.005, tilted=False), other_sides=0)
+# support: the pads close lower (1.5 cm above the bottom seen, not 2.2 cm), and a fingertip
+# meeting the (soft) hand stops the descent. At 0.5 cm above it the fingertips of a sponge's
+# grasp across its length came down onto the hand's rims, 1-1.5 cm above the palm, and stopped
+# 16-36 mm short (traced, unseen seeds 105 and 108). The hand is held out where the person
+# stands: no other side of it is driven to.
+TAKE_CONFIG = PickConfig(grasp=GraspConfig(min_height=0.015, tilted=False), other_sides=0)
 
 
 class TakeFromHumanSkill(PickUpSkill):

@@ -28,7 +28,8 @@ from skills.heuristic.common import (
     stow_arm,
 )
 from skills.heuristic.grasping import GraspConfig, side_pointings, solve_side
-from skills.heuristic.pick import FIXED_BASE_IK, LIFT_TOP, PickConfig, pre_grasp, reach_first
+from skills.heuristic.pick import FIXED_BASE_IK, PickConfig, reach_first
+from skills.heuristic.ways_in import LIFT_TOP, pre_grasp
 from skills.motion.arm import Payload
 from worlds.control import GRIPPER_CLOSED, GRIPPER_OPEN, RobotCommand
 from worlds.kinematics import JointState
@@ -308,7 +309,7 @@ def check_still_held(ctx: SkillContext, when: str) -> None:
 
 def held_over(target: JointState, height: float) -> JointState:
     """Where the held object waits before it is lowered onto ``target``: ``height`` (m) above
-    it (`pick.pre_grasp`: the lift raised, or along the arm where the lift has no room)."""
+    it (`ways_in.pre_grasp`: the lift raised, or along the arm where the lift has no room)."""
     return pre_grasp(target, PickConfig(grasp=GraspConfig(approach_height=height)))
 
 

@@ -101,13 +101,13 @@ class Footprint:
 @dataclass(frozen=True)
 class PlannerConfig:
     """margin: extra clearance (m) beyond the footprint; solve_iterations: OMPL's budget, counted
-    in RRT-Connect iterations rather than seconds (30,000 take about 5 s on a 2-core machine), so
+    in RRT-Connect iterations rather than seconds (70,000 take about 5 s on this 2-core machine), so
     that whether a plan is found does not depend on how fast or how busy the machine is;
     check_step: spacing (m / rad) at which straight drives and in-place turns are checked;
     max_step: longest motion (m) RRT-Connect tries in one extension."""
 
     margin: float = 0.05
-    solve_iterations: int = 30_000
+    solve_iterations: int = 70_000
     check_step: float = 0.05
     max_step: float = 0.8
     seed: int = 0
