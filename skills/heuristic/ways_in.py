@@ -5,7 +5,9 @@ A top-down grasp waits above the object (lower where the lift has no room, or al
 grasp height near the lift's top); a side grasp waits back along the gripper's axis. Each way
 in is checked as the arm will move: from the joints it has now, through a side grasp's high
 unfolding pose where there is one, to the pre-grasp, against the scene's points less the final
-move's own corridor (that move is slow, ends on contact and goes unchecked).
+move's own corridor. The final move is slow and may end on contact: it is checked only against
+what stands beside the object (`side_opening`, `descent_clear`), not against the object's own
+points or its support.
 """
 
 from __future__ import annotations
@@ -39,7 +41,7 @@ Way = tuple[JointState, JointState | None, np.ndarray]
 
 
 def approaches(ctx: SkillContext, grasp: GraspPlan, target: JointState, clutter: np.ndarray, config: PickConfig
-                ) -> list[Way]:
+               ) -> list[Way]:
     """The ways in, in order of preference: each a pre-grasp, the high unfolding pose of a side
     grasp (else None) and the clutter the approach must miss (without the final move's
     corridor). A top-down grasp waits `approach_height` above, or lower (`lower_pre_grasps`); a
