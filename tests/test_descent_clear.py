@@ -65,9 +65,14 @@ def test_what_stands_lower_than_two_centimetres_above_the_bottom_is_support_not_
     assert len(low) > 0 and descent_clear(ctx, grasp, PRE, TARGET, low)
 
 
-def test_a_rim_grasp_is_not_checked():
+def test_a_rim_grasp_and_a_level_approach_are_not_checked():
     ctx, grasp, (left, right), radius = _setup(rim=True)
-    assert descent_clear(ctx, grasp, PRE, TARGET, _column_outside(left, right, radius, grasp.bottom))
+    blocker = _column_outside(left, right, radius, grasp.bottom)
+    assert descent_clear(ctx, grasp, PRE, TARGET, blocker)
+    ctx, grasp, (left, right), radius = _setup()
+    level = replace(TARGET, arm=TARGET.arm - 0.12)
+    assert not descent_clear(ctx, grasp, PRE, TARGET, blocker)
+    assert descent_clear(ctx, grasp, level, TARGET, blocker)
 
 
 def _sponge_points(length: float = 0.10, width: float = 0.066, height: float = 0.03) -> np.ndarray:

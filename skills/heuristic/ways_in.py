@@ -145,8 +145,11 @@ def descent_clear(ctx: SkillContext, grasp: GraspPlan, pre: JointState, target: 
     """Whether a top-down grasp's final move, the fingers at `descent_opening`, misses what
     stands beside the object (`beside_object`). Traced: a sponge lying across a person's palm,
     pinched across its narrow side along the hand, put one fingertip onto the end of the
-    forearm, 5 cm above the palm; the descent stopped 28-63 mm short, three times in ten."""
-    if grasp.rim:
+    forearm, 5 cm above the palm; the descent stopped 28-63 mm short, three times in ten. Not
+    for a rim grasp, nor for a level approach along the arm at grasp height (no room above:
+    its fingers open 6 cm wider and slide in past what is near; checked so, an apple beside a
+    cup of candies on a kitchen counter, taken so before, had no grasp left)."""
+    if grasp.rim or pre.lift < target.lift + 0.01:
         return True
     opening = descent_opening(ctx, grasp, pre, target)
     return final_move_clear(ctx, pre, target, opening, beside_object(grasp, pre, obstacles), FINGERTIP_SHORTFALL)
