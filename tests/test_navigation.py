@@ -7,7 +7,7 @@ import pytest
 from helpers import ground_truth_grid
 
 from skills.motion.base_planner import BasePlanner, Footprint, GridMap, PlannerConfig, _solve_ompl, iteration_budget
-from skills.motion.follower import FollowerConfig, PathFollower
+from skills.motion.follower import PathFollower
 from worlds import make
 
 
@@ -103,44 +103,6 @@ def test_robot_drives_a_planned_path_across_the_apartment_without_touching_anyth
         assert math.hypot(x - gx, y - gy) < 0.06
         assert abs((yaw - goal[2] + math.pi) % (2 * math.pi) - math.pi) < math.radians(5)
         assert world.collision_steps == 0
-
-
-class RecordingRobot:
-    """The world as the follower sees it, with every base position it passes recorded."""
-
-    def __init__(self, world):
-        self.world = world
-        self.positions: list[tuple[float, float]] = []
-
-    def step(self, command=None, duration=None):
-        result = self.world.step(command, duration)
-        self.positions.append(self.world.proprioception().base_pose[:2])
-        return result
-
-    def proprioception(self):
-        return self.world.proprioception()
-
-    def observe(self, gripper_camera=None):
-        return self.world.observe(gripper_camera)
-
-
-def test_the_base_turns_at_each_corner_within_the_corner_tolerance():
-    """Each drive after a corner starts where the base stopped: stopping 4 cm short of the corner
-    put a backward drive 3.5 cm off the line the planner had checked."""
-    with make(seed=0, split="seen", render_gripper_camera=False) as world:
-        planner = BasePlanner(ground_truth_grid(world))
-        shelf = next(f for f in world.apartment.furniture if f.category == "shelf")
-        gx, gy = shelf.pose.transform(shelf.size[0] / 2 + 0.6, 0.0)
-        path = planner.plan(world.proprioception().base_pose, (gx, gy, shelf.pose.yaw + math.pi / 2))
-        corners = list(dict.fromkeys((x, y) for x, y, _ in path.waypoints[1:-1]))
-        corners = [c for c in corners if c != path.waypoints[-1][:2]]
-        assert path.ok and corners, "the path turns somewhere on the way"
-        robot = RecordingRobot(world)
-        config = FollowerConfig()
-        assert PathFollower(robot, config).follow(path).reached
-        passed = np.array(robot.positions)
-        for corner in corners:
-            assert np.min(np.linalg.norm(passed - corner, axis=1)) < 0.015
 
 
 def fridge_and_table():

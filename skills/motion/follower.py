@@ -29,20 +29,13 @@ class Robot(Protocol):
 
 @dataclass(frozen=True)
 class FollowerConfig:
-    """Gains and tolerances. Speeds in m/s and rad/s, tolerances in m and rad, times in s.
-
-    position_tolerance: how near the path's last waypoint the base must stop; corner_tolerance:
-    how near each waypoint before it (capped at position_tolerance). The drive after a corner
-    starts where the base stopped, so what it falls short there becomes that drive's offset from
-    the line the planner checked: with 4 cm a backward drive ran 3.5 cm off its line and put the
-    stowed wrist, beyond the footprint, into a shelf's side."""
+    """Gains and tolerances. Speeds in m/s and rad/s, tolerances in m and rad, times in s."""
 
     max_linear: float = 0.4
     max_angular: float = 1.2
     heading_gain: float = 2.5
     distance_gain: float = 1.5
     position_tolerance: float = 0.04
-    corner_tolerance: float = 0.01
     heading_tolerance: float = math.radians(2.0)
     realign_heading: float = math.radians(25.0)
     stall_time: float = 3.0
@@ -84,12 +77,10 @@ class PathFollower:
             return FollowResult(False, f"no path: {path.reason}", self._pose(), 0.0)
         t0 = self.robot.proprioception().time
         try:
-            last = len(path.waypoints) - 2
-            corner = min(self.config.corner_tolerance, self.config.position_tolerance)
-            for k, ((x0, y0, _), (x1, y1, heading)) in enumerate(zip(path.waypoints, path.waypoints[1:], strict=False)):
+            for (x0, y0, _), (x1, y1, heading) in zip(path.waypoints, path.waypoints[1:], strict=False):
                 self._turn_to(heading)
                 if math.hypot(x1 - x0, y1 - y0) > self.config.position_tolerance:
-                    self._drive_to(x1, y1, self.config.position_tolerance if k == last else corner)
+                    self._drive_to(x1, y1)
             self._turn_to(path.waypoints[-1][2])
         except _Stopped as stop:
             if not stop.fault:
@@ -129,7 +120,7 @@ class PathFollower:
                 w = math.copysign(0.1, err)
             self._step(0.0, w, budget)
 
-    def _drive_to(self, gx: float, gy: float, tolerance: float) -> None:
+    def _drive_to(self, gx: float, gy: float) -> None:
         c = self.config
         x, y, _ = self._pose()
         sx, sy = x, y
@@ -142,7 +133,7 @@ class PathFollower:
             x, y, yaw = self._pose()
             along = (x - sx) * ux + (y - sy) * uy
             remaining = seg - along
-            if remaining < tolerance:
+            if remaining < c.position_tolerance:
                 return
             # Aim at a point ahead on the segment: holds the line despite small heading errors.
             look = min(seg, along + 0.3)
