@@ -114,3 +114,14 @@ def test_a_sponge_lying_across_a_palm_is_taken_from_the_hand():
     record = run_episode(SkillEvalConfig(skill="take_from_human", split="unseen"), 105)
     assert record.valid and record.target == "sponge"
     assert record.success, record.reason
+
+
+def test_a_round_object_gets_no_quarter_turned_grasp():
+    """An apple's first closing is the base's heading, not a narrow side: turned a quarter it is
+    the same grasp, and tried before the side grasp it changed what followed."""
+    angles = np.linspace(0.0, 2 * math.pi, 60, endpoint=False)
+    ring = [np.stack([0.5 + r * np.cos(angles), -0.6 + r * np.sin(angles), np.full(60, z)], 1)
+            for z, r in ((0.80, 0.02), (0.815, 0.03), (0.83, 0.035), (0.845, 0.03), (0.86, 0.02))]
+    plans = plan_grasps(np.concatenate(ring), _joints(math.pi / 4), GraspConfig(tilted=False))
+    top_down = [p for p in plans if not p.side]
+    assert all(abs(abs(float(p.closing @ top_down[0].closing)) - 1.0) < 1e-6 for p in top_down)

@@ -203,8 +203,11 @@ def turned(direction: np.ndarray, angles: tuple[float, ...]) -> list[np.ndarray]
     return [np.array([math.cos(base + a), math.sin(base + a)]) for a in angles]
 
 
-# |cos| above which a quarter-turned closing is as good as one already planned.
+# |cos| above which a quarter-turned closing is as good as one already planned, and how much
+# longer (m) than wide an object must be for the quarter turn to be another grasp (a sponge
+# seen 5.7 x 8.9 cm).
 SQUARE_PARALLEL = 0.9
+SQUARE_MIN_EXTRA = 0.02
 
 
 def plan_grasps(points: np.ndarray, joints: JointState, config: GraspConfig) -> list[GraspPlan]:
@@ -221,11 +224,15 @@ def plan_grasps(points: np.ndarray, joints: JointState, config: GraspConfig) -> 
     # Where the lift leaves no room above and the gripper slides in along the arm (`pushes_ahead`),
     # the fingers close across the arm; where those closing across the narrow side would come
     # down onto something beside the object (`descent_clear`: the end of a forearm beside a
-    # sponge in a palm), a quarter turn from them, across its length, unless that is across the arm.
+    # sponge in a palm), a quarter turn from them, across its length, unless that is across the arm
+    # or the object is about as long as it is wide (a round one's first closing is arbitrary: an
+    # apple so taken from above instead of from the side went into a cabinet where its door's
+    # push then found no clear way).
     across = across_arm(plans[0], points, heading, config)
     square = np.array([-plans[0].closing[1], plans[0].closing[0]])
     quarter = across_arm(plans[0], points, square, config)
-    if quarter is not None and (across is None or abs(float(across.closing @ square)) < SQUARE_PARALLEL):
+    if (quarter is not None and quarter.width >= plans[0].width + SQUARE_MIN_EXTRA
+            and (across is None or abs(float(across.closing @ square)) < SQUARE_PARALLEL)):
         plans.append(replace(quarter, turn_to=None))
     plans += [across] if across is not None else []
     tilted = []
