@@ -125,3 +125,32 @@ def test_a_round_object_gets_no_quarter_turned_grasp():
     plans = plan_grasps(np.concatenate(ring), _joints(math.pi / 4), GraspConfig(tilted=False))
     top_down = [p for p in plans if not p.side]
     assert all(abs(abs(float(p.closing @ top_down[0].closing)) - 1.0) < 1e-6 for p in top_down)
+
+
+def test_the_fingertips_rubber_reaches_no_farther_than_its_allowance_beyond_the_spheres():
+    """FINGERTIP_SHORTFALL is measured on the model: every corner of each fingertip's collision
+    mesh lies within its sphere grown by it, and some corner needs most of it."""
+    import mujoco
+
+    from tests.test_pick_ways_in import _pose_arm
+    from worlds import make
+
+    world = make(seed=0, render_gripper_camera=False)
+    m, d = world.model, world.data
+    arm = ArmMotion(robot=None)
+    worst = 0.0
+    for side, index in (("left", 1), ("right", 2)):
+        body = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, f"link_gripper_fingertip_{side}")
+        geoms = [g for g in range(m.ngeom) if m.geom_bodyid[g] == body and m.geom_type[g] == mujoco.mjtGeom.mjGEOM_MESH
+                 and m.geom_contype[g] + m.geom_conaffinity[g] > 0]
+        assert geoms, "the model has the fingertip's collision mesh"
+        for yaw, pitch in ((0.0, -math.pi / 2), (1.5, -0.8), (3.0, 0.0)):
+            state = JointState(world.joint_state().base, 0.8, 0.3, yaw, pitch, 0.0, 0.0, 0.0, 0.0)
+            _pose_arm(m, d, state)
+            centres, radii = arm.spheres(state)
+            for g in geoms:
+                adr, n = m.mesh_vertadr[m.geom_dataid[g]], m.mesh_vertnum[m.geom_dataid[g]]
+                verts = d.geom_xpos[g] + m.mesh_vert[adr:adr + n] @ d.geom_xmat[g].reshape(3, 3).T
+                worst = max(worst, float(np.max(np.linalg.norm(verts - centres[index], axis=1)) - radii[index]))
+    world.close()
+    assert FINGERTIP_SHORTFALL - 0.005 < worst <= FINGERTIP_SHORTFALL + 1e-3
