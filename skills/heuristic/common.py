@@ -13,7 +13,7 @@ import numpy as np
 from perception.pointcloud import PointCloud
 from perception.scan import HeadScanConfig, head_scan, mask_channel, scan_cloud, settle_head
 from skills.base import SkillContext, SkillFailure
-from skills.motion.base_planner import BasePath, BasePlanner, Footprint, GridMap, PlannerConfig
+from skills.motion.base_planner import QUICK_SOLVE_ITERATIONS, BasePath, BasePlanner, Footprint, GridMap, PlannerConfig
 from skills.motion.follower import PathFollower
 from worlds.control import RobotCommand
 from worlds.observation import Observation
@@ -382,7 +382,7 @@ def escape_path(ctx: SkillContext, config: PlannerConfig) -> BasePath | None:
     footprint, which the pose the robot stands in still has, to the nearest pose that the full
     margin accepts (`ESCAPE_RADII`, facing as now or along the way out); None if there is none."""
     here = ctx.robot.proprioception().base_pose
-    quick = min(config.solve_iterations, 14_000)
+    quick = min(config.solve_iterations, QUICK_SOLVE_ITERATIONS)
     relaxed = base_planner(ctx, replace(config, margin=0.0, solve_iterations=quick), here)
     strict = base_planner(ctx, config, here)
     if not relaxed.valid(*here):

@@ -57,13 +57,12 @@ from skills.heuristic.other_sides import other_side_standoffs
 from skills.heuristic.ways_in import (
     LIFT_TOP,
     Way,
-    approaches,
     back_along_axis,
     clear_approach,
     descent_opening,
     side_opening,
 )
-from skills.motion.base_planner import BasePath, PlannerConfig
+from skills.motion.base_planner import QUICK_SOLVE_ITERATIONS, BasePath, PlannerConfig
 from skills.motion.follower import FollowerConfig, PathFollower
 from skills.motion.ik import IKConfig, IKResult
 from skills.motion.standoff import standoff_pose
@@ -149,7 +148,8 @@ def reach_first(ctx: SkillContext, positions: list[np.ndarray], side: bool,
                     move_base_to(ctx, pose)
                 else:
                     planned += 1
-                    path = base_planner(ctx, replace(ADJUST_PLANNER, solve_iterations=14_000), here).plan(here, pose)
+                    quick = replace(ADJUST_PLANNER, solve_iterations=QUICK_SOLVE_ITERATIONS)
+                    path = base_planner(ctx, quick, here).plan(here, pose)
                     if not path.ok or not PathFollower(ctx.robot, FINE_FOLLOWER).follow(path).reached:
                         here = ctx.robot.proprioception().base_pose
                         continue
@@ -479,13 +479,13 @@ def pick_object(ctx: SkillContext, name: str, points: np.ndarray, obstacles: np.
 
 
 def execute_grasp(ctx: SkillContext, name: str, grasp: GraspPlan, target: JointState, points: np.ndarray,
-                  obstacles: np.ndarray, config: PickConfig, way: Way | None = None) -> dict:
-    """From a reachable grasp: approach clear of everything seen, make the final move (down, or
-    along the arm for a side grasp), close, lift and check the fingers hold something."""
+                  obstacles: np.ndarray, config: PickConfig, way: Way) -> dict:
+    """From a reachable grasp and its clear ``way`` in (`clear_approach`): approach clear of
+    everything seen, make the final move (down, or along the arm for a side grasp), close, lift
+    and check the fingers hold something."""
     # The fingers keep their opening on the way (the collision check models them as they are) and
     # open wide only at the pre-grasp.
-    way = way or clear_approach(ctx, grasp, target, points, obstacles, config)
-    pre, high, clutter = way or approaches(ctx, grasp, target, np.concatenate([obstacles, points]), config)[0]
+    pre, high, clutter = way
     if high is not None:
         unfold = ctx.arm.move_to(high, clutter)
         if not unfold.success:
@@ -527,7 +527,6 @@ def execute_grasp(ctx: SkillContext, name: str, grasp: GraspPlan, target: JointS
             "tilt": grasp.tilt, "depth": grasp.depth, "bottom": grasp.bottom, "finger_gap": width}
 
 
-
 def _turn_fingers(ctx: SkillContext, grasp: GraspPlan, opening: float) -> None:
     """Turn the open fingers, in place around the object, to close along ``grasp.turn_to``
     (`across_arm`), when their pads clear the object's reach (`TURN_CLEARANCE` to spare) and
@@ -549,9 +548,6 @@ def _back_off(ctx: SkillContext, pre: JointState) -> None:
     ctx.robot.step(RobotCommand(gripper=GRIPPER_OPEN), duration=1.0)
     ctx.arm.move_to(pre, None, gripper=GRIPPER_OPEN)
     stow_arm(ctx)
-
-
-
 
 
 class PickUpSkill:

@@ -98,6 +98,11 @@ class Footprint:
                         axis=2)
 
 
+# The budget of the short plans that back the base out or shift it a little before a grasp
+# (about 1 s here): where those fail, the caller has other ways to try.
+QUICK_SOLVE_ITERATIONS = 14_000
+
+
 @dataclass(frozen=True)
 class PlannerConfig:
     """margin: extra clearance (m) beyond the footprint; solve_iterations: OMPL's budget, counted
