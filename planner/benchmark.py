@@ -110,7 +110,8 @@ class PlannerBenchConfig:
         cases: a case file (SKILLS.md JSONL format) instead of a split.
         limit: at most this many cases, spread over families.
         seed: seeds the choice of cases.
-        examples: in-context examples: ``similar`` (retrieved) or ``oracle-family`` (the paper's setting).
+        examples: in-context examples: ``structure`` or ``similar`` (retrieved by the instruction's
+            structure or as written) or ``oracle-family`` (the paper's setting).
         shots: in-context examples per prompt.
         model: base checkpoint folder (default SmolLM2-135M-Instruct).
         adapter: LoRA adapter folder (default: the shipped adapter).
@@ -127,7 +128,7 @@ class PlannerBenchConfig:
     cases: str | None = None
     limit: int | None = None
     seed: int = 0
-    examples: str = "similar"
+    examples: str = "structure"
     shots: int = 5
     model: str | None = None
     adapter: str | None = None

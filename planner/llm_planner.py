@@ -4,10 +4,13 @@ Modes:
     ``lora``  the LoRA-fine-tuned model (merged into the base weights) reads
               one case (``prompts/case.txt``) and writes the plan.
     ``icl``   the base model reads ``prompts/icl_header.txt`` and ``shots``
-              solved train cases, retrieved by embedding similarity
-              (``examples="similar"``) or, as in the paper, the nearest of the
-              query's own family (``examples="oracle-family"``, which needs the
-              family and so only exists in benchmarks).
+              solved train cases, retrieved by embedding similarity: of the
+              instruction's structure, its nouns replaced by their roles
+              (``examples="structure"``, `planner.retrieval.structure_of`), of
+              the instruction as written (``examples="similar"``), or, as in the
+              paper, the nearest of the query's own family
+              (``examples="oracle-family"``, which needs the family and so only
+              exists in benchmarks).
 
 Every call runs the input gate (``planner.gate``), then constrained decoding
 (``planner.decoding``) that verifies a drafted plan (``planner.drafting``) in
@@ -44,10 +47,10 @@ from planner.llm import PRECISION_CHOICES, LoadedModel, build_inference_model
 from planner.lora import SHIPPED_ADAPTER, read_adapter_meta
 from planner.prompting import PromptBuilder, PromptTemplates
 from planner.recovery import RECOVERY_MAX_CALLS, Recovery, drafted_recovery
-from planner.retrieval import ExampleIndex
+from planner.retrieval import STRUCTURE_VIEW, ExampleIndex
 
 MODES = ("icl", "lora")
-EXAMPLE_SOURCES = ("similar", "oracle-family")
+EXAMPLE_SOURCES = ("structure", "similar", "oracle-family")
 
 
 class UngroundedPlanError(PlannerInputError):
@@ -64,7 +67,8 @@ class PlannerConfig:
         adapter: LoRA adapter folder for ``lora``; None is the shipped one
             (which fits only the default model).
         shots: in-context examples (``icl``).
-        examples: where in-context examples come from: ``similar`` or ``oracle-family``.
+        examples: where in-context examples come from: ``structure``, ``similar`` or
+            ``oracle-family`` (the module's docstring).
         max_calls: longest plan the decoder may write (the longest family has 8 steps).
         precision: ``auto`` (default: bf16 where the CPU runs it natively, for half the memory
             traffic of fp32 and the same greedy choices; fp32 elsewhere), ``bf16`` or ``fp32``.
@@ -80,7 +84,7 @@ class PlannerConfig:
     model: str | None = None
     adapter: str | None = None
     shots: int = 5
-    examples: str = "similar"
+    examples: str = "structure"
     max_calls: int = DEFAULT_MAX_CALLS
     precision: str = "auto"
     draft: bool = True
@@ -136,6 +140,8 @@ class Planner:
         index: ExampleIndex | None = None,
         log: Log = log_to_stderr,
     ) -> None:
+        """``index``: the cases to retrieve from (default: the cached index of the default
+        dataset); ``examples="structure"`` embeds the same cases' structure."""
         self.config = config or PlannerConfig()
         adapter = self.config.adapter_path
         self._recovers = adapter is not None and bool(read_adapter_meta(adapter).get("recovery"))
@@ -148,6 +154,13 @@ class Planner:
         self.index = index or ExampleIndex.default(
             self.config.index_size, self.config.dataset_seed, self.config.cache, log=log
         )
+        self.examples_index = self.index
+        if self.config.mode == "icl" and self.config.examples == "structure":
+            self.examples_index = (
+                ExampleIndex.build(index.records, index.embedder, STRUCTURE_VIEW) if index is not None
+                else ExampleIndex.default(self.config.index_size, self.config.dataset_seed, self.config.cache,
+                                          self.index.embedder, log, view=STRUCTURE_VIEW)
+            )  # fmt: skip
         self._example_plans: dict[int, Plan] = {}
         self.drafter = (
             Drafter(self.index.records, self.lexicon, [self._plan_of(r) for r in self.index.records])
@@ -178,7 +191,8 @@ class Planner:
             if self.config.examples == "oracle-family" and family is None:
                 raise PlannerInputError("oracle-family examples need the instruction's task family")
             wanted = family if self.config.examples == "oracle-family" else None
-            neighbours = [n.record for n in self.index.nearest(embedding, self.config.shots, family=wanted)]
+            query = embedding if self.examples_index is self.index else self.examples_index.embed(text)
+            neighbours = [n.record for n in self.examples_index.nearest(query, self.config.shots, family=wanted)]
             examples = [(normalize_instruction(r.instruction), self._plan_of(r)) for r in neighbours]
             prompt = self.prompts.in_context(examples, text)
         else:

@@ -4,6 +4,13 @@ Two uses: the in-context prompt's examples are the train cases nearest to the
 query (or, in the paper's setting, the nearest of the query's own family), and
 the input gate rejects instructions far from every train instruction.
 
+An index embeds one view of each instruction: the instruction as written, or
+its structure (`structure_of`: each noun replaced by a word for its role).
+Sentence embeddings weigh what an instruction is about over what it asks: of
+the five train cases nearest a test instruction as written, 36% share its task
+family (the nouns match, the plan's shape does not); nearest by structure, 93%
+(480 family-balanced test cases; 30% -> 75% on unseen phrasings).
+
 Why a subset of train: embedding all 529k train instructions takes over an
 hour on one core; a few thousand cases spread evenly over the templates cover
 every phrasing and family (each template keeps its share however rare its
@@ -23,9 +30,39 @@ from pathlib import Path
 import numpy as np
 
 from planner.cache import CaseRecord, Log, cache_dir, log_to_stderr, split_cases
+from planner.grounding import Lexicon
+from planner.vocabulary import Kind
 
 EMBEDDER_NAME = "all-MiniLM-L6-v2"
 _INDEX_VERSION = 1
+# Bumped when `structure_of` or `ROLE_WORDS` change, so a cached structure view is rebuilt.
+_STRUCTURE_VERSION = 1
+INSTRUCTION_VIEW = "instruction"
+STRUCTURE_VIEW = "structure"
+VIEWS = (INSTRUCTION_VIEW, STRUCTURE_VIEW)
+# The word that stands for a noun in an instruction's structure: that of the first of its roles
+# listed here, the roles that change a plan's shape (a receptacle is opened and closed, a
+# spillable poured, a tool wiped with, a movable object carried); any other noun (a surface, a
+# wipe target) is a place to put things on.
+ROLE_WORDS: tuple[tuple[Kind, str], ...] = (
+    (Kind.ARTICULATED, "cabinet"),
+    (Kind.SPILLABLE, "cup of water"),
+    (Kind.WIPE_TOOL, "sponge"),
+    (Kind.MOVABLE, "thing"),
+)
+PLACE_WORD = "table"
+
+
+def structure_of(text: str, lexicon: Lexicon) -> str:
+    """``text`` (normalized) with every noun the lexicon finds replaced by the word for its role
+    (`ROLE_WORDS`): "put the kiwi in the fridge" -> "put the thing in the cabinet", the same
+    structure as "stow the mug in the cabinet", whose nouns it shares none of."""
+    out = text
+    for mention in reversed(lexicon.mentions(text)):
+        kinds = lexicon.vocabulary.kinds_of(mention.noun)
+        word = next((w for kind, w in ROLE_WORDS if kind in kinds), PLACE_WORD)
+        out = out[: mention.start] + word + out[mention.end :]
+    return out
 
 
 class Embedder:
@@ -98,20 +135,34 @@ class Neighbour:
 
 
 class ExampleIndex:
-    """Embedded cases; nearest-neighbour search by cosine similarity."""
+    """Embedded cases, each in one ``view`` (``VIEWS``): the instruction as written or its
+    structure (`structure_of`); nearest-neighbour search by cosine similarity, queries embedded
+    in the same view."""
 
-    def __init__(self, records: Sequence[CaseRecord], embeddings: np.ndarray, embedder: Embedder) -> None:
+    def __init__(self, records: Sequence[CaseRecord], embeddings: np.ndarray, embedder: Embedder,
+                 view: str = INSTRUCTION_VIEW) -> None:
         if len(records) != len(embeddings) or not len(records):
             raise ValueError("an index needs one embedding per record and at least one record")
+        if view not in VIEWS:
+            raise ValueError(f"view must be one of {', '.join(VIEWS)}, got {view!r}")
         self.records = list(records)
         self.embeddings = np.asarray(embeddings, dtype=np.float32)
         self.embedder = embedder
+        self.view = view
+        self._lexicon = Lexicon() if view == STRUCTURE_VIEW else None
         self.families = np.array([r.family if r.family is not None else -1 for r in self.records])
 
+    def viewed(self, text: str) -> str:
+        """``text`` as this index embeds it."""
+        return structure_of(text, self._lexicon) if self._lexicon is not None else text
+
     @classmethod
-    def build(cls, records: Sequence[CaseRecord], embedder: Embedder | None = None) -> ExampleIndex:
+    def build(cls, records: Sequence[CaseRecord], embedder: Embedder | None = None,
+              view: str = INSTRUCTION_VIEW) -> ExampleIndex:
         embedder = embedder or Embedder()
-        return cls(records, embedder.encode([r.instruction for r in records]), embedder)
+        lexicon = Lexicon() if view == STRUCTURE_VIEW else None
+        texts = [structure_of(r.instruction, lexicon) if lexicon else r.instruction for r in records]
+        return cls(records, embedder.encode(texts, batch_size=128), embedder, view)
 
     @classmethod
     def default(
@@ -121,11 +172,15 @@ class ExampleIndex:
         root: Path | str | None = None,
         embedder: Embedder | None = None,
         log: Log = log_to_stderr,
+        view: str = INSTRUCTION_VIEW,
     ) -> ExampleIndex:
-        """The cached index over ``size`` train cases of the default dataset (built on first use)."""
+        """The cached index over ``size`` train cases of the default dataset (built on first use);
+        the structure view over the same cases as the instruction view, cached beside it."""
         key = hashlib.sha1(f"{_INDEX_VERSION}:{EMBEDDER_NAME}:{seed}:{size}".encode()).hexdigest()[:12]
         folder = cache_dir(root) / "indexes" / f"train-seed{seed}-{size}-{key}"
         embedder = embedder or Embedder()
+        if view != INSTRUCTION_VIEW:
+            return cls._default_view(cls.default(size, seed, root, embedder, log), folder, view, log)
         if (folder / "embeddings.npy").is_file() and (folder / "records.json").is_file():
             rows = json.loads((folder / "records.json").read_text(encoding="utf-8"))
             records = [CaseRecord(r["instruction"], tuple(r["plan"]), r["family"], r["template"]) for r in rows]
@@ -140,8 +195,24 @@ class ExampleIndex:
         (folder / "records.json").write_text(json.dumps(rows), encoding="utf-8")
         return cls(records, embeddings.astype(np.float16).astype(np.float32), embedder)
 
+    @classmethod
+    def _default_view(cls, base: ExampleIndex, folder: Path, view: str, log: Log) -> ExampleIndex:
+        """``base``'s cases embedded in ``view``, cached in a folder beside ``base``'s."""
+        viewed = folder.with_name(f"{folder.name}-{view}-v{_STRUCTURE_VERSION}")
+        if (viewed / "embeddings.npy").is_file():
+            return cls(base.records, np.load(viewed / "embeddings.npy").astype(np.float32), base.embedder, view)
+        log(f"planner: embedding the {view} of {len(base.records)} train instructions into {viewed} (once, ~30 s)")
+        index = cls.build(base.records, base.embedder, view)
+        viewed.mkdir(parents=True, exist_ok=True)
+        partial = viewed / "embeddings.partial.npy"
+        np.save(partial, index.embeddings.astype(np.float16))
+        partial.replace(viewed / "embeddings.npy")
+        index.embeddings = index.embeddings.astype(np.float16).astype(np.float32)
+        return index
+
     def embed(self, text: str) -> np.ndarray:
-        return self.embedder.encode([text])[0]
+        """``text``'s embedding in this index's view."""
+        return self.embedder.encode([self.viewed(text)])[0]
 
     def similarities(self, query: np.ndarray) -> np.ndarray:
         return self.embeddings @ query

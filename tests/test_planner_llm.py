@@ -475,9 +475,13 @@ def test_only_an_adapter_trained_on_recovery_cases_replans_from_them(
     assert set(result.plan.args) <= {"bottle", "fridge"}
 
 
-def test_the_icl_planner_runs_on_retrieved_examples(tiny_model: Path, index: ExampleIndex) -> None:
-    planner = Planner(PlannerConfig(mode="icl", model=str(tiny_model), precision="fp32"), index=index,
-                      log=lambda _: None)  # fmt: skip
+@pytest.mark.parametrize("examples", ["similar", "structure"])
+def test_the_icl_planner_runs_on_retrieved_examples(tiny_model: Path, index: ExampleIndex, examples: str) -> None:
+    planner = Planner(PlannerConfig(mode="icl", model=str(tiny_model), precision="fp32", examples=examples),
+                      index=index, log=lambda _: None)  # fmt: skip
+    # Examples by structure come from the same cases, embedded in the structure view.
+    assert planner.examples_index.view == ("structure" if examples == "structure" else "instruction")
+    assert planner.examples_index.records == index.records
     try:
         result = planner.plan_with_details("bring me the mug from the table")
     except PlannerInputError:

@@ -10,6 +10,9 @@ from agent.commands.common import SPLITS, positive_int
 from agent.commands.planner import add_model_args
 from agent.errors import UsageError
 
+# planner.llm_planner.EXAMPLE_SOURCES, written out: importing the planner loads torch (1.3 s).
+EXAMPLE_CHOICES = ("structure", "similar", "oracle-family")
+
 
 def register(sub: argparse._SubParsersAction) -> None:
     bench = sub.add_parser("bench", help="run a benchmark")
@@ -35,8 +38,9 @@ def register(sub: argparse._SubParsersAction) -> None:
                          help="score this case file instead of a split")
     planner.add_argument("--limit", type=positive_int, default=None,
                          help="at most N cases, spread evenly over the families")
-    planner.add_argument("--examples", choices=("similar", "oracle-family"), default="similar",
-                         help="icl: retrieved examples, or the paper's setting of examples from the case's family")
+    planner.add_argument("--examples", choices=EXAMPLE_CHOICES, default="structure",
+                         help="icl: examples retrieved by the instruction's structure (its nouns replaced by their "
+                              "roles) or as written, or the paper's setting of examples from the case's family")
     planner.add_argument("--shots", type=positive_int, default=5, help="icl: examples per prompt (default 5)")
     planner.add_argument("--seed", type=int, default=0, help="seeds the choice of cases (default 0)")
     planner.add_argument("--data", type=Path, default=None,
