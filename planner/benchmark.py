@@ -171,12 +171,13 @@ class CaseResult:
     drafted: int
     accepted: int
     score: PlanScore
+    example_families: tuple[int | None, ...] = ()
 
     def to_dict(self) -> dict[str, Any]:
         return {"instruction": self.instruction, "family": self.family, "gold": list(self.gold),
                 "predicted": None if self.predicted is None else list(self.predicted), "error": self.error,
                 "seconds": round(self.seconds, 4), "forwards": self.forwards, "drafted": self.drafted,
-                "accepted": self.accepted,
+                "accepted": self.accepted, "example_families": list(self.example_families),
                 "correct": self.score.correct}  # fmt: skip
 
 
@@ -219,7 +220,17 @@ class PlannerBenchResult:
         ]
         if self.weighted_task_correctness is not None:
             out.append(f"task correctness weighted by the split's family sizes: {self.weighted_task_correctness:.1%}")
+        share = self.examples_of_family
+        if share is not None:
+            out.append(f"in-context examples of the case's own task family: {share:.1%}")
         return out
+
+    @property
+    def examples_of_family(self) -> float | None:
+        """The share of in-context examples (over all cases planned) whose task family is the
+        case's own; None without examples or families."""
+        pairs = [(c.family, f) for c in self.cases if c.family is not None for f in c.example_families]
+        return sum(a == b for a, b in pairs) / len(pairs) if pairs else None
 
     @staticmethod
     def _row(group: GroupResult) -> tuple[str, ...]:
@@ -241,6 +252,7 @@ class PlannerBenchResult:
             "load_seconds": round(self.load_seconds, 2),
             "overall": group(self.overall),
             "weighted_task_correctness": self.weighted_task_correctness,
+            "examples_of_family": self.examples_of_family,
             "families": [group(g) for g in self.families],
             "cases": [c.to_dict() for c in self.cases],
         }
@@ -257,18 +269,21 @@ def run_case(planner: Planner, case: CaseRecord, gold: Plan, recovery: Recovery 
     predicted: Plan | None = None
     error = None
     forwards = drafted = accepted = 0
+    example_families: tuple[int | None, ...] = ()
     try:
         if recovery is None:
             result = planner.plan_with_details(case.instruction, family=case.family)
         else:
             result = planner.recover_with_details(case.instruction, recovery)
         predicted, forwards, drafted, accepted = result.plan, result.forwards, result.drafted, result.accepted
+        example_families = result.example_families
     except PlannerInputError as err:
         error = f"{type(err).__name__}: {err}"
     seconds = time.perf_counter() - started
     return CaseResult(case.instruction, case.family, tuple(gold.lines()),
                       None if predicted is None else tuple(predicted.lines()),
-                      error, seconds, forwards, drafted, accepted, score_plan(predicted, gold))  # fmt: skip
+                      error, seconds, forwards, drafted, accepted, score_plan(predicted, gold),
+                      example_families)  # fmt: skip
 
 
 def recovery_of(case: CaseRecord, seed: int) -> tuple[Recovery, Plan]:

@@ -9,7 +9,10 @@ most similar indexed case whose mentioned nouns have the same roles in the same
 order (its *signature*: e.g. object, surface, articulated receptacle), and its
 nouns are replaced by the instruction's, matched by order of mention; homes
 follow their objects. On the dev sets (train-split cases) this draft was the
-exact plan about 80% of the time; plain nearest-neighbour drafts, 36%.
+exact plan about 80% of the time; plain nearest-neighbour drafts, 36%. The
+similarities are the caller's: the planner ranks by the instruction's structure
+(`planner.retrieval.structure_of`), which makes 97% of test drafts exact (74%
+ranked by the instruction as written; 480 family-balanced cases).
 """
 
 from __future__ import annotations

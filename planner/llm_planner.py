@@ -32,7 +32,7 @@ minute together, then cached; see ``planner.cache``).
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -128,6 +128,8 @@ class PlanResult:
     drafted: int
     accepted: int
     seconds: float
+    example_families: tuple[int | None, ...] = ()
+    """The task families of the in-context examples (``icl``), nearest last."""
 
 
 class Planner:
@@ -154,13 +156,16 @@ class Planner:
         self.index = index or ExampleIndex.default(
             self.config.index_size, self.config.dataset_seed, self.config.cache, log=log
         )
-        self.examples_index = self.index
-        if self.config.mode == "icl" and self.config.examples == "structure":
-            self.examples_index = (
+        by_structure = self.config.mode == "icl" and self.config.examples == "structure"
+        # The same cases by structure: the drafter's ranking, and the icl examples' by default.
+        self.structure_index: ExampleIndex | None = None
+        if by_structure or self.config.draft:
+            self.structure_index = (
                 ExampleIndex.build(index.records, index.embedder, STRUCTURE_VIEW) if index is not None
                 else ExampleIndex.default(self.config.index_size, self.config.dataset_seed, self.config.cache,
                                           self.index.embedder, log, view=STRUCTURE_VIEW)
             )  # fmt: skip
+        self.examples_index = self.structure_index if by_structure else self.index
         self._example_plans: dict[int, Plan] = {}
         self.drafter = (
             Drafter(self.index.records, self.lexicon, [self._plan_of(r) for r in self.index.records])
@@ -171,7 +176,7 @@ class Planner:
     def check(self, instruction: object) -> tuple[str, tuple[str, ...], np.ndarray | None]:
         """The gate: (normalized text, nouns it mentions, its embedding), or a PlannerInputError saying why not."""
         text, nouns = screen(instruction, self.lexicon, self.config.gate)
-        needs_embedding = self.config.gate.threshold is not None or self.config.mode == "icl" or self.config.draft
+        needs_embedding = self.config.gate.threshold is not None or self.config.mode == "icl"
         embedding = self.index.embed(text) if needs_embedding else None
         if self.config.gate.threshold is not None:
             check_similarity(text, self.index.max_similarity(embedding), self.config.gate)
@@ -187,18 +192,29 @@ class Planner:
         """Like ``plan``, with the costs; ``family`` is used only by ``examples="oracle-family"``."""
         started = time.perf_counter()
         text, nouns, embedding = self.check(instruction)
+        shape = self.structure_index.embed(text) if self.structure_index is not None else None
         if self.config.mode == "icl":
             if self.config.examples == "oracle-family" and family is None:
                 raise PlannerInputError("oracle-family examples need the instruction's task family")
             wanted = family if self.config.examples == "oracle-family" else None
-            query = embedding if self.examples_index is self.index else self.examples_index.embed(text)
+            query = shape if self.examples_index is self.structure_index else embedding
             neighbours = [n.record for n in self.examples_index.nearest(query, self.config.shots, family=wanted)]
             examples = [(normalize_instruction(r.instruction), self._plan_of(r)) for r in neighbours]
             prompt = self.prompts.in_context(examples, text)
         else:
+            neighbours = []
             prompt = self.prompts.query(text)
-        draft = self.drafter.draft(self.index.similarities(embedding), nouns) if self.drafter else []
-        return self._decode(text, nouns, prompt, self.config.max_calls, draft, started)
+        draft = self._draft(shape, nouns)
+        result = self._decode(text, nouns, prompt, self.config.max_calls, draft, started)
+        return replace(result, example_families=tuple(r.family for r in neighbours))
+
+    def _draft(self, shape: np.ndarray | None, nouns: tuple[str, ...]) -> list[SkillCall]:
+        """The drafter's guess from the cases nearest the instruction's structure ``shape`` (its
+        embedding in the structure view): 97% of test drafts are then the exact plan, 74% when
+        ranked by the instruction as written (BENCHMARKS.md); none without drafts."""
+        if self.drafter is None or shape is None:
+            return []
+        return self.drafter.draft(self.structure_index.similarities(shape), nouns)
 
     def _decode(self, text: str, nouns: tuple[str, ...], prompt: list[int], max_calls: int,
                 draft: list, started: float) -> PlanResult:
@@ -236,11 +252,11 @@ class Planner:
             raise PlannerInputError("replanning after a failure needs a fine-tuned (lora) adapter trained "
                                     "on recovery cases (agent planner train --recovery-share)")
         started = time.perf_counter()
-        text, nouns, embedding = self.check(instruction)
+        text, nouns, _ = self.check(instruction)
         prompt = self.prompts.recovery_query(text, recovery)
         draft: list[SkillCall] = []
         if self.drafter:
-            guess = self.drafter.draft(self.index.similarities(embedding), nouns)
+            guess = self._draft(self.structure_index.embed(text), nouns)
             draft = list(drafted_recovery(Plan(tuple(guess)), recovery))
         return self._decode(text, nouns, prompt, RECOVERY_MAX_CALLS, draft, started)
 

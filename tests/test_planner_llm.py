@@ -529,6 +529,26 @@ def test_the_benchmark_prints_the_table_and_writes_every_case(tmp_path: Path, lo
     assert [c.gold for c in recovering.cases] == [tuple(recovery_of(c, 0)[1].lines()) for c in chosen]
     with pytest.raises(ValueError, match="lora"):
         PlannerBenchConfig(mode="icl", recovery=True)
+    assert result.examples_of_family is None and data["examples_of_family"] is None
+
+
+@pytest.mark.parametrize("examples", ["oracle-family", "structure"])
+def test_the_icl_benchmark_reports_how_many_examples_are_of_the_cases_family(
+    tmp_path: Path, tiny_model: Path, index: ExampleIndex, cases, examples: str
+) -> None:
+    path = tmp_path / "cases.jsonl"
+    path.write_text("".join(json.dumps({"instruction": c.instruction, "plan": list(c.plan), "family": c.family})
+                            + "\n" for c in cases["test"]))  # fmt: skip
+    config = PlannerBenchConfig(mode="icl", cases=str(path), limit=4, examples=examples, precision="fp32")
+    planner = Planner(config.planner_config(), index=index, log=lambda _: None)
+    result = run_planner_benchmark(config, planner=planner, progress=False)
+    planned = [c for c in result.cases if c.error is None]
+    assert planned and all(len(c.example_families) == 5 for c in planned)
+    share = result.examples_of_family
+    assert share == pytest.approx(sum(f == c.family for c in planned for f in c.example_families) / (5 * len(planned)))
+    # Oracle-family examples are all of the case's family, by construction.
+    assert share == 1.0 if examples == "oracle-family" else 0.0 < share <= 1.0
+    assert any(f"own task family: {share:.1%}" in line for line in result.report_lines())
 
 
 def test_the_planner_commands_are_registered() -> None:
