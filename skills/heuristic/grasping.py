@@ -41,6 +41,44 @@ MASK_SHORTFALL_PX = 3.0
 RIM_WIDTH = 0.04
 # How far (m) below the lowest point seen a round object's bottom may be taken to lie.
 HIDDEN_BOTTOM_MAX = 0.05
+# The detector's eroded mask can lose a flat object's side faces (a 3.8 cm sponge lying on a
+# table, seen from 0.8 m, kept only its top centimetre: the pads closed above it). Where the
+# surface around an object lies at least this far (m) below its lowest point seen, and at most
+# `HIDDEN_BOTTOM_MAX`, that surface is taken as its bottom; nearer, the points seen are.
+HIDDEN_SIDES_MIN = 0.015
+
+
+def surface_under(points: np.ndarray, scene: np.ndarray, radius: float = 0.12, gap: float = 0.03,
+                  layer: float = 0.005) -> float | None:
+    """The height (m) of the flat surface an object seen as ``points`` stands on: the densest
+    ``layer``-thick slice of the ``scene``'s points within ``radius`` of its centre but at least
+    ``gap`` from each of its points (the mask's eroded edge leaves the object's own rim among
+    the scene's), from `HIDDEN_BOTTOM_MAX` below its lowest point seen to ``layer`` above it. A
+    table around the object fills one slice; a neighbour's side spreads over many. None with
+    fewer than 10 such points."""
+    if not len(points) or not len(scene):
+        return None
+    lowest = float(np.percentile(points[:, 2], 1))
+    centre = np.median(points[:, :2], axis=0)
+    band = scene[(np.linalg.norm(scene[:, :2] - centre, axis=1) < radius)
+                 & (scene[:, 2] > lowest - HIDDEN_BOTTOM_MAX) & (scene[:, 2] < lowest + layer)]
+    if len(band):
+        apart, _ = cKDTree(points[:, :2]).query(band[:, :2])
+        band = band[apart >= gap]
+    if len(band) < 10:
+        return None
+    slices = np.floor((band[:, 2] - band[:, 2].min()) / layer).astype(int)
+    densest = np.bincount(slices).argmax()
+    return float(np.median(band[slices == densest, 2]))
+
+
+def object_bottom(points: np.ndarray, support: float | None = None) -> float:
+    """An object's bottom height (m): its lowest points seen (the 1st percentile), or the
+    ``support`` it stands on (`HIDDEN_SIDES_MIN`) where the lower part was not seen."""
+    bottom = float(np.percentile(points[:, 2], 1))
+    if support is not None and bottom - HIDDEN_BOTTOM_MAX <= support <= bottom - HIDDEN_SIDES_MIN:
+        return float(support)
+    return bottom
 # A level gripper's housing reaches 4.7 cm below its grasp centre (measured on the model).
 SIDE_MIN_HEIGHT = 0.055
 # link_grasp_center sits 13 mm beyond the fingertip pads' centres along the gripper's axis.
@@ -230,8 +268,9 @@ def upper_xy(points: np.ndarray, bottom: float, top: float) -> np.ndarray:
 
 
 def plan_top_down(points: np.ndarray, robot_xy: np.ndarray, config: GraspConfig | None = None,
-                  round_closing: np.ndarray | None = None) -> GraspPlan:
-    """A top-down grasp for an object seen as ``points`` (N x 3, odometry frame).
+                  round_closing: np.ndarray | None = None, support: float | None = None) -> GraspPlan:
+    """A top-down grasp for an object seen as ``points`` (N x 3, odometry frame), standing on
+    ``support`` (the height of the surface seen around it, if known: `object_bottom`).
 
     Elongated objects are pinched across their narrow side at the middle of their top face
     (`face_centre`); round ones (footprint axes within a factor ``ROUND_AXES``, and no flat top:
@@ -244,7 +283,7 @@ def plan_top_down(points: np.ndarray, robot_xy: np.ndarray, config: GraspConfig 
     if len(points) < 10:
         raise ValueError(f"too few object points ({len(points)}) to plan a grasp")
     top = float(np.percentile(points[:, 2], 97))
-    bottom = float(np.percentile(points[:, 2], 1))
+    bottom = object_bottom(points, support)
     xy = upper_xy(points, bottom, top)
     centre = np.median(xy, axis=0)
     cov = np.cov((xy - centre).T) if len(xy) > 2 else np.eye(2)
@@ -317,7 +356,8 @@ def across_arm(plan: GraspPlan, points: np.ndarray, heading: np.ndarray, config:
     return replace(plan, closing=closing, width=width, turn_to=plan.closing, reach_radius=radius)
 
 
-def plan_side(points: np.ndarray, robot_xy: np.ndarray, config: GraspConfig | None = None) -> GraspPlan:
+def plan_side(points: np.ndarray, robot_xy: np.ndarray, config: GraspConfig | None = None,
+              support: float | None = None) -> GraspPlan:
     """A side grasp for an object seen as ``points`` (N x 3): the grasp centre ``side_depth`` past
     the object's vertical axis (its silhouette centre seen from ``robot_xy``), ``side_height`` above
     its bottom (see `GraspConfig`); the fingers close horizontally across the line from the robot.
@@ -326,7 +366,7 @@ def plan_side(points: np.ndarray, robot_xy: np.ndarray, config: GraspConfig | No
     if len(points) < 10:
         raise ValueError(f"too few object points ({len(points)}) to plan a grasp")
     top = float(np.percentile(points[:, 2], 97))
-    bottom = float(np.percentile(points[:, 2], 1))
+    bottom = object_bottom(points, support)
     if top - bottom < config.side_min_object_height:
         raise ValueError(f"object {(top - bottom) * 100:.0f} cm tall: too short for a side grasp")
     height = max(min(config.side_height, top - bottom - 0.03), SIDE_MIN_HEIGHT)
@@ -344,7 +384,8 @@ def plan_side(points: np.ndarray, robot_xy: np.ndarray, config: GraspConfig | No
     return GraspPlan(position, closing, top, bottom, False, side=True, width=diameter, depth=config.side_depth)
 
 
-def plan_tilted(points: np.ndarray, robot_xy: np.ndarray, config: GraspConfig | None = None) -> GraspPlan:
+def plan_tilted(points: np.ndarray, robot_xy: np.ndarray, config: GraspConfig | None = None,
+                support: float | None = None) -> GraspPlan:
     """A tilted side grasp for an object seen as ``points`` (N x 3): the gripper pointing away from
     ``robot_xy``, ``config.tilt`` below level, fingers closing horizontally; the pads at the
     object's middle height (a ball's hidden lower half counted, as for a top-down grasp), the
@@ -358,7 +399,7 @@ def plan_tilted(points: np.ndarray, robot_xy: np.ndarray, config: GraspConfig | 
     if len(points) < 10:
         raise ValueError(f"too few object points ({len(points)}) to plan a grasp")
     top = float(np.percentile(points[:, 2], 97))
-    bottom = float(np.percentile(points[:, 2], 1))
+    bottom = object_bottom(points, support)
     robot_xy = np.asarray(robot_xy, dtype=float)[:2]
     xy = points[:, :2]
     pointing = None

@@ -51,6 +51,7 @@ from skills.heuristic.grasping import (
     side_pointings,
     solve_downward,
     solve_side,
+    surface_under,
 )
 from skills.heuristic.lifting import away_from, held_radius, in_from_under, lift_clear
 from skills.heuristic.other_sides import other_side_standoffs
@@ -210,17 +211,19 @@ SQUARE_PARALLEL = 0.9
 SQUARE_MIN_EXTRA = 0.02
 
 
-def plan_grasps(points: np.ndarray, joints: JointState, config: GraspConfig) -> list[GraspPlan]:
+def plan_grasps(points: np.ndarray, joints: JointState, config: GraspConfig,
+                support: float | None = None) -> list[GraspPlan]:
     """Grasps for an object's points in order of preference: top-down first, side first for
     objects at least ``side_first_height`` tall; after the first top-down grasp, one a quarter
     turn from it and one closing across the arm), a tilted grasp last (when ``config.tilted``: it
     reaches farther than a downward gripper, and what it holds is set down nearer and taken
     again, `PickUpSkill`). A side grasp comes twice: ``side_depth`` past the axis (the firmer
     hold), then on the axis, which the fingers may reach past a close neighbour when the deeper
-    one would strike it."""
+    one would strike it. ``support``: the height of the surface the object stands on, where seen
+    (`grasping.object_bottom`)."""
     heading = np.array([math.cos(joints.base[2]), math.sin(joints.base[2])])
     robot_xy = np.array(joints.base[:2])
-    plans = [plan_top_down(points, robot_xy, config, round_closing=heading)]
+    plans = [plan_top_down(points, robot_xy, config, round_closing=heading, support=support)]
     # Where the lift leaves no room above and the gripper slides in along the arm (`pushes_ahead`),
     # the fingers close across the arm; where those closing across the narrow side would come
     # down onto something beside the object (`descent_clear`: the end of a forearm beside a
@@ -238,9 +241,10 @@ def plan_grasps(points: np.ndarray, joints: JointState, config: GraspConfig) -> 
     tilted = []
     if config.tilted:
         with contextlib.suppress(ValueError):  # too wide for it
-            tilted = [plan_tilted(points, robot_xy, config)]
+            tilted = [plan_tilted(points, robot_xy, config, support)]
     try:
-        sides = [plan_side(points, robot_xy, config), plan_side(points, robot_xy, replace(config, side_depth=0.0))]
+        sides = [plan_side(points, robot_xy, config, support),
+                 plan_side(points, robot_xy, replace(config, side_depth=0.0), support)]
     except ValueError:
         return [*plans, *tilted]
     if plans[0].top - plans[0].bottom >= config.side_first_height:
@@ -370,7 +374,9 @@ class PickConfig:
     so that a retry, or the next skill, starts from a safe pose. other_sides: when every grasp
     from where the base stands is blocked or out of reach, how many standoffs on other sides of
     the object are driven to and tried (0: none), each turned at least ``other_side_turn`` (rad)
-    from the sides tried before; navigation: how the base drives there.
+    from the sides tried before; navigation: how the base drives there; bottom_from_support:
+    take the surface seen around the object as its bottom where the object's lower part went
+    unseen (`grasping.object_bottom`; not in a person's hand, which is no flat support).
     The approach keeps clear of everything seen, the object included; only the final move onto
     the grasp (straight down, or straight along the arm) goes unchecked."""
 
@@ -383,6 +389,7 @@ class PickConfig:
     other_sides: int = 2
     other_side_turn: float = math.radians(60.0)
     navigation: NavigationConfig = NavigationConfig()
+    bottom_from_support: bool = True
 
     def __post_init__(self) -> None:
         if self.lift <= 0 or self.held_width < 0:
@@ -464,8 +471,10 @@ def move_base_to(ctx: SkillContext, pose: tuple[float, float, float]) -> None:
 def pick_object(ctx: SkillContext, name: str, points: np.ndarray, obstacles: np.ndarray,
                 config: PickConfig) -> dict:
     """Choose a grasp the arm reaches with a clear approach (`choose_grasp`, `clear_approach`),
-    then approach, close and lift."""
-    plans = plan_grasps(points, ctx.robot.proprioception().joints, config.grasp)
+    then approach, close and lift. Where ``config.bottom_from_support``, the surface seen around
+    the object is its bottom if it lies clearly below the lowest point seen of it."""
+    support = surface_under(points, obstacles) if config.bottom_from_support else None
+    plans = plan_grasps(points, ctx.robot.proprioception().joints, config.grasp, support)
     ways: list[Way | None] = []
 
     def clear(grasp: GraspPlan, target: JointState) -> bool:
@@ -731,7 +740,7 @@ LOOK_LIFT = 0.35
 # grasp across its length came down onto the hand's rims, 1-1.5 cm above the palm, and stopped
 # 16-36 mm short (traced, unseen seeds 105 and 108). The hand is held out where the person
 # stands: no other side of it is driven to.
-TAKE_CONFIG = PickConfig(grasp=GraspConfig(min_height=0.015, tilted=False), other_sides=0)
+TAKE_CONFIG = PickConfig(grasp=GraspConfig(min_height=0.015, tilted=False), other_sides=0, bottom_from_support=False)
 
 
 class TakeFromHumanSkill(PickUpSkill):
