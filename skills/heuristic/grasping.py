@@ -356,8 +356,7 @@ def across_arm(plan: GraspPlan, points: np.ndarray, heading: np.ndarray, config:
     return replace(plan, closing=closing, width=width, turn_to=plan.closing, reach_radius=radius)
 
 
-def plan_side(points: np.ndarray, robot_xy: np.ndarray, config: GraspConfig | None = None,
-              support: float | None = None) -> GraspPlan:
+def plan_side(points: np.ndarray, robot_xy: np.ndarray, config: GraspConfig | None = None) -> GraspPlan:
     """A side grasp for an object seen as ``points`` (N x 3): the grasp centre ``side_depth`` past
     the object's vertical axis (its silhouette centre seen from ``robot_xy``), ``side_height`` above
     its bottom (see `GraspConfig`); the fingers close horizontally across the line from the robot.
@@ -366,7 +365,7 @@ def plan_side(points: np.ndarray, robot_xy: np.ndarray, config: GraspConfig | No
     if len(points) < 10:
         raise ValueError(f"too few object points ({len(points)}) to plan a grasp")
     top = float(np.percentile(points[:, 2], 97))
-    bottom = object_bottom(points, support)
+    bottom = float(np.percentile(points[:, 2], 1))
     if top - bottom < config.side_min_object_height:
         raise ValueError(f"object {(top - bottom) * 100:.0f} cm tall: too short for a side grasp")
     height = max(min(config.side_height, top - bottom - 0.03), SIDE_MIN_HEIGHT)
@@ -384,8 +383,7 @@ def plan_side(points: np.ndarray, robot_xy: np.ndarray, config: GraspConfig | No
     return GraspPlan(position, closing, top, bottom, False, side=True, width=diameter, depth=config.side_depth)
 
 
-def plan_tilted(points: np.ndarray, robot_xy: np.ndarray, config: GraspConfig | None = None,
-                support: float | None = None) -> GraspPlan:
+def plan_tilted(points: np.ndarray, robot_xy: np.ndarray, config: GraspConfig | None = None) -> GraspPlan:
     """A tilted side grasp for an object seen as ``points`` (N x 3): the gripper pointing away from
     ``robot_xy``, ``config.tilt`` below level, fingers closing horizontally; the pads at the
     object's middle height (a ball's hidden lower half counted, as for a top-down grasp), the
@@ -399,7 +397,7 @@ def plan_tilted(points: np.ndarray, robot_xy: np.ndarray, config: GraspConfig | 
     if len(points) < 10:
         raise ValueError(f"too few object points ({len(points)}) to plan a grasp")
     top = float(np.percentile(points[:, 2], 97))
-    bottom = object_bottom(points, support)
+    bottom = float(np.percentile(points[:, 2], 1))
     robot_xy = np.asarray(robot_xy, dtype=float)[:2]
     xy = points[:, :2]
     pointing = None

@@ -220,7 +220,10 @@ def plan_grasps(points: np.ndarray, joints: JointState, config: GraspConfig,
     again, `PickUpSkill`). A side grasp comes twice: ``side_depth`` past the axis (the firmer
     hold), then on the axis, which the fingers may reach past a close neighbour when the deeper
     one would strike it. ``support``: the height of the surface the object stands on, where seen
-    (`grasping.object_bottom`)."""
+    (`grasping.object_bottom`), for the top-down grasps: a flat object's lost sides (a sponge)
+    put their pads above it; a side or tilted grasp's height is kept from the points seen
+    (given the support, a cup of candies taken from the side 2.7 cm lower was then set down
+    nowhere: place_on's unseen seed 103 found "no room" on the coffee table)."""
     heading = np.array([math.cos(joints.base[2]), math.sin(joints.base[2])])
     robot_xy = np.array(joints.base[:2])
     plans = [plan_top_down(points, robot_xy, config, round_closing=heading, support=support)]
@@ -241,10 +244,9 @@ def plan_grasps(points: np.ndarray, joints: JointState, config: GraspConfig,
     tilted = []
     if config.tilted:
         with contextlib.suppress(ValueError):  # too wide for it
-            tilted = [plan_tilted(points, robot_xy, config, support)]
+            tilted = [plan_tilted(points, robot_xy, config)]
     try:
-        sides = [plan_side(points, robot_xy, config, support),
-                 plan_side(points, robot_xy, replace(config, side_depth=0.0), support)]
+        sides = [plan_side(points, robot_xy, config), plan_side(points, robot_xy, replace(config, side_depth=0.0))]
     except ValueError:
         return [*plans, *tilted]
     if plans[0].top - plans[0].bottom >= config.side_first_height:
