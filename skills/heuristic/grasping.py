@@ -79,6 +79,8 @@ def object_bottom(points: np.ndarray, support: float | None = None) -> float:
     if support is not None and bottom - HIDDEN_BOTTOM_MAX <= support <= bottom - HIDDEN_SIDES_MIN:
         return float(support)
     return bottom
+
+
 # A level gripper's housing reaches 4.7 cm below its grasp centre (measured on the model).
 SIDE_MIN_HEIGHT = 0.055
 # link_grasp_center sits 13 mm beyond the fingertip pads' centres along the gripper's axis.
