@@ -22,7 +22,8 @@ sees exactly the batches an uninterrupted one would.
 Stages: ``init_adapter`` starts from a finished adapter instead of a fresh one
 (same rank and layers). The shipped adapter is two stages: the first-plan recipe
 (600 steps, no recovery cases), then 200 steps with half the cases recovery cases
-from it; its ``planner.json`` keeps both stages' settings (``init``).
+from it, trained by one command (`planner.lora_recipe`); its ``planner.json`` keeps
+both stages' settings (``init``).
 
 Resuming: every ``save_every`` steps the adapter and optimizer state go to
 ``OUT/checkpoint/`` (safetensors + JSON, written atomically). Running the same
@@ -61,6 +62,7 @@ PLANNER_FILE = "planner.json"
 ADAPTER_WEIGHTS = "adapter_model.safetensors"
 CHECKPOINT_DIR = "checkpoint"
 LOG_FILE = "train_log.jsonl"
+STAGE_LOGS = "train_log_stage*.jsonl"  # earlier stages' logs (planner.lora_recipe), kept with the adapter
 FORMAT_VERSION = 1
 PAD_MULTIPLE = 32
 SHIPPED_ADAPTER = Path(__file__).resolve().parent / "adapters" / "smollm2-135m-lora"
@@ -362,9 +364,9 @@ def _write_adapter(
             **record,
         }
         (tmp / PLANNER_FILE).write_text(json.dumps(meta, indent=2) + "\n")
-        log = out / LOG_FILE
-        if log.is_file():
-            shutil.copy2(log, tmp / LOG_FILE)
+        for log in (out / LOG_FILE, *sorted(out.glob(STAGE_LOGS))):
+            if log.is_file():
+                shutil.copy2(log, tmp / log.name)
 
     _atomic_dir(out, write)
 

@@ -60,4 +60,6 @@ def test_cli_refuses_an_out_path_that_is_a_file(tmp_path, capsys):
     target.write_text("x")
     assert main(["world", "show", "--out", str(target)]) == 2
     assert "not a folder" in capsys.readouterr().err
+    assert main(["planner", "train", "--out", str(target)]) == 2
+    assert "not a folder" in capsys.readouterr().err
     assert target.read_text() == "x"

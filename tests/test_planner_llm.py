@@ -46,7 +46,16 @@ from planner.grammar import parse_plan, plan_from_lines, plan_problems
 from planner.grounding import Grounding, Lexicon, normalize_instruction, ungrounded
 from planner.llm import ModelSetupError, resolve_precision
 from planner.llm_planner import Planner, PlannerConfig
-from planner.lora import ADAPTER_WEIGHTS, PLANNER_FILE, LoraTrainConfig, TrainingData, merge_adapter, train_lora
+from planner.lora import (
+    ADAPTER_WEIGHTS,
+    PLANNER_FILE,
+    SHIPPED_ADAPTER,
+    LoraTrainConfig,
+    TrainingData,
+    merge_adapter,
+    train_lora,
+)
+from planner.lora_recipe import chained, train_recipe
 from planner.prompting import PromptBuilder, PromptTemplates
 from planner.recovery import GRASP_LOST, GRASP_MISSED, RECOVERY_MAX_CALLS, continuation, recovery_case
 from planner.retrieval import ExampleIndex
@@ -400,6 +409,78 @@ def test_a_second_stage_starts_from_the_first_and_records_both(tmp_path: Path, t
     wide = replace(_tiny_train_config(tiny_model, 1), rank=8, alpha=16, init_adapter=str(adapter))
     with pytest.raises(ModelSetupError, match="rank 4"):
         train_lora(wide, tmp_path / "wide", cases=cases["train"], progress=False, log=lambda _: None)
+
+
+def _tiny_recipe(tiny_model: Path) -> list[LoraTrainConfig]:
+    """The recovery_adapter fixture's two stages (6 steps, then 2 with half recovery cases) as a recipe."""
+    return [_tiny_train_config(tiny_model, 6), replace(_tiny_train_config(tiny_model, 2), recovery_share=0.5)]
+
+
+def test_a_recipe_trains_its_stages_in_one_run_as_separate_runs_do(tmp_path: Path, tiny_model: Path,
+                                                                     recovery_adapter: Path, cases) -> None:
+    out = tmp_path / "recipe"
+    result = train_recipe(_tiny_recipe(tiny_model), out, cases=cases["train"], progress=False, log=lambda _: None)
+    assert [stage.steps for stage in result.stages] == [6, 2] and result.out == out
+    separate, together = load_file(str(recovery_adapter / ADAPTER_WEIGHTS)), load_file(str(out / ADAPTER_WEIGHTS))
+    assert separate.keys() == together.keys()
+    for name, tensor in separate.items():
+        torch.testing.assert_close(together[name], tensor, atol=2e-3, rtol=0)
+    assert not (out / "stage1").exists() and not (out / "checkpoint").exists()
+    assert len((out / "train_log_stage1.jsonl").read_text().splitlines()) == 6
+    assert len((out / "train_log.jsonl").read_text().splitlines()) == 2
+    meta = json.loads((out / PLANNER_FILE).read_text())
+    assert meta["init"]["steps_done"] == 6 and meta["train"]["init_adapter"] == str(out / "stage1")
+    again = train_recipe(_tiny_recipe(tiny_model), out, cases=cases["train"], progress=False, log=lambda _: None)
+    assert [(stage.steps, stage.resumed_from) for stage in again.stages] == [(6, 6), (2, 2)]
+    assert again.seconds == pytest.approx(meta["seconds"] + meta["init"]["seconds"])
+    with pytest.raises(ModelSetupError, match="other settings"):
+        train_recipe(_tiny_recipe(tiny_model)[:1], out, cases=cases["train"], progress=False, log=lambda _: None)
+
+
+def test_an_interrupted_recipe_resumes_the_stage_it_was_in(tmp_path: Path, tiny_model: Path, cases) -> None:
+    out, calls = tmp_path / "recipe", []
+
+    def stop(step: int, _loss: float) -> None:
+        calls.append(step)
+        if len(calls) == 7:  # the second stage's first step
+            raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        train_recipe(_tiny_recipe(tiny_model), out, cases=cases["train"], progress=False, on_step=stop,
+                     log=lambda _: None)  # fmt: skip
+    assert calls == [1, 2, 3, 4, 5, 6, 1] and (out / "stage1" / PLANNER_FILE).is_file()
+    result = train_recipe(_tiny_recipe(tiny_model), out, cases=cases["train"], progress=False, log=lambda _: None)
+    assert [(stage.steps, stage.resumed_from) for stage in result.stages] == [(6, 6), (2, 1)]
+    assert not (out / "stage1").exists()
+
+
+def test_a_recipe_starts_from_a_fresh_adapter(tiny_model: Path, adapter: Path, tmp_path: Path) -> None:
+    with pytest.raises(ValueError, match="fresh adapter"):
+        train_recipe([replace(_tiny_train_config(tiny_model, 1), init_adapter=str(adapter))], tmp_path / "x")
+    with pytest.raises(ValueError, match="at least one stage"):
+        train_recipe([], tmp_path / "x")
+
+
+def test_the_default_training_command_runs_the_shipped_adapters_recorded_stages() -> None:
+    """What `agent planner train` runs without stage options is what the shipped planner.json records
+    (precision aside: bf16 is chosen by the CPU)."""
+    from agent.cli import build_parser
+    from agent.commands.planner import training_stages
+
+    parser = build_parser()
+    stages = training_stages(parser.parse_args(["planner", "train"]))
+    meta = json.loads((SHIPPED_ADAPTER / PLANNER_FILE).read_text())
+
+    def settings(record: dict) -> dict:
+        return {key: value for key, value in record.items() if key not in ("bf16", "init_adapter")}
+
+    first, second = (settings(stage.to_dict()) for stage in chained(stages, Path("out")))
+    assert len(stages) == 2 and settings(meta["train"]) == second
+    assert settings(meta["init"]["train"]).items() <= first.items() and first["recovery_share"] == 0
+    one = training_stages(parser.parse_args(["planner", "train", "--steps", "5", "--seed", "3"]))
+    assert [(stage.steps, stage.seed, stage.recovery_share) for stage in one] == [(5, 3, 0.0)]
+    seeded = training_stages(parser.parse_args(["planner", "train", "--seed", "3"]))
+    assert [(stage.steps, stage.seed) for stage in seeded] == [(600, 3), (200, 3)]
 
 
 def test_merging_the_adapter_matches_the_peft_model(tiny_model: Path, adapter: Path) -> None:

@@ -54,10 +54,12 @@ def register(sub: argparse._SubParsersAction) -> None:
     train = commands.add_parser(
         "train", help="fine-tune a LoRA adapter on the train split (CPU, resumable)",
         description="Fine-tune a LoRA adapter on the train split of the default dataset. Interrupt it at any "
-                    "time: running the same command again resumes from the last checkpoint. Options left out "
-                    "take the values that reproduce the shipped adapter (planner/adapters/smollm2-135m-lora; "
-                    "see planner.lora.LoraTrainConfig).")  # fmt: skip
-    train.add_argument("--steps", type=positive_int, default=None, help="optimizer steps")
+                    "time: running the same command again resumes from the last checkpoint. Without --steps, "
+                    "--batch-size, --lr, --rank, --recovery-share or --init-adapter it runs the shipped "
+                    "adapter's two stages (planner/adapters/smollm2-135m-lora; planner.lora_recipe): 600 steps "
+                    "on first plans, then 200 with half the cases recovery cases; with any of them, one stage "
+                    "with those settings (planner.lora.LoraTrainConfig).")  # fmt: skip
+    train.add_argument("--steps", type=positive_int, default=None, help="optimizer steps (one stage)")
     train.add_argument("--out", type=Path, default=DEFAULT_TRAIN_OUT,
                        help=f"adapter folder (default {DEFAULT_TRAIN_OUT})")
     train.add_argument("--batch-size", type=positive_int, default=None, help="cases per step")
@@ -90,28 +92,48 @@ def register(sub: argparse._SubParsersAction) -> None:
     calibrate.set_defaults(handler=_calibrate)
 
 
+STAGE_OPTIONS = ("steps", "batch_size", "lr", "rank", "recovery_share", "init_adapter")
+
+
+def training_stages(args: argparse.Namespace) -> list:
+    """The LoRA stages ``agent planner train`` runs: the shipped recipe's two (`planner.lora_recipe`)
+    unless an option of a single stage is given (``STAGE_OPTIONS``); then that one stage, the rest
+    of its settings at the first stage's defaults. --seed, --model and --save-every apply to all."""
+    from planner.lora import LoraTrainConfig
+    from planner.lora_recipe import shipped_recipe
+
+    common = {"seed": args.seed, "save_every": args.save_every, "model": args.model}
+    single = {"steps": args.steps, "batch_size": args.batch_size, "learning_rate": args.lr, "rank": args.rank,
+              "alpha": None if args.rank is None else 2 * args.rank, "recovery_share": args.recovery_share,
+              "init_adapter": None if args.init_adapter is None else str(args.init_adapter)}  # fmt: skip
+    chosen = {key: value for key, value in {**common, **single}.items() if value is not None}
+    try:
+        first = LoraTrainConfig(**chosen)
+    except ValueError as err:
+        raise UsageError(str(err)) from None
+    if any(getattr(args, name) is not None for name in STAGE_OPTIONS):
+        return [first]
+    return list(shipped_recipe(first))
+
+
 def _train(args: argparse.Namespace) -> int:
     import torch
 
     from planner.llm import ModelSetupError
-    from planner.lora import LoraTrainConfig, train_lora
+    from planner.lora_recipe import train_recipe
 
     torch.set_num_threads(args.threads)
-    given = {"steps": args.steps, "batch_size": args.batch_size, "learning_rate": args.lr, "rank": args.rank,
-             "alpha": None if args.rank is None else 2 * args.rank, "seed": args.seed,
-             "save_every": args.save_every, "model": args.model, "recovery_share": args.recovery_share,
-             "init_adapter": None if args.init_adapter is None else str(args.init_adapter)}  # fmt: skip
+    stages = training_stages(args)
     try:
-        config = LoraTrainConfig(**{key: value for key, value in given.items() if value is not None})
-    except ValueError as err:
-        raise UsageError(str(err)) from None
-    try:
-        result = train_lora(config, args.out, progress=not args.quiet, overwrite=args.overwrite)
+        result = train_recipe(stages, args.out, progress=not args.quiet, overwrite=args.overwrite)
     except ModelSetupError as err:
         raise UsageError(str(err)) from None
-    resumed = f", resumed at step {result.resumed_from}" if result.resumed_from else ""
-    print(f"adapter in {result.out}: {result.steps} steps{resumed}, {result.seconds / 60:.1f} min on "
-          f"{args.threads} thread(s), final loss {result.final_loss:.4f}")  # fmt: skip
+    for index, stage in enumerate(result.stages, start=1):
+        how = {0: ""}.get(stage.resumed_from, f", resumed at step {stage.resumed_from}")
+        how = ", trained before" if stage.resumed_from == stage.steps else how
+        print(f"stage {index} of {len(result.stages)}: {stage.steps} steps{how}, {stage.seconds / 60:.1f} min")
+    print(f"adapter in {result.out}: {result.seconds / 60:.1f} min in all on {args.threads} thread(s), "
+          f"final loss {result.final_loss:.4f}")  # fmt: skip
     return 0
 
 
