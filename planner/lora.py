@@ -371,6 +371,25 @@ def _write_adapter(
     _atomic_dir(out, write)
 
 
+def finished_adapter(out: Path, config: LoraTrainConfig, overwrite: bool, log: Log) -> dict[str, Any] | None:
+    """Make ``out`` ready for a run of ``config``: emptied with ``overwrite``; the metadata of the
+    adapter it already holds when ``config`` trained it (nothing left to do), else None. Refuses
+    a file, and an adapter trained with other settings."""
+    if out.exists() and not out.is_dir():
+        raise ModelSetupError(f"{out} exists and is not a folder")
+    if overwrite and out.exists():
+        shutil.rmtree(out)
+    if not (out / PLANNER_FILE).is_file():
+        return None
+    done = json.loads((out / PLANNER_FILE).read_text())
+    if done.get("train") != config.to_dict():
+        raise ModelSetupError(
+            f"{out} already holds an adapter trained with other settings; choose another --out or add --overwrite"
+        )
+    log(f"planner: {out} already holds the adapter these settings train; nothing to do")
+    return done
+
+
 def train_lora(
     config: LoraTrainConfig,
     out: Path,
@@ -393,18 +412,9 @@ def train_lora(
 
     out = Path(out)
     checkpoint = out / CHECKPOINT_DIR
-    if out.exists() and not out.is_dir():
-        raise ModelSetupError(f"{out} exists and is not a folder")
-    if overwrite and out.exists():
-        shutil.rmtree(out)
-    if (out / PLANNER_FILE).is_file():
-        done = json.loads((out / PLANNER_FILE).read_text())
-        if done.get("train") == config.to_dict():
-            log(f"planner: {out} already holds the adapter these settings train; nothing to do")
-            return TrainResult(out, done["steps_done"], done["steps_done"], done["seconds"], done["final_loss"])
-        raise ModelSetupError(
-            f"{out} already holds an adapter trained with other settings; choose another --out or add --overwrite"
-        )
+    done = finished_adapter(out, config, overwrite, log)
+    if done is not None:
+        return TrainResult(out, done["steps_done"], done["steps_done"], done["seconds"], done["final_loss"])
     base, tokenizer = load_model(resolve_model_path(config.model, cache_root, log))
     codec = SkillCodec.build(tokenizer)
     builder = PromptBuilder(tokenizer, codec, Lexicon(), PromptTemplates.load())

@@ -24,8 +24,7 @@ from pathlib import Path
 from typing import Any
 
 from planner.cache import CaseRecord, Log, log_to_stderr
-from planner.llm import ModelSetupError
-from planner.lora import LOG_FILE, PLANNER_FILE, LoraTrainConfig, TrainResult, read_adapter_meta, train_lora
+from planner.lora import LOG_FILE, LoraTrainConfig, TrainResult, finished_adapter, train_lora
 
 RECOVERY_STAGE_STEPS = 200
 RECOVERY_STAGE_LEARNING_RATE = 1e-3
@@ -105,18 +104,9 @@ def train_recipe(
     whose ``on_step`` each stage calls with its own step count."""
     out = Path(out)
     configs = chained(stages, out)
-    if out.exists() and not out.is_dir():
-        raise ModelSetupError(f"{out} exists and is not a folder")
-    if overwrite and out.exists():
-        shutil.rmtree(out)
-    if (out / PLANNER_FILE).is_file():
-        done = read_adapter_meta(out)
-        if done.get("train") == configs[-1].to_dict():
-            log(f"planner: {out} already holds the adapter this recipe trains; nothing to do")
-            return RecipeResult(out, recorded_stages(out, done))
-        raise ModelSetupError(
-            f"{out} already holds an adapter trained with other settings; choose another --out or add --overwrite"
-        )
+    done = finished_adapter(out, configs[-1], overwrite, log)
+    if done is not None:
+        return RecipeResult(out, recorded_stages(out, done))
     results = []
     for index, config in enumerate(configs):
         last = index == len(configs) - 1

@@ -9,9 +9,13 @@ from __future__ import annotations
 import argparse
 import time
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from agent.commands.common import positive_int
 from agent.errors import UsageError
+
+if TYPE_CHECKING:
+    from planner.lora import LoraTrainConfig
 
 DEFAULT_TRAIN_OUT = Path("runs/planner-lora")
 
@@ -95,7 +99,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 STAGE_OPTIONS = ("steps", "batch_size", "lr", "rank", "recovery_share", "init_adapter")
 
 
-def training_stages(args: argparse.Namespace) -> list:
+def training_stages(args: argparse.Namespace) -> list[LoraTrainConfig]:
     """The LoRA stages ``agent planner train`` runs: the shipped recipe's two (`planner.lora_recipe`)
     unless an option of a single stage is given (``STAGE_OPTIONS``); then that one stage, the rest
     of its settings at the first stage's defaults. --seed, --model and --save-every apply to all."""
@@ -129,8 +133,10 @@ def _train(args: argparse.Namespace) -> int:
     except ModelSetupError as err:
         raise UsageError(str(err)) from None
     for index, stage in enumerate(result.stages, start=1):
-        how = {0: ""}.get(stage.resumed_from, f", resumed at step {stage.resumed_from}")
-        how = ", trained before" if stage.resumed_from == stage.steps else how
+        if stage.resumed_from == stage.steps:
+            how = ", trained before"
+        else:
+            how = f", resumed at step {stage.resumed_from}" if stage.resumed_from else ""
         print(f"stage {index} of {len(result.stages)}: {stage.steps} steps{how}, {stage.seconds / 60:.1f} min")
     print(f"adapter in {result.out}: {result.seconds / 60:.1f} min in all on {args.threads} thread(s), "
           f"final loss {result.final_loss:.4f}")  # fmt: skip
