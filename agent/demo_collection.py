@@ -22,9 +22,11 @@ from functools import lru_cache
 
 import numpy as np
 
+from agent.fanout import Job, error_line
 from perception.detector import DetectorConfig, SegmentationDetector
 from perception.scan import HeadScanConfig
 from perception.text import TextEncoder
+from skills.failures import FailureKind, describe
 from skills.heuristic.grasping import solve_downward
 from skills.motion.arm import ArmMotion
 from skills.motion.ik import IKConfig, StretchIK
@@ -95,14 +97,40 @@ class EpisodeResult:
 
 
 @lru_cache(maxsize=1)
-def _text_encoder() -> TextEncoder:
-    """The detector's text model, loaded once per process (read-only: embeddings of category
-    names do not depend on the episode)."""
+def _text_model() -> TextEncoder:
+    """The detector's text model, loaded once per process; each episode takes a `fresh` cache."""
     return TextEncoder()
 
 
 def episode_name(skill: str, seed: int) -> str:
     return f"{skill}/seed_{seed:05d}"
+
+
+@dataclass(frozen=True)
+class DemoEpisodes:
+    """The `agent.fanout` runner of demonstration collection: a job is one seed; its record is
+    the attempt's summary with the demo itself (None when the episode failed) under "demo"."""
+
+    config: CollectionConfig
+
+    def jobs(self, seeds) -> list[Job]:
+        return [Job(episode_name(self.config.skill, s), (s,)) for s in seeds]
+
+    def start(self) -> None:
+        """Nothing to load ahead: the text model loads with the first episode."""
+
+    def run(self, job: Job) -> dict:
+        result = collect_episode(self.config, job.args[0])
+        return self._record(job, result.success, result.reason, result.demo, result.wall_seconds,
+                            result.sim_seconds)
+
+    def failed(self, job: Job, error: str) -> dict:
+        return self._record(job, False, describe(FailureKind.INTERNAL_ERROR, error_line(error)), None, 0.0, 0.0)
+
+    def _record(self, job: Job, success: bool, reason: str, demo: Demo | None, wall: float, sim: float) -> dict:
+        return {"key": job.key, "skill": self.config.skill, "seed": job.args[0], "split": self.config.split,
+                "success": success, "reason": reason, "wall_seconds": round(wall, 2), "sim_seconds": round(sim, 2),
+                "wheel_grip": self.config.robot.base_lateral_kv, "demo": demo}
 
 
 def collect_episode(config: CollectionConfig, seed: int) -> EpisodeResult:
@@ -131,7 +159,7 @@ def collect_episode(config: CollectionConfig, seed: int) -> EpisodeResult:
             if problem:
                 return done(False, f"setup: {problem}")
             after_setup_grasp(expert, world, rng, setup)
-        detector = SegmentationDetector.for_world(world, replace(config.detector, seed=seed), _text_encoder())
+        detector = SegmentationDetector.for_world(world, replace(config.detector, seed=seed), _text_model().fresh())
         seen = scan_for_slap(world, detector, expert.target, config.scan)
         cloud, proprio, joints = seen.cloud, seen.proprio, seen.joints
         try:

@@ -136,7 +136,9 @@ def json_safe(value, max_items: int = 64):
 def outcome_dict(o: StepOutcome) -> dict:
     r = o.result
     return {"plan": o.plan_round, "step": o.index + 1, "attempt": o.attempt + 1, "call": str(o.call),
-            "success": r.success, "reason": r.reason, "sim_seconds": round(r.sim_seconds, 3),
+            "verb": str(o.call.verb),
+            "success": r.success, "kind": r.kind.value if r.kind is not None else "", "reason": r.reason,
+            "sim_seconds": round(r.sim_seconds, 3),
             "wall_seconds": round(r.wall_seconds, 3), "details": json_safe(r.details)}
 
 

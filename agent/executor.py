@@ -10,8 +10,8 @@ is done before the fetch instead; ``ExecutionReport.planned`` keeps the plans as
 
 Failure handling, in order: a failed step is retried after re-observing (a head sweep that
 refreshes the maps, looking for the step's argument); if it fails again and a replanner is
-given, the replanner is asked for a new plan from the current state with the failure reason,
-at most ``max_replans`` times (a planner's `PlannerReplanner`, or for a given plan
+given, the replanner is asked for a new plan from the current state with the failure's kind
+and reason, at most ``max_replans`` times (a planner's `PlannerReplanner`, or for a given plan
 `ResumeReplanner`, the same plan resumed); otherwise the run stops with the reason. A physics fault stops the
 run at once: the world cannot be trusted after it.
 """
@@ -24,9 +24,20 @@ from typing import Protocol
 
 from planner.gate import PlannerInputError
 from planner.grammar import Plan, SkillCall, SkillCodeError, parse_plan, plan_problems
-from planner.recovery import Recovery, failure_kind, gripper_problem
+from planner.recovery import (
+    BLOCKED,
+    FAILED,
+    GRASP_LOST,
+    GRASP_MISSED,
+    NO_ROOM,
+    NOT_FOUND,
+    UNREACHABLE,
+    Recovery,
+    gripper_problem,
+)
 from planner.scheduling import hands_free
 from skills.base import ExecutionState, SkillContext, SkillRegistry, SkillResult
+from skills.failures import FailureKind
 from skills.heuristic.common import look_around
 
 
@@ -105,10 +116,47 @@ class ExecutionReport:
 
 
 class Replanner(Protocol):
-    """Gives a new plan for ``instruction`` from the current state, told what failed and why."""
+    """Gives a new plan for ``instruction`` from the current state, told what failed and why:
+    ``kind`` is the failure's kind (None when the skill gave none), ``reason`` its words."""
 
     def replan(self, instruction: str, done: list[SkillCall], failed: SkillCall, reason: str,
-               state: ExecutionState) -> Plan: ...
+               state: ExecutionState, *, kind: FailureKind | None) -> Plan: ...
+
+
+# What the planner is told for each kind of skill failure (`planner.recovery.FAILURE_KINDS`).
+# The planner's words are fewer than the kinds: a kind that needs the same next calls shares a
+# word (an object not in the gripper is fetched again like a lost one; a receptacle not open is
+# approached again like a blocked one), and every kind whose answer is no different from a
+# plain retry of the approach is "failed".
+RECOVERY_KINDS: dict[FailureKind, str] = {
+    FailureKind.NOT_FOUND: NOT_FOUND,
+    FailureKind.UNREACHABLE: UNREACHABLE,
+    FailureKind.BLOCKED: BLOCKED,
+    FailureKind.COLLISION: FAILED,
+    FailureKind.NO_ROOM: NO_ROOM,
+    FailureKind.GRASP_MISSED: GRASP_MISSED,
+    FailureKind.GRASP_LOST: GRASP_LOST,
+    FailureKind.NOT_HELD: GRASP_LOST,
+    FailureKind.HANDS_FULL: FAILED,
+    FailureKind.WRONG_GRASP: FAILED,
+    FailureKind.NOT_OPEN: BLOCKED,
+    FailureKind.NO_STAIN: FAILED,
+    FailureKind.STAIN_LEFT: FAILED,
+    FailureKind.NO_SKILL: FAILED,
+    FailureKind.PHYSICS_FAULT: FAILED,
+    FailureKind.WORLD_DISAGREES: FAILED,
+    FailureKind.GOAL_UNMET: FAILED,
+    FailureKind.REJECTED: FAILED,
+    FailureKind.STEP_LIMIT: FAILED,
+    FailureKind.INTERNAL_ERROR: FAILED,
+}
+
+
+def recovery_kind(kind: FailureKind | None) -> str:
+    """The planner's word (`planner.recovery.FAILURE_KINDS`) for a skill failure of ``kind``;
+    "failed" when the skill gave no kind. The planner imports nothing of the robot side, so the
+    translation lives here, with the executor that hands failures to it."""
+    return FAILED if kind is None else RECOVERY_KINDS[kind]
 
 
 def reobserve(ctx: SkillContext, call: SkillCall) -> None:
@@ -193,7 +241,8 @@ class Executor:
                     report.stop_reason = f"{call} failed: {reason}"
                     return report
                 try:
-                    new_plan = self.replanner.replan(instruction, done, call, reason, ctx.state)
+                    new_plan = self.replanner.replan(instruction, done, call, reason, ctx.state,
+                                                     kind=outcome.result.kind)
                 except PlannerInputError as err:
                     report.stop_reason = f"{call} failed: {reason}; replanning was refused: {err}"
                     return report
@@ -303,7 +352,7 @@ class ResumeReplanner:
         self.plan = plan
 
     def replan(self, instruction: str, done: list[SkillCall], failed: SkillCall, reason: str,
-               state: ExecutionState) -> Plan:
+               state: ExecutionState, *, kind: FailureKind | None) -> Plan:
         return resume_plan(self.plan, state)
 
 
@@ -312,22 +361,22 @@ class PlannerReplanner:
 
     A planner that can recover (``can_recover``: the fine-tuned planner) is given a recovery
     case (`planner.recovery`): what was done, what is held and open, the failed call and the
-    kind of its failure, taken from the reason; it answers with the calls still to do. Any
-    other planner, and a recovery answer that cannot run from what the gripper holds
-    (`planner.recovery.gripper_problem`: a place with nothing held, a fetch with the gripper
-    full) or that the planner refused (it named something the instruction does not), is
-    replaced by the instruction planned again. Either plan is then cut to what is left
-    from the current state (`resume_plan`: nothing already held is fetched, nothing already
-    open is opened).
+    kind of its failure in the planner's words (`recovery_kind`); it answers with the calls
+    still to do. Any other planner, and a recovery answer that cannot run from what the gripper
+    holds (`planner.recovery.gripper_problem`: a place with nothing held, a fetch with the
+    gripper full) or that the planner refused (it named something the instruction does not),
+    is replaced by the instruction planned again. Either plan is then cut to what is left from
+    the current state (`resume_plan`: nothing already held is fetched, nothing already open is
+    opened).
     """
 
     def __init__(self, planner) -> None:
         self.planner = planner
 
     def replan(self, instruction: str, done: list[SkillCall], failed: SkillCall, reason: str,
-               state: ExecutionState) -> Plan:
+               state: ExecutionState, *, kind: FailureKind | None) -> Plan:
         if getattr(self.planner, "can_recover", False):
-            recovery = Recovery(tuple(done), state.held, tuple(state.opened), failed, failure_kind(reason))
+            recovery = Recovery(tuple(done), state.held, tuple(state.opened), failed, recovery_kind(kind))
             try:
                 plan = self.planner.recover(instruction, recovery)
             except PlannerInputError:

@@ -105,24 +105,38 @@ def slap_folder(choice: SkillChoice) -> Path | None:
     return folder if trained else None
 
 
-def build_registry(choice: SkillChoice) -> SkillRegistry:
+def wants_learned(choice: SkillChoice) -> bool:
+    """Whether ``choice`` runs any learned skill (and so needs the SLAP models loaded)."""
+    return choice.learned and ("slap" in choice.resolved().values() or "slap" in choice.resolved_calls().values())
+
+
+def load_policy(choice: SkillChoice):
+    """The SLAP policy ``choice`` runs its learned skills with, or None when it runs none."""
+    folder = slap_folder(choice) if wants_learned(choice) else None
+    if folder is None:
+        return None
+    from skills.slap.policy import SlapPolicy
+
+    return SlapPolicy(folder)
+
+
+def build_registry(choice: SkillChoice, policy=None) -> SkillRegistry:
     """A registry with the chosen implementation of each verb (and call) that has one.
 
     A learned verb is registered only when the SLAP model has at least one trained skill for it, so
     the executor rejects a plan that needs a missing one before the robot moves, naming the verb.
-    A verb with calls chosen apart from it is a `RoutedSkill`.
+    A verb with calls chosen apart from it is a `RoutedSkill`. ``policy`` is the SLAP policy
+    already loaded for ``choice`` (`load_policy`), so that many episodes share one load; None
+    loads it here.
     """
     heuristic = heuristic_registry()
     by_argument = argument_heuristics()
     resolved = choice.resolved()
     calls = choice.resolved_calls()
-    wants_slap = "slap" in resolved.values() or "slap" in calls.values()
-    folder = slap_folder(choice) if choice.learned and wants_slap else None
-    policy = None
-    if folder is not None:
-        from skills.slap.policy import SlapPolicy
-
-        policy = SlapPolicy(folder)
+    if policy is None:
+        policy = load_policy(choice)
+    elif not wants_learned(choice):
+        policy = None
 
     def learned(verb: str):
         if policy is None:

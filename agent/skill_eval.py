@@ -22,26 +22,41 @@ Episodes, per skill (X is drawn from the seed among the apartment's task objects
   wipe:            X the sponge (apartments where the person holds it are skipped), as
                    place_on but wipe(Y) for a wipe target Y with a stain. Success: Y wiped (70%
                    of its stain) and the sponge still held.
+  pour_into:       X the cup of candies (where the person does not hold it), as place_on but
+                   pour_into(Z) for a pour target Z the apartment has (bowl, sink, pot).
+                   Success: half the candies inside Z.
+  hand_over:       X drawn as for pick_up, in apartments where the person's hand is empty; as
+                   place_on but goto("human") and hand_over(X). Success: X at rest in the
+                   person's hand, the robot letting go.
+
+An episode's seed s builds the apartment s * 1000 + k for the first k (from 0) whose set-up can
+be made (take_from_human needs an apartment where the person holds something); the record keeps
+it as ``apartment``, which `agent run --seed` rebuilds. A failed episode records which step
+failed (``failed_step``: the skill under test or the fetch before it) and the failure's kind.
 """
 
 from __future__ import annotations
 
 import math
 import statistics
-import time
 from collections import Counter
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 
 import numpy as np
 
-from agent.errors import internal_error
+from agent.errors import error_summary, internal_error
+from agent.fanout import Job, error_line
+from agent.goals import ApartmentNouns
 from perception.detector import DetectorConfig, NoiseModel
 from skills.base import SkillContext, SkillResult
 from skills.context import context_for
+from skills.failures import FailureKind, describe
 from skills.heuristic.doors import CloseHingedDoorSkill, OpenHingedDoorSkill
 from skills.heuristic.goto import GotoSkill
+from skills.heuristic.handover import HandOverSkill
 from skills.heuristic.pick import PickUpSkill, TakeFromHumanSkill
 from skills.heuristic.place import PlaceOnSkill
+from skills.heuristic.pour import PourIntoSkill
 from skills.heuristic.wipe import WipeSkill
 from skills.motion.base_planner import BasePlanner, GridMap, PlannerConfig
 from skills.motion.standoff import StandoffConfig, choose_standoff
@@ -49,19 +64,23 @@ from worlds import success as S
 from worlds.apartment.generator import GRID_CELL, furniture_occupancy
 from worlds.world import PhysicsFault, World, make
 
-SKILLS = ("goto", "pick_up", "place_on", "take_from_human", "open_object", "close_object", "wipe")
-# Placing and wiping need the object fetched first: a failed fetch makes the episode invalid.
-FETCH_FIRST = ("place_on", "wipe")
+SKILLS = ("goto", "pick_up", "place_on", "take_from_human", "open_object", "close_object", "wipe", "pour_into",
+          "hand_over")
+# These need the object fetched first: a failed fetch makes the episode invalid.
+FETCH_FIRST = ("place_on", "wipe", "pour_into", "hand_over")
 DOOR_SKILLS = ("open_object", "close_object")
 HINGED = ("fridge", "cabinet")
 PICKABLE = ("bottle", "cup", "mug", "apple", "sponge", "lemon", "bowl", "cup of candies")
 PLACE_SURFACES = ("table", "kitchen counter", "coffee table", "desk")
+POUR_TARGETS = ("bowl", "sink", "pot")
+SPILLABLE = "cup of candies"
+PERSON = "human"
 
 
 @dataclass(frozen=True)
 class SkillEvalConfig:
     """skill: which skill; split: apartment split; detector_noise: the detector's noise model on;
-    max_attempts: seeds tried per episode to find a valid setup (take_from_human needs an
+    max_attempts: apartments tried per episode to find a valid setup (take_from_human needs an
     apartment where the person holds something)."""
 
     skill: str
@@ -78,8 +97,10 @@ class SkillEvalConfig:
 
 @dataclass(frozen=True)
 class EpisodeRecord:
-    """One episode: seed, what was asked, whether the world says it succeeded, why not,
-    simulated and wall seconds of the skill under test, collisions, and the skill's own view."""
+    """One episode: seed, what was asked, whether the world says it succeeded, why not (the
+    failure's kind, the step that failed and the reason in words), simulated and wall seconds
+    of the skill under test, collisions, the skill's own view, the apartment built, and for an
+    internal error its traceback."""
 
     skill: str
     seed: int
@@ -91,6 +112,18 @@ class EpisodeRecord:
     wall_seconds: float
     collided: bool
     believed_success: bool
+    kind: str = ""
+    failed_step: str = ""
+    apartment: int = -1
+    traceback: str = ""
+
+    @property
+    def key(self) -> str:
+        return episode_key(self.skill, self.seed)
+
+
+def episode_key(skill: str, seed: int) -> str:
+    return f"{skill}/{seed}"
 
 
 def within_reach(world: World, obj: str) -> bool:
@@ -134,14 +167,57 @@ def _start_near(world: World, obj: str, rng: np.random.Generator) -> bool:
     return True
 
 
-def _record(config: SkillEvalConfig, seed: int, target: str, world: World, result: SkillResult | None,
-            success: bool, valid: bool = True, reason: str | None = None) -> EpisodeRecord:
-    if reason is None:
-        reason = "" if success else (result.reason if result is not None and not result.success
-                                     else "the world's check failed although the skill reported success")
-    return EpisodeRecord(config.skill, seed, target, success, valid, reason,
-                         result.sim_seconds if result else 0.0, result.wall_seconds if result else 0.0,
-                         world.collision_steps > 0, bool(result and result.success))
+@dataclass(frozen=True)
+class _Episode:
+    """What one episode is running: its config and seed, the apartment and the target."""
+
+    config: SkillEvalConfig
+    seed: int
+    apartment: int
+    target: str
+    world: World
+
+    def record(self, result: SkillResult | None, success: bool, valid: bool = True, step: str | None = None,
+               kind: FailureKind | None = None, detail: str = "") -> EpisodeRecord:
+        """The record; a failure's kind and step come from ``result`` (the failed skill's) unless
+        given, and a skill that reported success where the world says otherwise is WORLD_DISAGREES."""
+        reason = ""
+        if not success:
+            if kind is None and result is not None and not result.success:
+                kind, reason = result.kind or FailureKind.INTERNAL_ERROR, result.reason
+            else:
+                if kind is None:
+                    kind = FailureKind.WORLD_DISAGREES
+                    detail = "the world's check failed although the skill reported success"
+                reason = describe(kind, detail)
+            step = step or (result.verb if result is not None else self.config.skill)
+        return EpisodeRecord(self.config.skill, self.seed, self.target, success, valid, reason,
+                             result.sim_seconds if result else 0.0, result.wall_seconds if result else 0.0,
+                             self.world.collision_steps > 0, bool(result and result.success),
+                             kind.value if kind is not None else "", step or "", self.apartment)
+
+
+def _choose_target(skill: str, world: World, rng: np.random.Generator) -> str | None:
+    """The episode's X (or Y for the door skills) in this apartment, None where it has none."""
+    truth = world.ground_truth()
+    if skill in DOOR_SKILLS:
+        doors = sorted({a.category for a in truth.index.articulations.values()} & set(HINGED))
+        return str(rng.choice(doors)) if doors else None
+    if skill == "take_from_human":
+        held = [o for o in truth.object_names(role="target") if S.object_in_hand(truth, o)]
+        return held[0] if held else None
+    if skill == "wipe":
+        return "sponge" if "sponge" in truth.index.objects and not S.object_in_hand(truth, "sponge") else None
+    if skill == "pour_into":
+        nouns = ApartmentNouns(truth)
+        if SPILLABLE not in truth.index.objects or S.object_in_hand(truth, SPILLABLE) or not any(
+                t in nouns.volumes for t in POUR_TARGETS):
+            return None
+        return SPILLABLE
+    if skill == "hand_over" and any(S.object_in_hand(truth, o) for o in truth.object_names(role="target")):
+        return None
+    choices = [o for o in PICKABLE if o in truth.index.objects and not S.object_in_hand(truth, o)]
+    return str(rng.choice(choices)) if choices else None
 
 
 def run_episode(config: SkillEvalConfig, seed: int) -> EpisodeRecord:
@@ -154,91 +230,98 @@ def run_episode(config: SkillEvalConfig, seed: int) -> EpisodeRecord:
         with world:
             world.step(duration=1.0)
             rng = np.random.default_rng(world_seed)
-            truth = world.ground_truth()
-            if config.skill in DOOR_SKILLS:
-                doors = sorted({a.category for a in truth.index.articulations.values()} & set(HINGED))
-                if not doors:
-                    continue
-                target = str(rng.choice(doors))
-            elif config.skill == "take_from_human":
-                held = [o for o in truth.object_names(role="target") if S.object_in_hand(truth, o)]
-                if not held:
-                    continue
-                target = held[0]
-            elif config.skill == "wipe":
-                if "sponge" not in truth.index.objects or S.object_in_hand(truth, "sponge"):
-                    continue
-                target = "sponge"
-            else:
-                choices = [o for o in PICKABLE if o in truth.index.objects and not S.object_in_hand(truth, o)]
-                target = str(rng.choice(choices))
+            target = _choose_target(config.skill, world, rng)
+            if target is None:
+                continue
             if config.skill != "goto" and not _start_near(world, target, rng):
                 continue
+            episode = _Episode(config, seed, world_seed, target, world)
             ctx = context_for(world, detector)
             try:
-                return _run_skill(config, seed, target, world, ctx, rng)
+                return _run_skill(episode, ctx, rng)
             except PhysicsFault as fault:
-                return EpisodeRecord(config.skill, seed, target, False, True, f"physics fault: {fault}",
-                                     0.0, 0.0, world.collision_steps > 0, False)
+                return episode.record(None, False, kind=FailureKind.PHYSICS_FAULT, detail=str(fault))
             except Exception as err:  # noqa: BLE001 - one episode's bug must not discard the evaluation
-                return EpisodeRecord(config.skill, seed, target, False, True, internal_error(err),
-                                     0.0, 0.0, world.collision_steps > 0, False)
+                record = episode.record(None, False, kind=FailureKind.INTERNAL_ERROR, detail=error_summary(err))
+                return replace(record, traceback=internal_error(err))
     return EpisodeRecord(config.skill, seed, "", False, False, "no valid setup found", 0.0, 0.0, False, False)
 
 
-def _run_skill(config: SkillEvalConfig, seed: int, target: str, world: World, ctx: SkillContext,
-               rng: np.random.Generator) -> EpisodeRecord:
+def _run_skill(e: _Episode, ctx: SkillContext, rng: np.random.Generator) -> EpisodeRecord:
+    config, world, target = e.config, e.world, e.target
     truth = world.ground_truth()
     goto = GotoSkill().run(ctx, target)
     if config.skill in DOOR_SKILLS:
-        return _run_door(config, seed, target, world, ctx, goto)
+        return _run_door(e, ctx, goto)
     if config.skill == "goto":
-        return _record(config, seed, target, world, goto, goto.success and within_reach(world, target)
-                       and world.collision_steps == 0)
+        if goto.success and not within_reach(world, target):
+            return e.record(goto, False, kind=FailureKind.WORLD_DISAGREES,
+                            detail=f"goto stopped with the {target} out of the arm's reach")
+        if goto.success and world.collision_steps > 0:
+            return e.record(goto, False, kind=FailureKind.WORLD_DISAGREES,
+                            detail="goto reached the target but the base struck furniture on the way")
+        return e.record(goto, goto.success)
     if not goto.success:
-        # For place_on and wipe, reaching and picking X are preconditions, not the skill under test.
-        return _record(config, seed, target, world, goto, False, valid=config.skill not in FETCH_FIRST,
-                       reason=f"goto failed: {goto.reason}")
+        # For the skills that need X fetched first, reaching and picking it are preconditions.
+        return e.record(goto, False, valid=config.skill not in FETCH_FIRST)
     if config.skill in ("pick_up", "take_from_human"):
         skill = PickUpSkill() if config.skill == "pick_up" else TakeFromHumanSkill()
         result = skill.run(ctx, target)
         world.step(duration=0.5)
-        return _record(config, seed, target, world, result, S.object_held(truth, target))
+        return e.record(result, S.object_held(truth, target))
     pick = PickUpSkill().run(ctx, target)
     if not (pick.success and S.object_held(truth, target)):
-        return _record(config, seed, target, world, pick, False, valid=False, reason=f"pick failed: {pick.reason}")
-    wiping = config.skill == "wipe"
-    surface = str(rng.choice([s for s in PLACE_SURFACES if (truth.stains_on(s) if wiping else truth.surfaces(s))]))
-    to_surface = GotoSkill().run(ctx, surface)
-    if not to_surface.success:
-        return _record(config, seed, f"{target} -> {surface}", world, to_surface, False,
-                       reason=f"goto surface failed: {to_surface.reason}")
-    result = (WipeSkill() if wiping else PlaceOnSkill()).run(ctx, surface)
+        return e.record(pick, False, valid=False)
+    return _deliver(e, ctx, rng)
+
+
+def _deliver(e: _Episode, ctx: SkillContext, rng: np.random.Generator) -> EpisodeRecord:
+    """The skill under test with X held: go to where it acts, act, judge."""
+    config, world, target = e.config, e.world, e.target
+    truth = world.ground_truth()
+    nouns = ApartmentNouns(truth)
+    if config.skill == "hand_over":
+        place, skill = PERSON, HandOverSkill()
+    elif config.skill == "pour_into":
+        place, skill = str(rng.choice([t for t in POUR_TARGETS if t in nouns.volumes])), PourIntoSkill()
+    else:
+        wiping = config.skill == "wipe"
+        place = str(rng.choice([s for s in PLACE_SURFACES if (truth.stains_on(s) if wiping else truth.surfaces(s))]))
+        skill = WipeSkill() if wiping else PlaceOnSkill()
+    e = _Episode(config, e.seed, e.apartment, f"{target} -> {place}", world)
+    to_place = GotoSkill().run(ctx, place)
+    if not to_place.success:
+        return e.record(to_place, False, step="goto")
+    result = skill.run(ctx, target if config.skill == "hand_over" else place)
     world.step(duration=1.0)
-    done = (S.surface_wiped(truth, surface) and S.object_held(truth, target) if wiping
-            else S.object_on_surface(truth, target, surface))
-    return _record(config, seed, f"{target} -> {surface}", world, result, done)
+    if config.skill == "hand_over":
+        done = S.object_in_hand(truth, target)
+    elif config.skill == "pour_into":
+        done = any(S.candies_in(truth, v) for v in nouns.volumes[place])
+    elif config.skill == "wipe":
+        done = S.surface_wiped(truth, place) and S.object_held(truth, target)
+    else:
+        done = S.object_on_surface(truth, target, place)
+    return e.record(result, done)
 
 
-def _run_door(config: SkillEvalConfig, seed: int, target: str, world: World, ctx: SkillContext,
-              goto: SkillResult) -> EpisodeRecord:
+def _run_door(e: _Episode, ctx: SkillContext, goto: SkillResult) -> EpisodeRecord:
     """open_object / close_object episodes after goto(Y) (module docstring)."""
+    config, world, target = e.config, e.world, e.target
     truth = world.ground_truth()
     door = next(a.name for a in truth.index.articulations.values() if a.category == target)
     if not goto.success:
-        return _record(config, seed, target, world, goto, False, valid=config.skill == "open_object",
-                       reason=f"goto failed: {goto.reason}")
+        return e.record(goto, False, valid=config.skill == "open_object")
     opened = OpenHingedDoorSkill().run(ctx, target)
     world.step(duration=1.0)
     is_open = S.articulation_open(truth, door, 0.5)
     if config.skill == "open_object":
-        return _record(config, seed, target, world, opened, is_open)
+        return e.record(opened, is_open)
     if not (opened.success and is_open):
-        return _record(config, seed, target, world, opened, False, valid=False,
-                       reason=f"open failed: {opened.reason or 'the door is not open'}")
+        return e.record(opened, False, valid=False)
     closed = CloseHingedDoorSkill().run(ctx, target)
     world.step(duration=1.0)
-    return _record(config, seed, target, world, closed, S.articulation_closed(truth, door))
+    return e.record(closed, S.articulation_closed(truth, door))
 
 
 def wilson_interval(successes: int, n: int, z: float = 1.96) -> tuple[float, float]:
@@ -252,29 +335,53 @@ def wilson_interval(successes: int, n: int, z: float = 1.96) -> tuple[float, flo
     return (max(0.0, centre - half), min(1.0, centre + half))
 
 
+def failure_label(step: str, kind: str) -> str:
+    """The row of a failure table: the step that failed and the kind, "place_on: no room"."""
+    return f"{step}: {kind}" if step else kind
+
+
 def summarize(records: list[EpisodeRecord]) -> dict:
+    """Success with a 95% Wilson interval over the valid episodes, mean times, collisions, and
+    failures counted by step and kind (valid episodes) and the reasons episodes were invalid."""
     valid = [r for r in records if r.valid]
     wins = sum(r.success for r in valid)
     low, high = wilson_interval(wins, len(valid))
-    reasons = Counter(r.reason.split(":")[0] for r in valid if not r.success)
+    failures = Counter(failure_label(r.failed_step, r.kind) for r in valid if not r.success)
+    invalid = Counter(failure_label(r.failed_step, r.kind) if r.kind else r.reason for r in records if not r.valid)
     return {"episodes": len(records), "valid": len(valid), "successes": wins,
             "success_rate": wins / len(valid) if valid else 0.0, "ci95": [low, high],
             "mean_sim_seconds": statistics.fmean([r.sim_seconds for r in valid]) if valid else 0.0,
             "mean_wall_seconds": statistics.fmean([r.wall_seconds for r in valid]) if valid else 0.0,
-            "collisions": sum(r.collided for r in valid), "failure_reasons": dict(reasons.most_common())}
-
-
-def evaluate(config: SkillEvalConfig, episodes: int, seed: int = 0, on_record=None) -> tuple[list, dict]:
-    """Run ``episodes`` episodes with seeds seed..seed+episodes-1; ``on_record`` sees each as it ends."""
-    records = []
-    for s in range(seed, seed + episodes):
-        t0 = time.perf_counter()
-        record = run_episode(config, s)
-        records.append(record)
-        if on_record is not None:
-            on_record(record, time.perf_counter() - t0)
-    return records, summarize(records)
+            "collisions": sum(r.collided for r in valid), "failures_by_kind": dict(failures.most_common()),
+            "invalid_by_kind": dict(invalid.most_common())}
 
 
 def record_dict(record: EpisodeRecord) -> dict:
-    return asdict(record)
+    return {"key": record.key, **asdict(record)}
+
+
+def record_from_dict(row: dict) -> EpisodeRecord:
+    fields = EpisodeRecord.__dataclass_fields__
+    return EpisodeRecord(**{k: v for k, v in row.items() if k in fields})
+
+
+@dataclass(frozen=True)
+class SkillEpisodes:
+    """The `agent.fanout` runner of a skill evaluation: a job is one seed."""
+
+    config: SkillEvalConfig
+
+    def jobs(self, seeds: range) -> list[Job]:
+        return [Job(episode_key(self.config.skill, s), (s,)) for s in seeds]
+
+    def start(self) -> None:
+        """Nothing to load: every episode builds its own detector and skills."""
+
+    def run(self, job: Job) -> dict:
+        return record_dict(run_episode(self.config, job.args[0]))
+
+    def failed(self, job: Job, error: str) -> dict:
+        reason = describe(FailureKind.INTERNAL_ERROR, error_line(error))
+        return record_dict(EpisodeRecord(self.config.skill, job.args[0], "", False, True, reason, 0.0, 0.0, False,
+                                         False, FailureKind.INTERNAL_ERROR.value, self.config.skill, traceback=error))
+

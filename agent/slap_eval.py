@@ -16,14 +16,19 @@ from __future__ import annotations
 import statistics
 import time
 import zlib
+from collections import Counter
 from dataclasses import asdict, dataclass, field, replace
+from pathlib import Path
 
 import numpy as np
 
 from agent.demo_collection import grasp_for_setup
+from agent.errors import error_summary, internal_error
+from agent.fanout import Job, error_line
 from agent.skill_eval import wilson_interval
 from perception.detector import DetectorConfig, NoiseModel
 from skills.context import context_for
+from skills.failures import FailureKind, describe
 from skills.slap.skill import RECEIVER, SlapSkill
 from worlds import make
 from worlds.experts import expert_for
@@ -66,6 +71,16 @@ class SlapEpisode:
     sim_seconds: float = 0.0
     wall_seconds: float = 0.0
     execution_note: str = ""
+    kind: str = ""
+    traceback: str = ""
+
+    @property
+    def key(self) -> str:
+        return episode_key(self.skill, self.model, self.seed)
+
+
+def episode_key(skill: str, model: str, seed: int) -> str:
+    return f"{skill}/{model}/{seed}"
 
 
 def call_argument(runner: SlapSkill, skill: str, target: str, held: str | None = None) -> str | None:
@@ -128,16 +143,30 @@ def run_episode(config: SlapEvalConfig, skill: str, seed: int, policy, model: st
         error = None
         if prediction is not None and prediction.interaction_point is not None:
             error = float(np.linalg.norm(prediction.interaction_point - truth_point) * 100.0)
-        reason = "" if success else (result.reason or "the success check failed after execution")
-        return episode(True, success, reason, ipm_error_cm=error,
+        if success:
+            kind, reason = None, ""
+        elif not result.success:
+            kind, reason = result.kind or FailureKind.INTERNAL_ERROR, result.reason
+        elif world.fault is not None:
+            kind = FailureKind.PHYSICS_FAULT
+            reason = describe(kind, str(world.fault))
+        else:
+            kind = FailureKind.WORLD_DISAGREES
+            reason = describe(kind, "the success check failed after execution")
+        return episode(True, success, reason, kind=kind.value if kind is not None else "", ipm_error_cm=error,
                        latency_ms=dict(prediction.timings_ms) if prediction is not None else {},
                        execution_note=str(result.details.get("execution_note") or ""))
     except PhysicsFault as fault:
-        return episode(True, False, f"physics fault: {fault}")
+        return episode(True, False, describe(FailureKind.PHYSICS_FAULT, str(fault)),
+                       kind=FailureKind.PHYSICS_FAULT.value)
+    except Exception as err:  # noqa: BLE001 - one episode's bug must not discard the evaluation
+        return episode(True, False, describe(FailureKind.INTERNAL_ERROR, error_summary(err)),
+                       kind=FailureKind.INTERNAL_ERROR.value, traceback=internal_error(err))
 
 
 def summarize(episodes: list[SlapEpisode]) -> dict:
-    """Per (skill, model): success with a 95% Wilson interval, mean IPM error, median latency."""
+    """Per (skill, model): success with a 95% Wilson interval, mean IPM error, median latency and
+    the failures by kind; per model the mean over skills and the failures by kind."""
     table: dict[str, dict[str, dict]] = {}
     for (skill, model) in sorted({(e.skill, e.model) for e in episodes}):
         rows = [e for e in episodes if e.skill == skill and e.model == model and e.valid]
@@ -149,14 +178,75 @@ def summarize(episodes: list[SlapEpisode]) -> dict:
         table.setdefault(skill, {})[model] = {
             "valid": len(rows), "successes": wins, "success_rate": wins / len(rows) if rows else 0.0,
             "ci95": [low, high], "ipm_error_cm": statistics.fmean(errors) if errors else None,
-            "median_latency_ms": statistics.median(latency) if latency else None}
+            "median_latency_ms": statistics.median(latency) if latency else None,
+            "failures_by_kind": dict(Counter(e.kind for e in rows if not e.success).most_common())}
     overall = {}
-    for model in MODELS:
+    for model in dict.fromkeys(e.model for e in episodes):
         rates = [t[model]["success_rate"] for t in table.values() if model in t and t[model]["valid"]]
         if rates:
-            overall[model] = {"mean_success_rate": statistics.fmean(rates), "skills": len(rates)}
+            kinds = Counter(e.kind for e in episodes if e.model == model and e.valid and not e.success)
+            overall[model] = {"mean_success_rate": statistics.fmean(rates), "skills": len(rates),
+                              "valid": sum(t[model]["valid"] for t in table.values() if model in t),
+                              "failures_by_kind": dict(kinds.most_common())}
     return {"by_skill": table, "overall": overall}
 
 
 def episode_dict(e: SlapEpisode) -> dict:
-    return asdict(e)
+    return {"key": e.key, **asdict(e)}
+
+
+def episode_from_dict(row: dict) -> SlapEpisode:
+    fields = SlapEpisode.__dataclass_fields__
+    return SlapEpisode(**{k: v for k, v in row.items() if k in fields})
+
+
+def load_policies(models: Path, names: list[str], threads: int = 1) -> dict:
+    """The keyframe policies by name ("slap", "monolithic", "peract") from an `agent train` folder."""
+    from skills.slap.policy import MonolithicBaselinePolicy, SlapPolicy
+
+    policies = {}
+    for name in dict.fromkeys(names):
+        if name == "peract":
+            from skills.baselines.peract_policy import PerActPolicy
+
+            policies[name] = PerActPolicy(models, threads=threads)
+        else:
+            policies[name] = {"slap": SlapPolicy, "monolithic": MonolithicBaselinePolicy}[name](models,
+                                                                                           threads=threads)
+    return policies
+
+
+class SlapEpisodes:
+    """The `agent.fanout` runner of the SLAP evaluation: a job is a (skill, policy, seed); the
+    policies load once per process, in `start` (``policies``: already loaded in this one; they
+    are not sent to other processes, which load their own)."""
+
+    def __init__(self, config: SlapEvalConfig, models: Path, names: list[str], threads: int = 1,
+                 policies: dict | None = None) -> None:
+        self.config = config
+        self.models = Path(models)
+        self.names = list(names)
+        self.threads = threads
+        self._policies = policies
+
+    def __getstate__(self) -> dict:
+        return {**self.__dict__, "_policies": None}
+
+    def jobs(self, skills: list[str], seeds: range) -> list[Job]:
+        return [Job(episode_key(skill, model, seed), (skill, model, seed))
+                for skill in skills for seed in seeds for model in self.names]
+
+    def start(self) -> None:
+        if self._policies is None:
+            self._policies = load_policies(self.models, self.names, self.threads)
+
+    def run(self, job: Job) -> dict:
+        skill, model, seed = job.args
+        assert self._policies is not None, "start() loads the policies"
+        return episode_dict(run_episode(self.config, skill, seed, self._policies[model], model))
+
+    def failed(self, job: Job, error: str) -> dict:
+        skill, model, seed = job.args
+        reason = describe(FailureKind.INTERNAL_ERROR, error_line(error))
+        return episode_dict(SlapEpisode(skill, model, seed, True, False, reason, kind=FailureKind.INTERNAL_ERROR.value,
+                                        traceback=error))

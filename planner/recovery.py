@@ -3,9 +3,10 @@
 When a step fails twice the executor asks the planner for a new plan from where the robot
 stands. The planner reads a *recovery case* (``prompts/recovery.txt``): the instruction, the
 calls done so far, what the gripper holds, what stands open, and the call that failed with
-the kind of failure (the prefix of the skill's reason: "not found", "unreachable", "blocked",
-"no room", "grasp missed", "grasp lost"; anything else is "failed"). It answers with the calls
-still to do.
+the kind of failure, in the planner's words (`FAILURE_KINDS`: "not found", "unreachable",
+"blocked", "no room", "grasp missed", "grasp lost", and "failed" for every other). The planner
+imports nothing of the robot side: the executor translates a skill's own failure kind into
+these words (`agent.executor.recovery_kind`). It answers with the calls still to do.
 
 The right answer (`continuation`) follows from the plan being run, where it failed and how:
 
@@ -42,8 +43,6 @@ FAILED = "failed"
 # hands-free order (the fetch again, the approach and the rest) is 9 calls over the train split.
 RECOVERY_MAX_CALLS = 10
 FAILURE_KINDS = (NOT_FOUND, UNREACHABLE, BLOCKED, NO_ROOM, GRASP_MISSED, GRASP_LOST, FAILED)
-# Reason prefixes that mean the object the plan counted on holding is not in the gripper.
-_LOST_PREFIXES = (GRASP_LOST, "not held", "nothing held")
 
 # The failures each verb can meet, for generating recovery cases (a goto only loses its
 # object when something is carried; `recovery_case` adds that).
@@ -59,14 +58,6 @@ _KINDS_BY_VERB: dict[Verb, tuple[str, ...]] = {
     Verb.OPEN_OBJECT: (NOT_FOUND, UNREACHABLE, BLOCKED),
     Verb.CLOSE_OBJECT: (NOT_FOUND, UNREACHABLE, BLOCKED),
 }
-
-
-def failure_kind(reason: str) -> str:
-    """The kind of a skill's failure reason, from its prefix (skills write "kind: details")."""
-    head = reason.split(":", 1)[0].strip().lower()
-    if head in _LOST_PREFIXES:
-        return GRASP_LOST
-    return head if head in FAILURE_KINDS else FAILED
 
 
 @dataclass(frozen=True)

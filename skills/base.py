@@ -16,6 +16,7 @@ from typing import Protocol
 
 import numpy as np
 
+from skills.failures import FailureKind, describe
 from skills.motion.arm import ArmMotion
 from skills.motion.follower import Robot
 from skills.motion.ik import StretchIK
@@ -25,7 +26,9 @@ from worlds.world import PhysicsFault
 
 @dataclass(frozen=True)
 class SkillResult:
-    """Outcome of one skill call: success, reason (empty on success), simulated and wall seconds."""
+    """Outcome of one skill call: success, reason (empty on success: the failure's kind and
+    detail in words, for people), simulated and wall seconds, and the failure's ``kind`` (None
+    on success), which is what code reads."""
 
     verb: str
     argument: str
@@ -34,6 +37,7 @@ class SkillResult:
     sim_seconds: float
     wall_seconds: float
     details: dict = field(default_factory=dict)
+    kind: FailureKind | None = None
 
 
 @dataclass
@@ -79,11 +83,16 @@ class Skill(Protocol):
 
 
 class SkillFailure(Exception):
-    """Raised inside a skill to stop it with a reason; `timed_run` turns it into a result."""
+    """Raised inside a skill to stop it with a kind and a detail; `timed_run` turns it into a
+    result. ``reason`` is the two in words."""
 
-    def __init__(self, reason: str, **details) -> None:
-        super().__init__(reason)
-        self.reason = reason
+    def __init__(self, kind: FailureKind, detail: str = "", **details) -> None:
+        if not isinstance(kind, FailureKind):
+            raise TypeError(f"a SkillFailure needs a FailureKind first, got {kind!r}")
+        self.kind = kind
+        self.detail = detail
+        self.reason = describe(kind, detail)
+        super().__init__(self.reason)
         self.details = details
 
 
@@ -92,15 +101,17 @@ def timed_run(verb: str, argument: str, ctx: SkillContext, body: Callable[[], di
     becomes a failed result, not an exception."""
     sim0 = ctx.robot.proprioception().time
     wall0 = time.perf_counter()
+    kind: FailureKind | None = None
     try:
         details = body() or {}
         success, reason = True, ""
     except SkillFailure as failure:
-        details, success, reason = failure.details, False, failure.reason
+        details, success, reason, kind = failure.details, False, failure.reason, failure.kind
     except PhysicsFault as fault:
-        details, success, reason = {"physics_fault": str(fault)}, False, f"physics fault: {fault}"
+        kind = FailureKind.PHYSICS_FAULT
+        details, success, reason = {"physics_fault": str(fault)}, False, describe(kind, str(fault))
     return SkillResult(verb, argument, success, reason, ctx.robot.proprioception().time - sim0,
-                       time.perf_counter() - wall0, details)
+                       time.perf_counter() - wall0, details, kind)
 
 
 @dataclass
@@ -128,7 +139,8 @@ class RoutedSkill:
 
 
 def _refuse(verb: str, argument: str, routes: dict[str, Skill]) -> None:
-    raise SkillFailure(f"no {verb} skill serves {argument!r}; served: {', '.join(sorted(routes))}")
+    raise SkillFailure(FailureKind.NO_SKILL,
+                       f"no {verb} skill serves {argument!r}; served: {', '.join(sorted(routes))}")
 
 
 class SkillRegistry:

@@ -47,6 +47,11 @@ def test_step_rejects_bad_durations():
     (["eval", "slap", "--wheel-grip", "stiff"], "non-negative number, got 'stiff'"),
     (["demos", "collect", "--skill", "open_fridge", "--episodes", "1", "--wheel-grip", "-5"],
      "finite non-negative number"),
+    (["eval", "skill", "goto", "--seeds", "10000"], "expected seeds as A:B"),
+    (["eval", "e2e", "--seeds", "10100:10000"], "0 <= A < B"),
+    (["eval", "slap", "--seeds", "a:b"], "expected seeds as A:B"),
+    (["demos", "collect", "--skill", "open_fridge", "--seeds", "5:5"], "0 <= A < B"),
+    (["eval", "skill", "goto", "--workers", "0"], "positive integer"),
 ])
 def test_cli_rejects_bad_arguments_with_exit_code_2(argv, message, capsys):
     with pytest.raises(SystemExit) as exc:
@@ -63,3 +68,22 @@ def test_cli_refuses_an_out_path_that_is_a_file(tmp_path, capsys):
     assert main(["planner", "train", "--out", str(target)]) == 2
     assert "not a folder" in capsys.readouterr().err
     assert target.read_text() == "x"
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["eval", "skill", "goto", "--resume"], "--resume needs --records"),
+    (["eval", "skill", "goto", "--seeds", "100:102", "--episodes", "3"], "either --seeds A:B or --seed/--episodes"),
+])
+def test_evaluations_refuse_contradictory_options_with_exit_code_2(argv, message, capsys):
+    assert main(argv) == 2
+    assert message in capsys.readouterr().err
+
+
+def test_an_evaluation_refuses_to_append_to_another_runs_records(tmp_path, capsys):
+    records = tmp_path / "r.jsonl"
+    records.write_text('{"key": "goto/100", "fingerprint": "0", "success": true}\n')
+    assert main(["eval", "skill", "goto", "--seeds", "100:101", "--records", str(records)]) == 2
+    assert "pass --resume" in capsys.readouterr().err
+    assert main(["eval", "skill", "goto", "--seeds", "100:101", "--records", str(records), "--resume"]) == 2
+    assert "another configuration" in capsys.readouterr().err
+    assert records.read_text().count("\n") == 1

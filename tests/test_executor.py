@@ -21,6 +21,7 @@ from planner.gate import PlannerInputError
 from planner.grammar import Plan, SkillCodeError, parse_plan
 from skills.base import ExecutionState, SkillRegistry, SkillResult
 from skills.context import context_for
+from skills.failures import FailureKind, describe
 from skills.heuristic import heuristic_registry
 from skills.world_model import WorldModel
 from worlds.world import World, WorldConfig
@@ -28,7 +29,9 @@ from worlds.world import World, WorldConfig
 
 @dataclass
 class ScriptedSkill:
-    """A test skill that returns the outcomes it is given, in order, and counts its calls."""
+    """A test skill that returns the outcomes it is given, in order, and counts its calls. An
+    outcome is True (success), False (a failure of no kind), a `FailureKind` (a failure of that
+    kind), "fault" or "interrupt"."""
 
     verb: str
     outcomes: list = field(default_factory=lambda: [True])
@@ -42,6 +45,9 @@ class ScriptedSkill:
         details = {"physics_fault": "nan"} if ok == "fault" else {}
         if self.verb == "pick_up" and ok is True:
             ctx.state.held = argument
+        if isinstance(ok, FailureKind):
+            return SkillResult(self.verb, argument, False, describe(ok, f"{self.verb} failed"), 1.0, 0.0, details,
+                               ok)
         return SkillResult(self.verb, argument, ok is True, "" if ok is True else f"{self.verb} failed", 1.0, 0.0,
                            details)
 
@@ -54,10 +60,11 @@ class Ctx:
 
 class CountingReplanner:
     def __init__(self, plan: Plan) -> None:
-        self.plan, self.asked = plan, []
+        self.plan, self.asked, self.kinds = plan, [], []
 
-    def replan(self, instruction, done, failed, reason, state):
+    def replan(self, instruction, done, failed, reason, state, *, kind):
         self.asked.append((instruction, [str(c) for c in done], str(failed), reason, state.held))
+        self.kinds.append(kind)
         return resume_plan(self.plan, state)
 
 
@@ -96,6 +103,15 @@ def test_after_the_retry_the_planner_is_asked_with_the_reason_and_the_state():
     assert replanner.asked == [("move the mug to the desk", PLAN.lines()[:3], 'place_on("desk")', "place_on failed",
                                 "mug")]
     assert report.plans[1].lines() == ['goto("desk")', 'place_on("desk")']
+    assert replanner.kinds == [None]
+
+
+def test_the_planner_is_told_the_kind_of_the_failure():
+    replanner = CountingReplanner(PLAN)
+    ex, _, _ = executor_with({"place_on": [FailureKind.NO_ROOM, FailureKind.NO_ROOM, True]}, replanner)
+    report = ex.run(PLAN, Ctx())
+    assert report.completed and replanner.kinds == [FailureKind.NO_ROOM]
+    assert replanner.asked[0][3] == "no room: place_on failed"
 
 
 def test_every_look_maps_the_nouns_of_the_plan_being_run():
@@ -147,7 +163,7 @@ def test_the_run_stops_with_the_reason_when_replans_are_used_up():
 
 
 class RefusingReplanner:
-    def replan(self, instruction, done, failed, reason, state):
+    def replan(self, instruction, done, failed, reason, state, *, kind):
         raise PlannerInputError("the plan names 'bottom drawer', which the instruction does not mention")
 
 

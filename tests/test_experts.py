@@ -13,6 +13,7 @@ import pytest
 
 from agent.cli import main
 from agent.demo_collection import CollectionConfig, collect_episode, episode_name
+from skills.failures import FailureKind
 from skills.motion.arm import ArmMotion
 from skills.motion.ik import StretchIK
 from skills.slap.demos import DemoFile
@@ -121,7 +122,7 @@ def test_executor_reports_an_unreachable_keyframe_instead_of_raising(open_floor_
     result = execute_keyframes(world, StretchIK(kinematics=kin), ArmMotion(world, kinematics=kin),
                                np.array([[0.0, -3.0, 0.8]]), np.array([[1.0, 0.0, 0.0, 0.0]]), np.array([0.0]),
                                world.proprioception().base_pose, config=ExecutionConfig())
-    assert not result.success and result.reason.startswith("unreachable")
+    assert not result.success and result.kind == FailureKind.UNREACHABLE
     assert result.reached == 0
 
 
@@ -133,7 +134,10 @@ def test_collection_config_rejects_unknown_skills():
 def test_cli_bad_input_exits_2(tmp_path, capsys):
     assert main(["demos", "collect", "--skill", "juggle", "--episodes", "1", "--out", str(tmp_path)]) == 2
     assert "open_fridge" in capsys.readouterr().err, "the error lists the accepted skills"
-    assert main(["demos", "collect", "--skill", "open_fridge", "--episodes", "0", "--out", str(tmp_path)]) == 2
+    with pytest.raises(SystemExit) as exc:
+        main(["demos", "collect", "--skill", "open_fridge", "--episodes", "0", "--out", str(tmp_path)])
+    assert exc.value.code == 2
+    assert "expected a positive integer" in capsys.readouterr().err
     bad = tmp_path / "bad.h5"
     bad.write_text("not hdf5")
     assert main(["demos", "show", str(bad)]) == 2

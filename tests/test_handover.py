@@ -6,6 +6,7 @@ import pytest
 
 from perception.detector import DetectorConfig
 from skills.context import context_for
+from skills.failures import FailureKind
 from skills.heuristic.goto import GotoSkill, look_poses_around
 from skills.heuristic.handover import HandOverConfig, HandOverSkill, hand_spots
 from skills.heuristic.pick import PickUpSkill
@@ -74,7 +75,7 @@ def test_hand_over_refuses_an_object_it_does_not_hold():
         ctx = context_for(world, DetectorConfig(seed=0))
         before = world.proprioception().joints
         result = HandOverSkill().run(ctx, "cup")
-        assert not result.success and result.reason.startswith("not held")
+        assert not result.success and result.kind == FailureKind.NOT_HELD
         assert "holds nothing" in result.reason
         assert world.proprioception().joints.base == pytest.approx(before.base, abs=1e-3), "the robot did not move"
 

@@ -5,7 +5,7 @@ import random
 import pytest
 
 from agent.cli import main as cli_main
-from agent.executor import PlannerReplanner
+from agent.executor import PlannerReplanner, recovery_kind
 from agent.resume_baseline import resumed, state_of
 from planner.cache import dataset_dir, read_cases
 from planner.gate import PlannerInputError
@@ -20,7 +20,6 @@ from planner.recovery import (
     Recovery,
     continuation,
     drafted_recovery,
-    failure_kind,
     gripper_problem,
     recovery_case,
     state_after,
@@ -28,6 +27,7 @@ from planner.recovery import (
 from planner.scheduling import hands_free
 from planner.vocabulary import Verb
 from skills.base import ExecutionState
+from skills.failures import FailureKind
 
 
 def plan(*lines: str) -> Plan:
@@ -41,20 +41,19 @@ BACK_TO_FRIDGE = ['goto("fridge")', 'place_in("fridge")', 'close_object("fridge"
 FETCH_AGAIN = ['goto("bottle")', 'pick_up("bottle")', *BACK_TO_FRIDGE]
 
 
-@pytest.mark.parametrize(("reason", "kind"), [
-    ("not found: 'bottle' not seen after exploring 12 frontiers", "not found"),
-    ("unreachable: no free floor to stand at near 'apple'", "unreachable"),
-    ("blocked: the door did not open (its handle is still where it was)", "blocked"),
-    ("no room: no free flat space found on 'desk'", "no room"),
-    ("grasp missed: the fingers closed on nothing", "grasp missed"),
-    ("grasp lost: the bottle slipped out of the gripper on the way (finger gap 4 mm)", "grasp lost"),
-    ("not held: hand_over('cup') needs the cup in the gripper", "grasp lost"),
-    ("nothing held: pick up what to pour first", "grasp lost"),
-    ("stain left: 40% of the stain on the table", "failed"),
-    ("something unexpected", "failed"),
+@pytest.mark.parametrize(("kind", "word"), [
+    (FailureKind.NOT_FOUND, "not found"),
+    (FailureKind.UNREACHABLE, "unreachable"),
+    (FailureKind.BLOCKED, "blocked"),
+    (FailureKind.NO_ROOM, "no room"),
+    (FailureKind.GRASP_MISSED, "grasp missed"),
+    (FailureKind.GRASP_LOST, "grasp lost"),
+    (FailureKind.NOT_HELD, "grasp lost"),
+    (FailureKind.STAIN_LEFT, "failed"),
+    (None, "failed"),
 ])
-def test_a_reason_is_classified_by_its_prefix(reason, kind):
-    assert failure_kind(reason) == kind
+def test_a_failure_kind_is_told_to_the_planner_in_its_words(kind, word):
+    assert recovery_kind(kind) == word
 
 
 def test_state_after_tracks_the_gripper_and_the_open_receptacles():
@@ -140,7 +139,8 @@ def test_the_replanner_tells_the_planner_the_state_and_the_kind_of_failure():
     state = ExecutionState(held="bottle", opened={"fridge"})
     done = list(PUT_AWAY)[:5]
     new = PlannerReplanner(planner).replan("put away the bottle", done, PUT_AWAY[5],
-                                           "not found: no 'fridge' in view from here; goto it first", state)
+                                           "not found: no 'fridge' in view from here; goto it first", state,
+                                           kind=FailureKind.NOT_FOUND)
     (instruction, told), = planner.told
     assert instruction == "put away the bottle"
     assert told == Recovery(tuple(done), "bottle", ("fridge",), PUT_AWAY[5], NOT_FOUND)
@@ -184,7 +184,8 @@ def test_a_recovery_answer_the_gripper_cannot_run_is_replaced_by_the_instruction
     assert gripper_problem(plan('goto("table")', 'wipe("table")'), None) is not None
     planner = RecordingPlanner(forgot)
     new = PlannerReplanner(planner).replan("put away the bottle", list(PUT_AWAY)[:1], PUT_AWAY[1],
-                                           "not found: the fridge's door", ExecutionState())
+                                           "not found: the fridge's door", ExecutionState(),
+                                           kind=FailureKind.NOT_FOUND)
     assert len(planner.told) == 1
     assert new.lines() == RAW_PUT_AWAY.lines()
 
@@ -209,8 +210,8 @@ class RefusingPlanner(RecordingPlanner):
 def test_a_refused_recovery_answer_is_replaced_and_a_refused_replan_stops_the_run():
     replanner = PlannerReplanner(RefusingPlanner())
     new = replanner.replan("put away the bottle", list(PUT_AWAY)[:1], PUT_AWAY[1], "not found: the fridge's door",
-                           ExecutionState())
+                           ExecutionState(), kind=FailureKind.NOT_FOUND)
     assert new.lines() == RAW_PUT_AWAY.lines()
     with pytest.raises(PlannerInputError):
         PlannerReplanner(RefusingPlanner(first_plans=False)).replan(
-            "put away the bottle", [], PUT_AWAY[0], "not found: 'fridge'", ExecutionState())
+            "put away the bottle", [], PUT_AWAY[0], "not found: 'fridge'", ExecutionState(), kind=FailureKind.NOT_FOUND)

@@ -12,6 +12,7 @@ import pytest
 from perception.detector import Detection, DetectorConfig, NoiseModel
 from skills.base import SkillFailure, SkillRegistry, timed_run
 from skills.context import context_for
+from skills.failures import FailureKind
 from skills.heuristic.common import SEARCH_POSES, observe_views
 from skills.heuristic.goto import GotoSkill
 from skills.heuristic.grasping import (
@@ -231,10 +232,11 @@ def test_skill_failures_become_results_with_reasons():
         robot = FakeRobot()
 
     def body():
-        raise SkillFailure("not found: no unicorn", tried=3)
+        raise SkillFailure(FailureKind.NOT_FOUND, "no unicorn", tried=3)
 
     result = timed_run("goto", "unicorn", Ctx(), body)
     assert not result.success and result.reason == "not found: no unicorn" and result.details == {"tried": 3}
+    assert result.kind == FailureKind.NOT_FOUND
 
 
 def test_pick_and_place_on_a_table_bench():
@@ -362,7 +364,7 @@ def test_a_pick_that_slips_while_the_arm_comes_in_is_taken_once_more(monkeypatch
     result, picks, ctx = _pick_with_slips(monkeypatch, [held + 0.02])
     assert result.success and "slipped_while_stowing" not in result.details and picks == ["bowl"]
     result, picks, ctx = _pick_with_slips(monkeypatch, [held / 2, held / 2])
-    assert not result.success and result.reason.startswith("grasp lost") and "twice" in result.reason
+    assert not result.success and result.kind == FailureKind.GRASP_LOST and "twice" in result.reason
     assert ctx.state.held is None and len(picks) == 2
 
 
@@ -373,7 +375,7 @@ def test_a_second_pick_after_a_slip_that_fails_says_why_it_was_made(monkeypatch)
     def pick_and_stow(self, ctx, name):
         calls.append(name)
         if len(calls) > 1:
-            raise SkillFailure("blocked: every grasp the arm reaches has its approach blocked")
+            raise SkillFailure(FailureKind.BLOCKED, "every grasp the arm reaches has its approach blocked")
         ctx.state.held = name
         return {}
 
@@ -382,7 +384,8 @@ def test_a_second_pick_after_a_slip_that_fails_says_why_it_was_made(monkeypatch)
     monkeypatch.setattr(PickUpSkill, "_pick_and_stow", pick_and_stow)
     monkeypatch.setattr("skills.heuristic.pick.stow_arm", lambda ctx, holding=False: None)
     result = PickUpSkill().run(SimpleNamespace(robot=robot, state=SimpleNamespace(held=None, held_side=False)), "bowl")
-    assert not result.success and result.reason.startswith("blocked: every grasp")
+    assert not result.success and result.kind == FailureKind.BLOCKED
+    assert result.reason.startswith("blocked: every grasp")
     assert result.reason.endswith("(taken again after the bowl slipped out of the gripper while the arm came in)")
 
 

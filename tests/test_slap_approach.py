@@ -9,6 +9,7 @@ import pytest
 
 from perception.pointcloud import BASE_FRAME, PointCloud
 from skills.base import SkillFailure
+from skills.failures import FailureKind
 from skills.slap import skill as skill_module
 from skills.slap.approach import (
     ApproachTable,
@@ -227,7 +228,7 @@ def fake_robot(monkeypatch):
     def drive(ctx, goal, config=None, queries=()):
         state["goals"].append(goal)
         if state["drive_error"]:
-            raise SkillFailure(state["drive_error"])
+            raise SkillFailure(*state["drive_error"])
         state["pose"] = goal
 
     def execute(*args, **kw):
@@ -300,11 +301,12 @@ def test_a_pose_within_the_demos_range_is_kept(fake_robot):
 def test_approach_failures_are_reported(fake_robot):
     stats = StartPoseStats(0.5, 0.3, math.radians(90), (0.45, 0.55), (0.25, 0.35), (-0.1, 0.1), 8)
     fake_robot["policy"].approach = ApproachTable(FaceConfig(), {"open_fridge": stats})
-    fake_robot["drive_error"] = "unreachable: no path"
+    fake_robot["drive_error"] = (FailureKind.UNREACHABLE, "no path")
     skill = SlapSkill("open_object", fake_robot["policy"])
     with pytest.raises(SkillFailure, match="unreachable: no path \\(the approach pose\\)") as failure:
         skill._body(_ctx(), "fridge")
     assert failure.value.details["skill"] == "open_fridge" and len(fake_robot["goals"]) == 2  # re-tried once
+    assert failure.value.kind == FailureKind.UNREACHABLE
     fake_robot["drive_error"] = None
     fake_robot["policy"].approach = ApproachTable(FaceConfig(radius=0.02), {"open_fridge": stats})
     # no face to fit (too few mask points near p_I): act from where it stands, without driving

@@ -12,6 +12,7 @@ import pytest
 
 from perception.detector import DetectorConfig, NoiseModel
 from skills.context import context_for
+from skills.failures import FailureKind
 from skills.heuristic.grasping import downward_targets
 from skills.motion.arm import ArmMotion
 from skills.motion.ik import IKResult, StretchIK
@@ -62,6 +63,7 @@ def test_a_closed_gripper_keeps_to_the_straight_path_or_fails():
     """Holding or pulling something (a drawer's handle), the path is the motion: no way round."""
     result, _, _ = _run([1, 1])
     assert not result.success and result.reached == 1
+    assert result.kind == FailureKind.UNREACHABLE
     assert result.reason.startswith("unreachable: the path to keyframe 1 leaves the arm's reach")
 
 
@@ -147,7 +149,8 @@ def test_hook_retries_put_the_finger_into_the_slot_behind_the_bar():
     the blocked first try pushed aside: the arc's end may be out of reach, so only the hook and
     the door's motion are asserted.)"""
     plain, plain_open = _door_opening_with_hook_moved_toward_the_door(ExecutionConfig())
-    assert not plain.success and plain.reason.startswith("blocked: keyframe 1 missed"), plain.reason
+    assert not plain.success and plain.kind == FailureKind.BLOCKED, plain.reason
+    assert plain.reason.startswith("blocked: keyframe 1 missed"), plain.reason
     assert plain.reached == 1 and plain_open < 0.05
     retried, retried_open = _door_opening_with_hook_moved_toward_the_door(LEARNED_EXECUTION)
     assert retried.reached >= 3, (retried.reason, retried.note)

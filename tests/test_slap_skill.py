@@ -9,6 +9,7 @@ from perception.detector import DetectorConfig, NoiseModel
 from planner.grammar import parse_plan
 from skills.base import SkillRegistry
 from skills.context import context_for
+from skills.failures import FailureKind
 from skills.slap.policy import SlapPolicy
 from skills.slap.skill import SlapSkill, skill_name
 from tests.slap_fakes import HashEmbedder, train_tiny_open_fridge
@@ -61,7 +62,7 @@ def test_a_real_call_observes_predicts_and_reports(tiny_policy, approach):
     assert any(np.allclose(prediction.interaction_point, v) for v in prediction.voxels)
     assert len(result.details["attention_odom"]) == int(np.ceil(0.05 * len(prediction.voxels)))
     assert len(result.details["keyframes_odom"]) == len(prediction.positions)
-    assert result.success or result.reason.split(":")[0] in ("unreachable", "collision", "blocked")
+    assert result.success or result.kind in (FailureKind.UNREACHABLE, FailureKind.COLLISION, FailureKind.BLOCKED)
     assert ("fridge" in ctx.state.opened) == result.success
 
 
@@ -79,18 +80,27 @@ def test_an_evaluation_episode_measures_the_interaction_error(tiny_policy):
 def test_the_summary_table_against_hand_computed_values():
     from agent.slap_eval import SlapEpisode, summarize
 
-    eps = [SlapEpisode("open_fridge", "slap", s, True, s < 3, "", 2.0 * s, {"interaction": 70.0 + s})
-           for s in range(4)]
-    eps += [SlapEpisode("open_fridge", "slap", 9, False, False, "setup"),
-            SlapEpisode("open_fridge", "monolithic", 0, True, False, "x", None, {"monolithic": 30.0}),
-            SlapEpisode("close_fridge", "slap", 0, True, True, "", 1.0, {"interaction": 60.0})]
+    eps = [SlapEpisode("open_fridge", "slap", s, True, s < 3, "", 2.0 * s, {"interaction": 70.0 + s},
+                       kind="" if s < 3 else "blocked") for s in range(4)]
+    eps += [SlapEpisode("open_fridge", "slap", 9, False, False, "setup", kind="unreachable"),
+            SlapEpisode("open_fridge", "monolithic", 0, True, False, "x", None, {"monolithic": 30.0},
+                        kind="collision"),
+            SlapEpisode("open_fridge", "monolithic", 1, True, False, "x", None, {"monolithic": 30.0},
+                        kind="collision"),
+            SlapEpisode("close_fridge", "slap", 0, True, True, "", 1.0, {"interaction": 60.0}),
+            SlapEpisode("close_fridge", "slap", 1, True, False, "", 1.0, {"interaction": 60.0},
+                        kind="world disagrees")]
     s = summarize(eps)
     row = s["by_skill"]["open_fridge"]["slap"]
     assert (row["valid"], row["successes"], row["success_rate"]) == (4, 3, 0.75)
     assert row["ipm_error_cm"] == pytest.approx(3.0) and row["median_latency_ms"] == pytest.approx(71.5)
+    # The invalid episode's kind is not a failure of the skill.
+    assert row["failures_by_kind"] == {"blocked": 1}
     assert s["by_skill"]["open_fridge"]["monolithic"]["ipm_error_cm"] is None
-    assert s["overall"]["slap"] == {"mean_success_rate": pytest.approx(0.875), "skills": 2}
+    assert s["overall"]["slap"] == {"mean_success_rate": pytest.approx(0.625), "skills": 2, "valid": 6,
+                                    "failures_by_kind": {"blocked": 1, "world disagrees": 1}}
     assert s["overall"]["monolithic"]["mean_success_rate"] == 0.0
+    assert s["overall"]["monolithic"]["failures_by_kind"] == {"collision": 2}
 
 
 def test_evaluation_calls_name_the_receptacle_as_a_plan_would():

@@ -11,6 +11,7 @@ from agent.goals import Condition, judge
 from perception.detector import DetectorConfig
 from skills.base import ExecutionState
 from skills.context import context_for
+from skills.failures import FailureKind
 from skills.heuristic.goto import GotoSkill
 from skills.heuristic.pick import PickUpSkill
 from skills.heuristic.wipe import WipeConfig, WipeSkill, in_base_frame, quarters, seen_area, stroke_lanes
@@ -199,10 +200,11 @@ def test_wiping_needs_a_tool_in_the_gripper(world):
     ctx = context_for(world, DetectorConfig(seed=0))
     before = world.proprioception().joints.base
     result = WipeSkill().run(ctx, "table")
-    assert not result.success and result.reason.startswith("nothing to wipe with")
+    assert not result.success and result.kind == FailureKind.NOT_HELD
+    assert result.reason.startswith("not held: nothing to wipe with")
     ctx.state = ExecutionState(held="cup")
     result = WipeSkill().run(ctx, "table")
-    assert not result.success and "holding cup" in result.reason
+    assert not result.success and result.kind == FailureKind.NOT_HELD and "holding cup" in result.reason
     assert world.proprioception().joints.base == pytest.approx(before, abs=1e-3), "the robot did not move"
 
 

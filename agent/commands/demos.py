@@ -19,7 +19,16 @@ from pathlib import Path
 
 import numpy as np
 
-from agent.commands.common import SPLITS, non_negative_float, non_negative_int, positive_int
+from agent.commands.common import (
+    SPLITS,
+    add_fanout_args,
+    add_seed_args,
+    fanout_config,
+    non_negative_float,
+    positive_int,
+    seeds_of,
+    write_json,
+)
 from agent.errors import UsageError
 
 DEFAULT_OUT = Path("data/demos")
@@ -30,20 +39,20 @@ def register(sub: argparse._SubParsersAction) -> None:
     commands = group.add_subparsers(dest="demos_command", metavar="COMMAND", required=True)
     collect = commands.add_parser(
         "collect", help="run expert episodes and keep the successful demonstrations",
-        description="Run --episodes expert episodes per skill (seeds --seed, --seed+1, ...), keep those the "
-                    "world's success check passes in <out>/<skill>.h5; resumable.")
+        description="Run expert episodes per skill over --seeds (or --seed, --episodes), keep those the "
+                    "world's success check passes in <out>/<skill>.h5; resumable (seeds already attempted, "
+                    "as <out>/<skill>.attempts.jsonl records, are skipped).")
     collect.add_argument("--skill", required=True, help="an expert skill name, or 'all'")
-    collect.add_argument("--episodes", type=int, required=True, help="episodes (seeds) to attempt per skill, >= 1")
+    add_seed_args(collect, seed=0, episodes=12, per="per skill")
     collect.add_argument("--split", choices=SPLITS, default="seen", help="apartment split (default seen)")
     collect.add_argument("--out", type=Path, default=DEFAULT_OUT, help=f"output folder (default {DEFAULT_OUT})")
-    collect.add_argument("--seed", type=non_negative_int, default=0, help="first seed (default 0)")
     collect.add_argument("--demos", type=positive_int, default=None,
                          help="stop a skill once its file holds this many demos")
     collect.add_argument("--wheel-grip", type=non_negative_float, default=None, metavar="KV",
                          help="the base wheels' sideways grip, N s/m (StretchConfig.base_lateral_kv, default "
                               "its default; 0: off, as the shipped baselines' demos were collected)")
     collect.add_argument("--json", type=Path, default=None, help="also write the per-skill summary as JSON")
-    collect.add_argument("--quiet", action="store_true", help="no progress bar")
+    add_fanout_args(collect, records=False)
     collect.set_defaults(handler=_collect)
     show = commands.add_parser("show", help="draw an episode (cloud, mask, interaction point, keyframes) to PNG")
     show.add_argument("file", type=Path, help="a demo file (.h5)")
@@ -73,55 +82,84 @@ def _attempted(log: Path) -> dict[int, dict]:
 
 
 def _collect(args: argparse.Namespace) -> int:
-    if args.episodes < 1:
-        raise UsageError(f"--episodes must be >= 1, got {args.episodes}")
     skills = _skills(args.skill)
-    from tqdm import tqdm
-
-    from agent.demo_collection import CollectionConfig, collect_episode, episode_name
-    from skills.slap.demos import DemoFile
+    seeds = seeds_of(args)
+    fan = fanout_config(args)
+    from agent.demo_collection import CollectionConfig, DemoEpisodes
+    from agent.seeds import block_label
     from worlds.stretch import StretchConfig
 
     robot = StretchConfig() if args.wheel_grip is None else StretchConfig(base_lateral_kv=args.wheel_grip)
     if args.out.exists() and not args.out.is_dir():
         raise UsageError(f"--out {args.out} exists and is not a folder")
     args.out.mkdir(parents=True, exist_ok=True)
+    print(f"demos: seeds {seeds.start}:{seeds.stop} ({len(seeds)} per skill), split {args.split}, "
+          f"block {block_label(args.split, seeds)}, {len(skills)} skill(s)")
     summary = {}
     for skill in skills:
-        config = CollectionConfig(skill=skill, split=args.split, robot=robot)
-        path, log = args.out / f"{skill}.h5", args.out / f"{skill}.attempts.jsonl"
-        attempted = _attempted(log)
-        seeds = range(args.seed, args.seed + args.episodes)
-        with DemoFile(path, "a") as demos:
-            todo = [s for s in seeds if s not in attempted and episode_name(skill, s) not in demos]
-            bar = tqdm(todo, desc=skill, disable=args.quiet, unit="ep")
-            for seed in bar:
-                if args.demos is not None and len(demos) >= args.demos:
-                    break
-                result = collect_episode(config, seed)
-                if result.demo is not None:
-                    demos.write(result.name, result.demo)
-                record = {"skill": skill, "seed": seed, "split": args.split, "success": result.success,
-                          "reason": result.reason, "wall_seconds": round(result.wall_seconds, 2),
-                          "sim_seconds": round(result.sim_seconds, 2), "wheel_grip": robot.base_lateral_kv}
-                with log.open("a") as f:
-                    f.write(json.dumps(record) + "\n")
-                attempted[seed] = record
-                bar.set_postfix(demos=len(demos))
-            records = [attempted[s] for s in seeds if s in attempted]
-            done = [r for r in records if r["success"]]
-            summary[skill] = {
-                "attempts": len(records), "successes": len(done), "demos_in_file": len(demos),
+        runner = DemoEpisodes(CollectionConfig(skill=skill, split=args.split, robot=robot))
+        summary[skill] = _collect_skill(runner, args, seeds, fan)
+        s = summary[skill]
+        per_demo = f"{s['seconds_per_demo']:.1f} s/demo" if s["seconds_per_demo"] else "no demo"
+        print(f"{skill}: {s['successes']}/{s['attempts']} succeeded ({per_demo}); {s['demos_in_file']} demos in "
+              f"{s['file']}")
+    if args.json is not None:
+        write_json(args.json, summary)
+    return 0
+
+
+def _collect_skill(runner, args: argparse.Namespace, seeds: range, fan) -> dict:
+    """One skill's episodes over ``seeds``, fanned out as ``fan`` says; kept in seed order.
+
+    Results are written in seed order (a result that finishes before an earlier seed's waits
+    for it), so the file holds the same demos whatever the number of workers, and ``--demos N``
+    stops at the first N successful seeds as a serial run does. On Ctrl-C every finished result
+    is written.
+    """
+    from agent.demo_collection import episode_name
+    from agent.fanout import FanoutConfig, run_jobs
+    from skills.slap.demos import DemoFile
+
+    skill = runner.config.skill
+    path, log = args.out / f"{skill}.h5", args.out / f"{skill}.attempts.jsonl"
+    attempted = _attempted(log)
+    with DemoFile(path, "a") as demos:
+        todo = [s for s in seeds if s not in attempted and episode_name(skill, s) not in demos]
+        waiting: dict[int, dict] = {}
+        order = list(todo)
+
+        def full() -> bool:
+            return args.demos is not None and len(demos) >= args.demos
+
+        def keep(result: dict) -> None:
+            if full():
+                return
+            if result["demo"] is not None:
+                demos.write(episode_name(skill, result["seed"]), result["demo"])
+            record = {k: v for k, v in result.items() if k not in ("demo", "key")}
+            with log.open("a") as f:
+                f.write(json.dumps(record) + "\n")
+            attempted[result["seed"]] = record
+
+        def finished(result: dict) -> None:
+            waiting[result["seed"]] = result
+            while order and order[0] in waiting:
+                keep(waiting.pop(order.pop(0)))
+
+        if not full() and todo:
+            jobs = runner.jobs(todo)
+            config = FanoutConfig(workers=fan.workers, ray_address=fan.ray_address, progress=fan.progress)
+            try:
+                run_jobs(runner, jobs, config, "", finished, label=skill, stop=full)
+            finally:
+                for seed in sorted(waiting):
+                    keep(waiting.pop(seed))
+        records = [attempted[s] for s in seeds if s in attempted]
+        done = [r for r in records if r["success"]]
+        return {"attempts": len(records), "successes": len(done), "demos_in_file": len(demos),
                 "success_rate": len(done) / len(records) if records else 0.0,
                 "seconds_per_demo": (sum(r["wall_seconds"] for r in records) / len(done)) if done else None,
                 "file": str(path)}
-        s = summary[skill]
-        per_demo = f"{s['seconds_per_demo']:.1f} s/demo" if s["seconds_per_demo"] else "no demo"
-        print(f"{skill}: {s['successes']}/{s['attempts']} succeeded ({per_demo}); {s['demos_in_file']} demos in {path}")
-    if args.json is not None:
-        args.json.parent.mkdir(parents=True, exist_ok=True)
-        args.json.write_text(json.dumps(summary, indent=2))
-    return 0
 
 
 # ---- show ----------------------------------------------------------------------------------------

@@ -13,6 +13,7 @@ import numpy as np
 from perception.pointcloud import PointCloud
 from perception.scan import HeadScanConfig, head_scan, mask_channel, scan_cloud, settle_head
 from skills.base import SkillContext, SkillFailure
+from skills.failures import FailureKind
 from skills.motion.base_planner import QUICK_SOLVE_ITERATIONS, BasePath, BasePlanner, Footprint, GridMap, PlannerConfig
 from skills.motion.follower import PathFollower
 from worlds.control import RobotCommand
@@ -148,7 +149,7 @@ def believed_position(ctx: SkillContext, name: str) -> np.ndarray:
         return np.asarray(ctx.state.target_position, dtype=float)
     mapped = ctx.world_model.best_instance(name, np.array(ctx.robot.proprioception().base_pose[:2]))
     if mapped is None:
-        raise SkillFailure(f"not found: {name!r} has not been seen; goto it first")
+        raise SkillFailure(FailureKind.NOT_FOUND, f"{name!r} has not been seen; goto it first")
     return mapped.position
 
 
@@ -197,7 +198,7 @@ def look_from_farther(ctx: SkillContext, name: str, position: np.ndarray, distan
         try:
             drive_to(ctx, pose, navigation, [name])
         except SkillFailure as failure:
-            if not failure.reason.startswith("unreachable"):
+            if failure.kind != FailureKind.UNREACHABLE:
                 raise
             continue
         obs, found = look()
@@ -331,15 +332,15 @@ def drive_to(ctx: SkillContext, goal: tuple[float, float, float], config: Naviga
             start = ctx.robot.proprioception().base_pose
         path = planner.plan(start, goal)
         if not path.ok:
-            raise SkillFailure(f"unreachable: {path.reason}")
+            raise SkillFailure(FailureKind.UNREACHABLE, path.reason)
         result = PathFollower(ctx.robot).follow(path)
         if result.reached:
             return path
         reason = result.reason
-        if "physics" in reason:
-            raise SkillFailure(f"physics fault: {reason}")
+        if result.fault:
+            raise SkillFailure(FailureKind.PHYSICS_FAULT, reason)
         look_around(ctx, queries)
-    raise SkillFailure(f"blocked: {reason} (after {config.replans} re-plans)")
+    raise SkillFailure(FailureKind.BLOCKED, f"{reason} (after {config.replans} re-plans)")
 
 
 # Straight moves (m along the heading, backwards first) tried to step off a start pose that the

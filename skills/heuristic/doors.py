@@ -43,6 +43,7 @@ from scipy.spatial import cKDTree
 from perception.pointcloud import voxelize
 from perception.scan import HeadScanConfig
 from skills.base import SkillContext, SkillFailure, SkillResult, timed_run
+from skills.failures import FailureKind
 from skills.heuristic.common import NavigationConfig, base_planner, drive_to, masked_scan, stow_arm
 from skills.heuristic.fronts import FrontConfig, receptacle_front
 from skills.motion.base_planner import BasePath, BasePlanner, GridMap
@@ -243,12 +244,12 @@ def _drive_to_first(ctx: SkillContext, argument: str, config: DoorConfig, propos
         try:
             drive_to(ctx, pose, config.navigation, [argument])
         except SkillFailure as err:
-            if not err.reason.startswith("unreachable"):
+            if err.kind != FailureKind.UNREACHABLE:
                 raise
             continue
         _face(ctx, pose[2], config.face_tolerance)
         return pose
-    raise SkillFailure(f"unreachable: {failure} ({tried} drives tried)")
+    raise SkillFailure(FailureKind.UNREACHABLE, f"{failure} ({tried} drives tried)")
 
 
 def _face(ctx: SkillContext, heading: float, tolerance: float) -> None:
@@ -293,7 +294,7 @@ def _execute(ctx: SkillContext, cloud, keyframes: tuple[np.ndarray, np.ndarray, 
     result = execute_keyframes(ctx.robot, ctx.ik, ctx.arm, positions, quats, grip, base, obstacles, execution)
     details["keyframes_reached"] = result.reached
     if not result.success:
-        raise SkillFailure(result.reason, **details)
+        raise SkillFailure(result.kind, result.detail, **details)
     stow_arm(ctx, holding=ctx.state.held is not None)
 
 
@@ -342,14 +343,16 @@ class OpenHingedDoorSkill(_HingedDoorSkill):
             door = perceive_door(xyz, ctx.world_model.obstacles(), ctx.robot.proprioception().base_pose[:2],
                                  self.config)
         except ValueError as err:
-            raise SkillFailure(f"not found: the {argument}'s door ({err})") from None
+            raise SkillFailure(FailureKind.NOT_FOUND, f"the {argument}'s door ({err})") from None
         return door, cloud
 
     def _body(self, ctx: SkillContext, argument: str) -> dict:
         if not self.handles(argument):
-            raise SkillFailure(f"this skill opens hinged doors ({', '.join(HINGED)}), not {argument!r}")
+            raise SkillFailure(FailureKind.NO_SKILL,
+                               f"this skill opens hinged doors ({', '.join(HINGED)}), not {argument!r}")
         if ctx.state.held is not None:
-            raise SkillFailure(f"the gripper holds the {ctx.state.held}: opening a door needs it empty")
+            raise SkillFailure(FailureKind.HANDS_FULL,
+                               f"the gripper holds the {ctx.state.held}: opening a door needs it empty")
         cfg = self.config
         rng = np.random.default_rng(cfg.seed)
         door, cloud = self._door(ctx, argument)
@@ -378,7 +381,8 @@ class OpenHingedDoorSkill(_HingedDoorSkill):
         if cfg.verify:
             details["handle_points_left"] = left = _handle_points_seen(ctx, argument, door, cfg)
             if left > cfg.closed_share * len(door.handle_points):
-                raise SkillFailure("blocked: the door did not open (its handle is still where it was)", **details)
+                raise SkillFailure(FailureKind.BLOCKED, "the door did not open (its handle is still where it was)",
+                                   **details)
         ctx.state.opened.add(argument)
         ctx.state.doors[argument] = door
         return details
@@ -394,7 +398,8 @@ class CloseHingedDoorSkill(_HingedDoorSkill):
         cfg = self.config
         door = ctx.state.doors.get(argument)
         if not isinstance(door, PerceivedDoor):
-            raise SkillFailure(f"no door model of the {argument}: this skill closes doors the agent opened")
+            raise SkillFailure(FailureKind.NO_SKILL,
+                               f"no door model of the {argument}: this skill closes doors the agent opened")
         geometry = door.geometry(cfg.door_thickness)
         xyz, cloud = masked_scan(ctx, argument, cfg.scan)
         scanned_from = ctx.robot.proprioception().joints
@@ -431,14 +436,14 @@ class CloseHingedDoorSkill(_HingedDoorSkill):
                 break
             details["standoffs_refused"] = tries
         else:
-            raise SkillFailure(f"collision: from none of {cfg.push_standoffs} standoffs could the arm move to the "
-                               "push's start clear of what it saw", **details)
+            raise SkillFailure(FailureKind.COLLISION, f"from none of {cfg.push_standoffs} standoffs could the arm move "
+                               "to the push's start clear of what it saw", **details)
         _execute(ctx, cloud, level_keyframes(points, directions, [True] * len(points), base), base,
                  cfg.push_execution, details)
         if cfg.verify:
             details["handle_points_back"] = back = _handle_points_seen(ctx, argument, door, cfg)
             if back < cfg.back_share * len(door.handle_points):
-                raise SkillFailure("blocked: the door did not close (its handle is not back)", **details)
+                raise SkillFailure(FailureKind.BLOCKED, "the door did not close (its handle is not back)", **details)
         ctx.state.opened.discard(argument)
         return details
 

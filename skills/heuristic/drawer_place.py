@@ -26,6 +26,7 @@ import numpy as np
 
 from perception.pointcloud import deproject
 from skills.base import SkillContext, SkillFailure
+from skills.failures import FailureKind
 from skills.heuristic.common import believed_position, find_in_view
 from skills.heuristic.pick import reach_first
 from skills.heuristic.place import (
@@ -104,11 +105,11 @@ def place_in_drawer(ctx: SkillContext, drawer: str, config: DrawerPlaceConfig | 
     reason (not found, no room, unreachable) otherwise."""
     config = config or DrawerPlaceConfig()
     if drawer not in ctx.state.fronts:
-        raise SkillFailure(f"not found: the {drawer}'s front was never seen (goto it first)")
+        raise SkillFailure(FailureKind.NOT_FOUND, f"the {drawer}'s front was never seen (goto it first)")
     centre, normal = ctx.state.fronts[drawer]
     obs, detections = find_in_view(ctx, drawer, believed_position(ctx, drawer), radius=1.0)
     if not detections:
-        raise SkillFailure(f"not found: the {drawer} is not visible from here")
+        raise SkillFailure(FailureKind.NOT_FOUND, f"the {drawer} is not visible from here")
     mask = np.logical_or.reduce([d.mask for d in detections])
     points = deproject(obs.head, mask=mask, max_range=3.0).xyz.astype(float)
     scene = deproject(obs.head, mask=~mask, max_range=3.0).xyz.astype(float)
@@ -116,7 +117,7 @@ def place_in_drawer(ctx: SkillContext, drawer: str, config: DrawerPlaceConfig | 
     try:
         opening = drawer_opening(points, centre, normal, config)
     except ValueError as err:
-        raise SkillFailure(f"no room: {err}") from None
+        raise SkillFailure(FailureKind.NO_ROOM, str(err)) from None
     side = ctx.state.held_side
     goal = np.array([*opening.middle, opening.rim + ctx.state.held_drop + config.clearance])
     _, reached = reach_first(ctx, [goal], side, None if side else finger_closing(ctx))
@@ -127,7 +128,7 @@ def place_in_drawer(ctx: SkillContext, drawer: str, config: DrawerPlaceConfig | 
     payload = Payload(ctx.state.held_drop, 0.1 if side else 0.0)
     approach = ctx.arm.move_to(above, obstacles, gripper=GRIPPER_CLOSED, payload=payload)
     if not approach.success:
-        raise SkillFailure(f"unreachable: {approach.reason}")
+        raise SkillFailure(FailureKind.UNREACHABLE, approach.reason)
     check_still_held(ctx, "on the way over the drawer")
     ctx.arm.move_to(target, None, gripper=GRIPPER_CLOSED)
     held = let_go(ctx, target, back_out=side, rise=config.rise, retract=True)

@@ -47,6 +47,7 @@ from perception.maps import hidden_at
 from perception.scan import HeadScanConfig
 from planner.vocabulary import VOCABULARY, Kind
 from skills.base import SkillContext, SkillFailure, SkillResult, timed_run
+from skills.failures import FailureKind
 from skills.heuristic.common import (
     FARTHER_LOOKS,
     HIDDEN_TOLERANCE,
@@ -146,10 +147,10 @@ class GotoSkill:
         look_around(ctx, [target])
         visited = 0
         tried: list[np.ndarray] = []
-        # Instances whose approach failed -> (places looked from by then, why): passed over until
-        # ``retry_after`` more frontiers or surfaces have been looked from (a false detection in a
-        # corner must not end the search; a real object's floor may be mapped by then).
-        deferred: dict[int, tuple[int, str]] = {}
+        # Instances whose approach failed -> (places looked from by then, the failure): passed
+        # over until ``retry_after`` more frontiers or surfaces have been looked from (a false
+        # detection in a corner must not end the search; a real object's floor may be mapped by then).
+        deferred: dict[int, tuple[int, SkillFailure]] = {}
         retried: set[int] = set()
         surfaces: list[np.ndarray] = []
         revisited: list[int | None] = []
@@ -161,9 +162,9 @@ class GotoSkill:
                 try:
                     details = self._approach(ctx, target, found.position)
                 except SkillFailure as failure:
-                    if not failure.reason.startswith("unreachable"):
+                    if failure.kind != FailureKind.UNREACHABLE:
                         raise
-                    deferred[found.id] = (visited, failure.reason)
+                    deferred[found.id] = (visited, failure)
                     continue
                 if details is not None:
                     return self._arrived(ctx, target, details)
@@ -188,11 +189,13 @@ class GotoSkill:
                 if revisited and revisited[-1] is not None:
                     continue
                 if deferred:
-                    raise SkillFailure(next(reversed(deferred.values()))[1])
+                    last = next(reversed(deferred.values()))[1]
+                    raise SkillFailure(last.kind, last.detail)
                 if explored >= self.config.max_frontiers:
-                    raise SkillFailure(f"not found: {target!r} not seen after exploring {explored} frontiers"
+                    raise SkillFailure(FailureKind.NOT_FOUND,
+                                       f"{target!r} not seen after exploring {explored} frontiers"
                                        f" and inspecting {inspected} surfaces")
-                raise SkillFailure(f"not found: {target!r} not seen and no reachable frontier or surface"
+                raise SkillFailure(FailureKind.NOT_FOUND, f"{target!r} not seen and no reachable frontier or surface"
                                    f" to inspect is left ({inspected} inspected)")
             with contextlib.suppress(SkillFailure):
                 drive_to(ctx, goal, self.config.navigation, [target])
@@ -219,7 +222,7 @@ class GotoSkill:
         try:
             details = self._approach(ctx, target, candidate.position)
         except SkillFailure as failure:
-            if not failure.reason.startswith("unreachable"):
+            if failure.kind != FailureKind.UNREACHABLE:
                 raise
             return None
         if details is None:
@@ -362,7 +365,7 @@ class GotoSkill:
             try:
                 drive_to(ctx, pose, self.config.navigation, [target])
             except SkillFailure as failure:
-                if not failure.reason.startswith("unreachable"):
+                if failure.kind != FailureKind.UNREACHABLE:
                     raise
                 continue
             return pose
@@ -413,30 +416,30 @@ class GotoSkill:
                                         self.config.search, height=float(position[2]),
                                         grasp=self._to_grasp(ctx, target),
                                         walls=self._walls(ctx, target, float(position[2])))
-            reason = ""
+            unreached: SkillFailure | None = None
             for candidate in _spread(candidates, self.config.standoff_tries):
                 try:
                     drive_to(ctx, candidate.pose, self.config.navigation, [target])
                 except SkillFailure as failure:
-                    if not failure.reason.startswith("unreachable"):
+                    if failure.kind != FailureKind.UNREACHABLE:
                         raise
-                    reason = failure.reason
+                    unreached = failure
                     continue
                 pose, direction = candidate.pose, candidate.direction
                 break
             if pose is not None:
                 break
-            if reason:
-                raise SkillFailure(reason)
+            if unreached is not None:
+                raise SkillFailure(unreached.kind, unreached.detail)
             closer = _closest_reachable(planner, position, pose_now)
             if closer is None:
-                raise SkillFailure(f"unreachable: no free floor to stand at near {target!r}")
+                raise SkillFailure(FailureKind.UNREACHABLE, f"no free floor to stand at near {target!r}")
             drive_to(ctx, closer, self.config.navigation, [target])
             look_around(ctx, [target])
             refined = ctx.world_model.best_instance(target, position)
             position = refined.position if refined is not None else position
         else:
-            raise SkillFailure(f"unreachable: no free floor to stand at near {target!r}")
+            raise SkillFailure(FailureKind.UNREACHABLE, f"no free floor to stand at near {target!r}")
         obs, confirmed = self._confirm(ctx, target, position)
         farther = (not confirmed and obs is not None and Kind.MOVABLE in VOCABULARY.kinds_of(target)
                    and bool(hidden_at(obs.head, position, self.config.hidden_tolerance)))

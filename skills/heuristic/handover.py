@@ -19,6 +19,7 @@ import numpy as np
 
 from perception.scan import HeadScanConfig
 from skills.base import SkillContext, SkillFailure
+from skills.failures import FailureKind
 from skills.heuristic.common import masked_scan
 from skills.heuristic.place import PlaceConfig, PlaceOnSkill, free_spots
 
@@ -73,7 +74,8 @@ class HandOverSkill(PlaceOnSkill):
     def _run(self, ctx: SkillContext, obj: str) -> dict:
         if ctx.state.held != obj:
             held = f"the {ctx.state.held}" if ctx.state.held else "nothing"
-            raise SkillFailure(f"not held: hand_over({obj!r}) needs the {obj} in the gripper, which holds {held}")
+            raise SkillFailure(FailureKind.NOT_HELD,
+                               f"hand_over({obj!r}) needs the {obj} in the gripper, which holds {held}")
         details = super()._run(ctx, PERSON)
         return {**details, "handed": obj}
 
@@ -82,7 +84,7 @@ class HandOverSkill(PlaceOnSkill):
         """The palm is found in a masked head scan, which covers the view whatever ``guess`` is."""
         xyz, cloud = masked_scan(ctx, surface, self.hand.scan)
         if len(xyz) == 0:
-            raise SkillFailure(f"not found: no {surface!r} in view from here; goto it first")
+            raise SkillFailure(FailureKind.NOT_FOUND, f"no {surface!r} in view from here; goto it first")
         scene = cloud.xyz[cloud.channels["mask"] < 0.5].astype(float)
         return xyz.astype(float), scene, np.array(ctx.robot.proprioception().base_pose)
 

@@ -27,6 +27,7 @@ from perception.maps import hidden_at
 from perception.pointcloud import deproject, voxelize
 from planner.vocabulary import VOCABULARY
 from skills.base import SkillContext, SkillFailure, SkillResult, timed_run
+from skills.failures import FailureKind
 from skills.heuristic.common import (
     FARTHER_LOOKS,
     HIDDEN_TOLERANCE,
@@ -161,7 +162,7 @@ def reach_first(ctx: SkillContext, positions: list[np.ndarray], side: bool,
                         move_base_to(ctx, again.state.base)
                         return k, again.state
                 return k, replace(result.state, base=now.base)
-    raise SkillFailure(f"unreachable: no arm pose reaches there ({reason})")
+    raise SkillFailure(FailureKind.UNREACHABLE, f"no arm pose reaches there ({reason})")
 
 
 # How many of reach_first's positions are tried from other base poses, and how many of those
@@ -298,8 +299,9 @@ def choose_grasp(ctx: SkillContext, plans: list[GraspPlan],
                 planner = base_planner(ctx, ADJUST_PLANNER, here)
     if blocked:
         # The arm reaches a grasp, but every approach to it runs into what was seen around the object.
-        raise SkillFailure("blocked: every grasp the arm reaches has its approach blocked by what is around the object")
-    raise SkillFailure(f"unreachable: no arm pose reaches there ({reason})")
+        raise SkillFailure(FailureKind.BLOCKED,
+                           "every grasp the arm reaches has its approach blocked by what is around the object")
+    raise SkillFailure(FailureKind.UNREACHABLE, f"no arm pose reaches there ({reason})")
 
 
 def solve_where_stopped(ctx: SkillContext, grasp: GraspPlan, checked: JointState,
@@ -414,7 +416,7 @@ def locate(ctx: SkillContext, name: str):
         obs, near = look_from_farther(ctx, name, guess, FARTHER_LOOKS, NavigationConfig(),
                                       lambda: find_in_view(ctx, name, guess, radius=LOCATE_RADIUS))
     if not near:
-        raise SkillFailure(f"not found: {name!r} is not visible from here")
+        raise SkillFailure(FailureKind.NOT_FOUND, f"{name!r} is not visible from here")
     best = min(near, key=lambda d: float(np.linalg.norm(d.centroid - guess)))
     obj = deproject(obs.head, mask=best.mask, max_range=3.0).xyz.astype(float)
     scene = deproject(obs.head, mask=~best.mask, max_range=2.5)
@@ -464,10 +466,10 @@ def move_base_to(ctx: SkillContext, pose: tuple[float, float, float]) -> None:
     waypoints = shift_waypoints(planner, here, pose)
     problem = planner.executable(waypoints)
     if problem is not None:
-        raise SkillFailure(f"unreachable: the base cannot shift into position ({problem})")
+        raise SkillFailure(FailureKind.UNREACHABLE, f"the base cannot shift into position ({problem})")
     result = PathFollower(ctx.robot, FINE_FOLLOWER).follow(BasePath(waypoints))
     if not result.reached:
-        raise SkillFailure(f"blocked: base adjustment failed ({result.reason})")
+        raise SkillFailure(FailureKind.BLOCKED, f"base adjustment failed ({result.reason})")
 
 
 def pick_object(ctx: SkillContext, name: str, points: np.ndarray, obstacles: np.ndarray,
@@ -500,10 +502,10 @@ def execute_grasp(ctx: SkillContext, name: str, grasp: GraspPlan, target: JointS
     if high is not None:
         unfold = ctx.arm.move_to(high, clutter)
         if not unfold.success:
-            raise SkillFailure(f"unreachable: {unfold.reason}")
+            raise SkillFailure(FailureKind.UNREACHABLE, unfold.reason)
     approach = ctx.arm.move_to(pre, clutter)
     if not approach.success:
-        raise SkillFailure(f"unreachable: {approach.reason}")
+        raise SkillFailure(FailureKind.UNREACHABLE, approach.reason)
     # Coming down, fingers opened just enough miss what is around the object; coming from the
     # side, fully open fingers close on the object's axis unless they would sweep a neighbour.
     if grasp.side:
@@ -517,7 +519,8 @@ def execute_grasp(ctx: SkillContext, name: str, grasp: GraspPlan, target: JointS
     # the pads are then still around the object, so close there.
     if not final.success and short > (config.side_contact_tolerance if grasp.side else config.contact_tolerance):
         _back_off(ctx, pre)
-        raise SkillFailure(f"blocked: could not {'reach around' if grasp.side else 'descend to'} the grasp, "
+        raise SkillFailure(FailureKind.BLOCKED,
+                           f"could not {'reach around' if grasp.side else 'descend to'} the grasp, "
                            f"stopped {short * 1000:.0f} mm short ({final.reason})")
     if grasp.turn_to is not None:
         _turn_fingers(ctx, grasp, opening)
@@ -528,7 +531,7 @@ def execute_grasp(ctx: SkillContext, name: str, grasp: GraspPlan, target: JointS
     width = ctx.robot.proprioception().gripper_width
     if width < config.held_width:
         _back_off(ctx, replace(pre, lift=ctx.robot.proprioception().joints.lift))
-        raise SkillFailure("grasp missed: the fingers closed on nothing")
+        raise SkillFailure(FailureKind.GRASP_MISSED, "the fingers closed on nothing")
     ctx.state.held = name
     ctx.state.held_drop = float(grasp.position[2] - grasp.bottom)
     ctx.state.held_radius = held_radius(points, grasp.position)
@@ -575,7 +578,7 @@ class PickUpSkill:
         arm comes in (traced: a bowl taken by its wall 7.7 cm from its centre held through the
         lift and fell as the arm retracted), so that the skill reports what it holds."""
         if ctx.state.held is not None:
-            raise SkillFailure(f"hands full: already holding {ctx.state.held!r}")
+            raise SkillFailure(FailureKind.HANDS_FULL, f"already holding {ctx.state.held!r}")
         details = self._pick_and_stow(ctx, name)
         if self._still_held(ctx):
             return details
@@ -583,12 +586,13 @@ class PickUpSkill:
         try:
             details = {**self._pick_and_stow(ctx, name), "slipped_while_stowing": True}
         except SkillFailure as again:
-            raise SkillFailure(f"{again.reason} (taken again after the {name} slipped out of the gripper "
+            raise SkillFailure(again.kind, f"{again.detail} (taken again after the {name} slipped out of the gripper "
                                "while the arm came in)", **again.details) from None
         if self._still_held(ctx):
             return details
         self._let_go_of_nothing(ctx)
-        raise SkillFailure(f"grasp lost: the {name} slipped out of the gripper while the arm came in, twice")
+        raise SkillFailure(FailureKind.GRASP_LOST,
+                           f"the {name} slipped out of the gripper while the arm came in, twice")
 
     def _still_held(self, ctx: SkillContext) -> bool:
         return ctx.robot.proprioception().gripper_width >= self.config.held_width
@@ -613,9 +617,9 @@ class PickUpSkill:
         try:
             details = pick_object(ctx, name, points, obstacles, config)
         except SkillFailure as failure:
-            if not failure.reason.startswith(("blocked", "unreachable")) or self.config.other_sides <= 0:
+            if failure.kind not in (FailureKind.BLOCKED, FailureKind.UNREACHABLE) or self.config.other_sides <= 0:
                 raise
-            details = self._from_other_sides(ctx, name, config, failure.reason)
+            details = self._from_other_sides(ctx, name, config, failure)
         if details["tilt"]:
             # Held tilted, the object could not be wiped with nor poured from: it is set down
             # within a downward gripper's reach and taken again, never tilted this time. Where no
@@ -638,10 +642,11 @@ class PickUpSkill:
         stow_arm(ctx, holding=True)
         return details
 
-    def _from_other_sides(self, ctx: SkillContext, name: str, config: PickConfig, reason: str) -> dict:
-        """No grasp from here could be made (blocked or out of reach): drive to standoffs on
-        other sides of the object (`skills.heuristic.other_sides`) and try from each in turn;
-        the first pick's details, with the pose it was made from."""
+    def _from_other_sides(self, ctx: SkillContext, name: str, config: PickConfig, first: SkillFailure) -> dict:
+        """No grasp from here could be made (``first``: blocked or out of reach): drive to
+        standoffs on other sides of the object (`skills.heuristic.other_sides`) and try from each
+        in turn; the first pick's details, with the pose it was made from. When none serves, the
+        failure is ``first``'s kind, its detail followed by what each side said."""
         poses = other_side_standoffs(ctx, believed_position(ctx, name), self.config.other_sides,
                                      self.config.other_side_turn, self.config.navigation.planner)
         tried = []
@@ -652,10 +657,11 @@ class PickUpSkill:
                 points, obstacles = locate(ctx, name)
                 return {**pick_object(ctx, name, points, obstacles, config), "other_side": list(pose)}
             except SkillFailure as again:
-                if not again.reason.startswith(("blocked", "unreachable", "not found")):
+                if again.kind not in (FailureKind.BLOCKED, FailureKind.UNREACHABLE, FailureKind.NOT_FOUND):
                     raise
                 tried.append(again.reason)
-        raise SkillFailure(f"{reason} (and from {len(tried)} other side(s): {'; '.join(tried) or 'no free standoff'})")
+        raise SkillFailure(first.kind, f"{first.detail} (and from {len(tried)} other side(s): "
+                           f"{'; '.join(tried) or 'no free standoff'})")
 
     @staticmethod
     def _nearer_shifts(ctx: SkillContext, details: dict) -> tuple[float, ...]:

@@ -19,6 +19,7 @@ from scipy import ndimage
 
 from perception.pointcloud import PointCloud, deproject, voxelize
 from skills.base import SkillContext, SkillFailure, SkillResult, timed_run
+from skills.failures import FailureKind
 from skills.heuristic.common import (
     NEAR_FLOOR_POSES,
     arm_direction,
@@ -173,7 +174,7 @@ class PlaceOnSkill:
         height_used, above = found
         approach = ctx.arm.move_to(above, obstacles, gripper=GRIPPER_CLOSED, payload=payload)
         if not approach.success:
-            raise SkillFailure(f"unreachable: {approach.reason}")
+            raise SkillFailure(FailureKind.UNREACHABLE, approach.reason)
         # A side grasp can give way while the arm swings the object over (a bottle slid out of the
         # pads on the way into a fridge): releasing nothing is no placing.
         check_still_held(ctx, "on the way over the spot")
@@ -182,7 +183,7 @@ class PlaceOnSkill:
             # height said (the camera sees only its top): that is contact, not failure.
             lift = ctx.robot.proprioception().joints.lift
             if not 0.0 <= lift - target.lift <= self.config.landing_tolerance:
-                raise SkillFailure("blocked: could not lower the object onto the surface")
+                raise SkillFailure(FailureKind.BLOCKED, "could not lower the object onto the surface")
         held = let_go(ctx, target, back_out=side or tilted, rise=min(self.config.rise, height_used + 0.02),
                       retract=len(structure) > 0)
         return {"placed": held, "spot": [float(spot[0]), float(spot[1]), float(height)]}
@@ -203,7 +204,7 @@ class PlaceOnSkill:
             if found is not None:
                 break
         else:
-            raise SkillFailure(f"no room: no free flat space found on {surface!r}")
+            raise SkillFailure(FailureKind.NO_ROOM, f"no free flat space found on {surface!r}")
         spots, height = found
         arm_dir = arm_direction(base[2])
         preferred = base[:2] + self.config.reach * arm_dir
@@ -251,7 +252,7 @@ class PlaceOnSkill:
         ``guess``, and the base pose they were seen from."""
         obs, detections = find_in_view(ctx, surface, guess, radius=1.0)
         if not detections:
-            raise SkillFailure(f"not found: {surface!r} is not visible from here")
+            raise SkillFailure(FailureKind.NOT_FOUND, f"{surface!r} is not visible from here")
         mask = np.zeros(obs.head.shape, dtype=bool)
         for d in detections:
             mask |= d.mask
@@ -285,7 +286,7 @@ def finger_closing(ctx: SkillContext) -> np.ndarray:
 def check_holding(ctx: SkillContext) -> None:
     """Fail before placing when nothing is held, or what was held has slipped out."""
     if ctx.state.held is None:
-        raise SkillFailure("nothing held: pick something up first")
+        raise SkillFailure(FailureKind.NOT_HELD, "pick something up first")
     check_still_held(ctx, "before placing")
 
 
@@ -303,7 +304,7 @@ def check_still_held(ctx: SkillContext, when: str) -> None:
         if lost is not None:
             ctx.world_model.instances.retire(lost)
             observe_views(ctx, NEAR_FLOOR_POSES, [lost])
-        raise SkillFailure(f"grasp lost: the {lost} slipped out of the gripper {when} "
+        raise SkillFailure(FailureKind.GRASP_LOST, f"the {lost} slipped out of the gripper {when} "
                            f"(finger gap {width * 1000:.0f} mm)")
 
 
@@ -462,9 +463,10 @@ class PlaceInSkill(PlaceOnSkill):
 
     def _run(self, ctx: SkillContext, surface: str) -> dict:
         if surface not in self.receptacles:
-            raise SkillFailure(f"this skill places into {', '.join(self.receptacles)}, not {surface!r}")
+            raise SkillFailure(FailureKind.NO_SKILL,
+                               f"this skill places into {', '.join(self.receptacles)}, not {surface!r}")
         if surface not in ctx.state.opened:
-            raise SkillFailure(f"blocked: the {surface} is not open (open_object it first)")
+            raise SkillFailure(FailureKind.NOT_OPEN, f"the {surface} is not open (open_object it first)")
         if surface in DRAWERS:
             from skills.heuristic.drawer_place import place_in_drawer  # it builds on this module
 

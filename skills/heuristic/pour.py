@@ -29,6 +29,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from skills.base import SkillContext, SkillFailure, SkillResult, timed_run
+from skills.failures import FailureKind
 from skills.heuristic.common import arm_direction, stow_arm
 from skills.heuristic.pick import locate, move_base_to, reach_first
 from skills.heuristic.place import approach_obstacles, check_still_held, finger_closing
@@ -139,18 +140,19 @@ class PourIntoSkill:
 
     def _run(self, ctx: SkillContext, container: str) -> dict:
         if ctx.state.held is None:
-            raise SkillFailure("nothing held: pick up what to pour first")
+            raise SkillFailure(FailureKind.NOT_HELD, "pick up what to pour first")
         check_still_held(ctx, "before pouring")
         centre, rim, scene = self._locate(ctx, container)
         path, error = self._aim(ctx, centre, rim)
         if error >= self.config.aim_tolerance:
-            raise SkillFailure(f"unreachable: the tipped mouth stays {error * 100:.0f} cm from above the {container}")
+            raise SkillFailure(FailureKind.UNREACHABLE,
+                               f"the tipped mouth stays {error * 100:.0f} cm from above the {container}")
         payload = Payload(ctx.state.held_drop, ctx.state.held_top)
         goal = ctx.ik.forward(path[0])[:3, 3]
         approach = ctx.arm.move_to(path[0], approach_obstacles(ctx, scene, goal), gripper=GRIPPER_CLOSED,
                                    payload=payload)
         if not approach.success:
-            raise SkillFailure(f"unreachable: {approach.reason}")
+            raise SkillFailure(FailureKind.UNREACHABLE, approach.reason)
         for state in path[1:]:
             ctx.arm.move_to(state, None, gripper=GRIPPER_CLOSED)
             ctx.robot.step(duration=self.config.step_pause)
@@ -200,7 +202,7 @@ class PourIntoSkill:
             if abs(miss[2]) < cfg.aim_tolerance and np.linalg.norm(miss[:2]) < cfg.over_tolerance:
                 break
         else:
-            raise SkillFailure("unreachable: the container cannot be held above the rim")
+            raise SkillFailure(FailureKind.UNREACHABLE, "the container cannot be held above the rim")
         return [self._placed(ctx, start, up, centre, rim, float(f))[0]
                 for f in np.linspace(first, 1.0, cfg.tip_steps + 1)]
 

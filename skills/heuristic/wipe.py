@@ -25,6 +25,7 @@ import numpy as np
 from perception.pointcloud import deproject
 from planner.vocabulary import CORE_WIPE_TOOLS
 from skills.base import SkillContext, SkillFailure, SkillResult, timed_run
+from skills.failures import FailureKind
 from skills.heuristic.common import NavigationConfig, arm_direction, believed_position, drive_to, look_at, stow_arm
 from skills.heuristic.other_sides import other_side_standoffs
 from skills.heuristic.pick import move_base_to, reach_first
@@ -130,10 +131,11 @@ class WipeSkill:
     def _run(self, ctx: SkillContext, surface: str) -> dict:
         cfg = self.config
         if ctx.state.held not in self.tools:
-            raise SkillFailure(f"nothing to wipe with: hold one of {', '.join(self.tools)} "
+            raise SkillFailure(FailureKind.NOT_HELD, f"nothing to wipe with: hold one of {', '.join(self.tools)} "
                                f"(holding {ctx.state.held or 'nothing'})")
         if ctx.state.held_side:
-            raise SkillFailure(f"the {ctx.state.held} is held from the side; wiping needs it held from above")
+            raise SkillFailure(FailureKind.WRONG_GRASP,
+                               f"the {ctx.state.held} is held from the side; wiping needs it held from above")
         check_still_held(ctx, "before wiping")
         stain, level, scene = self._find_stain(ctx, surface)
         # Measured the way the stain left will be (two looks at its middle), so the two compare.
@@ -150,8 +152,8 @@ class WipeSkill:
         report = {"wiped": surface, "with": ctx.state.held, "passes": passes, "strokes": strokes,
                   "strokes_skipped": skipped, "stain_area_m2": first, "left_area_m2": left, "level": level}
         if left > cfg.done_share * first:
-            raise SkillFailure(f"stain left: {100 * left / first:.0f}% of the stain on the {surface} is still "
-                               f"seen after {passes} passes")
+            raise SkillFailure(FailureKind.STAIN_LEFT, f"{100 * left / first:.0f}% of the stain on the {surface} "
+                               f"is still seen after {passes} passes")
         return report
 
     # ---- perception ----------------------------------------------------------------------------
@@ -175,9 +177,9 @@ class WipeSkill:
             top = np.concatenate([top, seen])
             stain = self._on(seen, self._stain_points(obs, detections))
         if not len(top):
-            raise SkillFailure(f"not found: {surface!r} is not visible from here")
+            raise SkillFailure(FailureKind.NOT_FOUND, f"{surface!r} is not visible from here")
         if not len(stain):
-            raise SkillFailure(f"no stain seen on the {surface}")
+            raise SkillFailure(FailureKind.NO_STAIN, f"no stain seen on the {surface}")
         obs, detections = look_at(ctx, stain.mean(axis=0), [surface, STAIN])
         stain = np.concatenate([stain, self._on(top, self._stain_points(obs, detections))])
         level = float(np.median(stain[:, 2]))
@@ -235,7 +237,7 @@ class WipeSkill:
         first_move = ctx.arm.move_to(reached, obstacles, gripper=GRIPPER_CLOSED,
                                      payload=Payload(drop, ctx.state.held_top))
         if not first_move.success:
-            raise SkillFailure(f"unreachable: {first_move.reason}")
+            raise SkillFailure(FailureKind.UNREACHABLE, first_move.reason)
         stance = ctx.robot.proprioception().joints
         grip_uv = in_base_frame(ctx.ik.forward(stance)[:3, 3][None], stance.base)[0]
         heading = np.array([math.cos(stance.base[2]), math.sin(stance.base[2])])
@@ -261,9 +263,9 @@ class WipeSkill:
         try:
             return reach_first(ctx, [over_middle], False, self._along_arm(ctx))[1]
         except SkillFailure as failure:
-            if not failure.reason.startswith("unreachable") or self.config.standoffs <= 0:
+            if failure.kind != FailureKind.UNREACHABLE or self.config.standoffs <= 0:
                 raise
-            reason = failure.reason
+            unreached = failure
         poses = other_side_standoffs(ctx, over_middle, self.config.standoffs, 0.0, self.config.navigation.planner)
         tried = []
         for pose in poses:
@@ -272,10 +274,10 @@ class WipeSkill:
                 drive_to(ctx, pose, self.config.navigation, [STAIN])
                 return reach_first(ctx, [over_middle], False, self._along_arm(ctx))[1]
             except SkillFailure as again:
-                if not again.reason.startswith(("unreachable", "blocked")):
+                if again.kind not in (FailureKind.UNREACHABLE, FailureKind.BLOCKED):
                     raise
                 tried.append(again.reason)
-        raise SkillFailure(f"{reason} (and from {len(tried)} standoff(s) by the stain: "
+        raise SkillFailure(unreached.kind, f"{unreached.detail} (and from {len(tried)} standoff(s) by the stain: "
                            f"{'; '.join(tried) or 'none free'})")
 
     @staticmethod

@@ -18,6 +18,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 from scipy.spatial import cKDTree
 
+from skills.failures import FailureKind
 from skills.motion.follower import Robot
 from worlds.control import JOINT_TOLERANCES, ControlLimits, RobotCommand
 from worlds.kinematics import JointState, StretchKinematics
@@ -102,9 +103,14 @@ class Payload:
 
 @dataclass(frozen=True)
 class MotionResult:
+    """success; reason (empty on success, for people); the motion order taken; ``kind``, what
+    callers read: COLLISION when no order clears the obstacles, BLOCKED when the arm stopped short
+    of the goal on a clear order (None on success)."""
+
     success: bool
     reason: str
     order: str = ""
+    kind: FailureKind | None = None
 
 
 def _vector(state: JointState) -> np.ndarray:
@@ -208,7 +214,7 @@ class ArmMotion:
         start = self.robot.proprioception().joints
         choice = self.first_clear_order(start, goal, obstacles, payload)
         if choice is None:
-            return MotionResult(False, "no collision-free arm motion to the target")
+            return MotionResult(False, "no collision-free arm motion to the target", kind=FailureKind.COLLISION)
         name, corners = choice
         # Follow the checked path: the joints' speed limits differ, so commanding only the corners
         # would let one joint run ahead of the others, off the path that was checked.
@@ -217,7 +223,8 @@ class ArmMotion:
             for t in np.linspace(0.0, 1.0, n + 1)[1:-1]:
                 self._send(p + t * (q - p), gripper)
             if not self._go(q, gripper):
-                return MotionResult(False, "the arm did not reach its target (blocked or too slow)", name)
+                return MotionResult(False, "the arm did not reach its target (blocked or too slow)", name,
+                                    FailureKind.BLOCKED)
         return MotionResult(True, "", name)
 
     def _send(self, target: np.ndarray, gripper: float | None) -> None:

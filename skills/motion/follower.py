@@ -48,12 +48,15 @@ class FollowerConfig:
 
 @dataclass(frozen=True)
 class FollowResult:
-    """reached: the final pose is within tolerance; otherwise ``reason`` says what stopped it."""
+    """reached: the final pose is within tolerance; otherwise ``reason`` says what stopped it;
+    ``fault``: what stopped it was a physics fault (the episode is over, so callers must not
+    re-plan around it as around an obstacle)."""
 
     reached: bool
     reason: str
     pose: tuple[float, float, float]
     elapsed: float
+    fault: bool = False
 
 
 def _wrap(a: float) -> float:
@@ -85,7 +88,7 @@ class PathFollower:
         except _Stopped as stop:
             if not stop.fault:
                 self.robot.step(RobotCommand(), duration=0.3)
-            return FollowResult(False, stop.reason, self._pose(), self.robot.proprioception().time - t0)
+            return FollowResult(False, stop.reason, self._pose(), self.robot.proprioception().time - t0, stop.fault)
         self.robot.step(RobotCommand(), duration=0.3)
         x, y, yaw = self._pose()
         gx, gy, gyaw = path.waypoints[-1]
@@ -103,10 +106,10 @@ class PathFollower:
         if result.fault:
             raise _Stopped(result.fault, fault=True)
         if result.collision_steps:
-            raise _Stopped("blocked: the base touched an obstacle")
+            raise _Stopped("the base touched an obstacle")
         progress[1] += self.config.control_dt
         if progress[1] > self.config.stall_time + progress[0]:
-            raise _Stopped("blocked: no progress")
+            raise _Stopped("no progress")
 
     def _turn_to(self, heading: float) -> None:
         c = self.config

@@ -37,9 +37,9 @@ How a sequence runs:
   keyframe k the gripper keeps keyframe k-1's value, and toward keyframe 0 it takes keyframe 0's
   (an object held at the start stays held).
 
-Failures come back as an `ExecutionResult` with a reason prefixed by its kind: ``unreachable``
-(IK failed), ``collision`` (no clear arm motion to the first keyframe), ``blocked`` (the arm did
-not track the path), ``physics fault``.
+Failures come back as an `ExecutionResult` with a kind (`FailureKind`), which is what callers
+read, and a reason in words: ``UNREACHABLE`` (IK failed), ``COLLISION`` (no clear arm motion to
+the first keyframe), ``BLOCKED`` (the arm did not track the path), ``PHYSICS_FAULT``.
 """
 
 from __future__ import annotations
@@ -49,6 +49,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
+from skills.failures import FailureKind, describe
 from skills.motion.arm import ARM_JOINTS, ArmMotion
 from skills.motion.base_planner import BasePath
 from skills.motion.contact import TouchConfig, lower_until_contact
@@ -187,22 +188,37 @@ class ExecutionConfig:
 
 @dataclass(frozen=True)
 class ExecutionResult:
-    """success; reason (empty on success, else prefixed 'unreachable', 'collision', 'blocked' or
-    'physics fault'); keyframes reached; the largest gripper position error (m) at a keyframe;
-    note: what the execution did differently from the keyframes (a hook retry, letting go
-    early), else empty."""
+    """success; reason (empty on success, else the kind and detail in words, for people);
+    keyframes reached; the largest gripper position error (m) at a keyframe; note: what the
+    execution did differently from the keyframes (a hook retry, letting go early), else empty;
+    ``kind``: UNREACHABLE, COLLISION, BLOCKED or PHYSICS_FAULT (None on success), what callers
+    read, and ``detail``, the reason without the kind's words, so that a skill passing the
+    failure on (`skills.base.SkillFailure`) shows the same reason."""
 
     success: bool
     reason: str
     reached: int
     max_error: float = 0.0
     note: str = ""
+    kind: FailureKind | None = None
+    detail: str = ""
+
+    @classmethod
+    def failed(cls, kind: FailureKind, detail: str, reached: int, max_error: float = 0.0,
+               note: str = "") -> ExecutionResult:
+        """A failure of ``kind``: its reason is the kind and ``detail`` in words."""
+        return cls(False, describe(kind, detail), reached, max_error, note, kind, detail)
 
 
 class _Failed(Exception):
-    def __init__(self, reason: str) -> None:
-        super().__init__(reason)
-        self.reason = reason
+    """Stops an execution with a kind and a detail; `KeyframeExecutor.execute` turns it into a
+    result."""
+
+    def __init__(self, kind: FailureKind, detail: str = "") -> None:
+        self.kind = kind
+        self.detail = detail
+        self.reason = describe(kind, detail)
+        super().__init__(self.reason)
 
 
 # A half turn about the gripper's axis (the grasp frame's x, pointing out of the fingers),
@@ -353,7 +369,8 @@ class KeyframeExecutor:
         quaternions = np.asarray(quaternions, dtype=float).reshape(-1, 4)
         gripper = np.asarray(gripper, dtype=float).reshape(-1)
         if not (len(positions) == len(quaternions) == len(gripper)) or len(positions) == 0:
-            return ExecutionResult(False, "unreachable: keyframe arrays are empty or of different lengths", 0)
+            return ExecutionResult.failed(FailureKind.UNREACHABLE,
+                                          "keyframe arrays are empty or of different lengths", 0)
         world_T = base_transform(start_base)
         targets = [world_T @ pose_matrix(p, q) for p, q in zip(positions, quaternions, strict=True)]
         closed = gripper >= 0.5
@@ -384,13 +401,13 @@ class KeyframeExecutor:
                     self._notes.append(f"let go {err * 1000:.0f} mm short of keyframe {k} (blocked)")
                     return ExecutionResult(True, "", len(targets), worst, note="; ".join(self._notes))
                 if err > self.config.track_tolerance:
-                    raise _Failed(f"blocked: keyframe {k} missed by {err * 1000:.0f} mm")
+                    raise _Failed(FailureKind.BLOCKED, f"keyframe {k} missed by {err * 1000:.0f} mm")
                 self._set_gripper(bool(closed[k]))
                 reached = k + 1
         except _Failed as failure:
-            return ExecutionResult(False, failure.reason, reached, worst, note="; ".join(self._notes))
+            return ExecutionResult.failed(failure.kind, failure.detail, reached, worst, "; ".join(self._notes))
         except PhysicsFault as fault:
-            return ExecutionResult(False, f"physics fault: {fault}", reached, worst, note="; ".join(self._notes))
+            return ExecutionResult.failed(FailureKind.PHYSICS_FAULT, str(fault), reached, worst, "; ".join(self._notes))
         return ExecutionResult(True, "", reached, worst, note="; ".join(self._notes))
 
     # ---- pieces --------------------------------------------------------------------------------
@@ -403,7 +420,7 @@ class KeyframeExecutor:
     def _check(self, result) -> None:
         fault = getattr(result, "fault", None)
         if fault:
-            raise _Failed(f"physics fault: {fault}")
+            raise _Failed(FailureKind.PHYSICS_FAULT, str(fault))
 
     def _gripper_value(self) -> float:
         return GRIPPER_CLOSED if self._closed else GRIPPER_OPEN
@@ -462,7 +479,7 @@ class KeyframeExecutor:
             self._first(targets[0], obstacles)
             return targets
         except _Failed as failure:
-            if not failure.reason.startswith("collision"):
+            if failure.kind != FailureKind.COLLISION:
                 raise
             turned = [target @ HALF_TURN for target in targets]
             try:
@@ -484,14 +501,15 @@ class KeyframeExecutor:
         if not result.success:
             moved = self._base_for_first(target, start)
             if not moved.success:
-                raise _Failed(f"unreachable: keyframe 0 ({moved.reason})")
+                raise _Failed(FailureKind.UNREACHABLE, f"keyframe 0 ({moved.reason})")
             self._move_base(moved.state.base)
             result = self._solve(target, self._joints(), self.fixed)
             if not result.success:
-                raise _Failed(f"unreachable: keyframe 0 after the base moved ({result.reason})")
+                raise _Failed(FailureKind.UNREACHABLE, f"keyframe 0 after the base moved ({result.reason})")
         motion = self.arm.move_to(result.state, obstacles, gripper=self._gripper_value())
         if not motion.success:
-            raise _Failed(("collision: " if "collision" in motion.reason else "blocked: ") + motion.reason)
+            raise _Failed(FailureKind.COLLISION if motion.kind == FailureKind.COLLISION else FailureKind.BLOCKED,
+                          motion.reason)
 
     def _touches_down(self, k: int, targets: list[np.ndarray], closed: np.ndarray) -> bool:
         """Whether the move to keyframe k is the touch-down of a held tool (see `PressConfig`)."""
@@ -512,7 +530,7 @@ class KeyframeExecutor:
         self._cartesian(1, [targets[k - 1], above], np.array([True, True]))
         lift = self._joints().lift
         if lower_until_contact(self.robot, lift - press.approach - press.max_descent, press.touch) is None:
-            raise _Failed(f"blocked: the held tool met no surface within {press.max_descent * 100:.0f} cm"
+            raise _Failed(FailureKind.BLOCKED, f"the held tool met no surface within {press.max_descent * 100:.0f} cm"
                           f" under keyframe {k}")
         felt = self.kin.frame_pose(self._joints(), "link_grasp_center")[:3, 3]
         for j in range(k + 1, len(targets)):
@@ -588,23 +606,23 @@ class KeyframeExecutor:
         base first if the keyframe needs it, then the arm."""
         end = self.reach_ik.solve(target, self._joints())
         if not end.success:
-            raise _Failed(f"unreachable: keyframe {k} ({end.reason})")
+            raise _Failed(FailureKind.UNREACHABLE, f"keyframe {k} ({end.reason})")
         here = self._joints().base
         if math.hypot(end.state.base[0] - here[0], end.state.base[1] - here[1]) > 0.005:
             self._move_base(end.state.base)
             end = self._solve(target, self._joints(), self.fixed)
             if not end.success:
-                raise _Failed(f"unreachable: keyframe {k} after the base moved ({end.reason})")
+                raise _Failed(FailureKind.UNREACHABLE, f"keyframe {k} after the base moved ({end.reason})")
         motion = self.arm.move_to(replace(end.state, base=self._joints().base), None, gripper=self._gripper_value())
         if not motion.success:
-            raise _Failed(f"blocked: {motion.reason}")
+            raise _Failed(FailureKind.BLOCKED, motion.reason)
 
     def _move_base(self, pose: tuple[float, float, float]) -> None:
         here = self.robot.proprioception().base_pose
         # Along the heading (forwards or backwards), then turn: the motion the IK modelled.
         result = PathFollower(self.robot, FINE_BASE).follow(BasePath((here, (pose[0], pose[1], here[2]), pose)))
         if not result.reached:
-            raise _Failed(f"blocked: base adjustment failed ({result.reason})")
+            raise _Failed(FailureKind.BLOCKED, f"base adjustment failed ({result.reason})")
 
     def _path(self, k: int, targets: list[np.ndarray], closed: np.ndarray, start: np.ndarray | None = None
               ) -> tuple[list[np.ndarray], bool]:
@@ -648,7 +666,7 @@ class KeyframeExecutor:
         end = self.reach_ik.solve(targets[k], self._joints())
         short = not end.success
         if short and not self._pulls_short(k, closed, end):
-            raise _Failed(f"unreachable: keyframe {k} ({end.reason})")
+            raise _Failed(FailureKind.UNREACHABLE, f"keyframe {k} ({end.reason})")
         state = self._joints()
         poses, on_arc = self._path(k, targets, closed)
         i, last = 0, targets[k - 1]
@@ -675,7 +693,8 @@ class KeyframeExecutor:
                     # Nothing held or pulled: the way to the keyframe need not be straight.
                     self._joint_move(k, targets[k])
                     break
-                raise _Failed(f"unreachable: the path to keyframe {k} leaves the arm's reach ({result.reason})")
+                raise _Failed(FailureKind.UNREACHABLE,
+                              f"the path to keyframe {k} leaves the arm's reach ({result.reason})")
             self._step_to(result, k)
             state, last = replace(result.state, base=self._joints().base), pose
         self._settle()
@@ -683,7 +702,8 @@ class KeyframeExecutor:
             stopped = self.kin.frame_pose(self._joints(), "link_grasp_center")
             miss = float(np.linalg.norm(stopped[:3, 3] - targets[k][:3, 3]))
             if miss > self.config.pull_reach_slack + self.config.track_tolerance:
-                raise _Failed(f"unreachable: keyframe {k} (the pull stopped {miss * 1000:.0f} mm short of it)")
+                raise _Failed(FailureKind.UNREACHABLE,
+                              f"keyframe {k} (the pull stopped {miss * 1000:.0f} mm short of it)")
             self._notes.append(f"pulled to {miss * 1000:.0f} mm short of keyframe {k} (out of reach)")
             self._release_where_stopped(k, targets, closed, stopped)
 
@@ -708,7 +728,7 @@ class KeyframeExecutor:
         self._check(step)
         if abs(forward) > 1e-4 and step.collision_steps:
             self.robot.step(RobotCommand(), duration=0.2)
-            raise _Failed(f"blocked: the base touched an obstacle on the way to keyframe {k}")
+            raise _Failed(FailureKind.BLOCKED, f"the base touched an obstacle on the way to keyframe {k}")
 
     def _settle(self) -> None:
         """Stop the base and let the arm finish: wait until it stops moving (or the settle time passes)."""

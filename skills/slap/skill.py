@@ -26,6 +26,7 @@ from perception.maps import OccupancyMap
 from perception.pointcloud import PointCloud, to_base, voxelize
 from perception.scan import HeadScanConfig, head_scan, mask_channel, scan_cloud
 from skills.base import SkillContext, SkillFailure, SkillResult, timed_run
+from skills.failures import FailureKind
 from skills.heuristic.common import NavigationConfig, base_planner, drive_to, look_around, stow_arm
 from skills.heuristic.fronts import facing_yaw
 from skills.slap.approach import FaceFitError, approach_pose, demo_like_poses, face_frame
@@ -242,7 +243,7 @@ class SlapSkill:
         self.last_prediction = self.start_prediction = None
         name = self.resolve(argument)
         if name is None:
-            raise SkillFailure(f"no trained SLAP skill for {self.verb}({argument!r}); "
+            raise SkillFailure(FailureKind.NO_SKILL, f"no trained SLAP skill for {self.verb}({argument!r}); "
                                f"the model knows: {', '.join(sorted(self.policy.skills))}")
         seen, prediction = self._observe_and_predict(ctx, argument, name)
         self.start_prediction = prediction
@@ -255,7 +256,7 @@ class SlapSkill:
         details = {**_prediction_details(name, prediction, seen.base_pose), "keyframes_reached": result.reached,
                    "approach": approach, "execution_note": result.note}
         if not result.success:
-            raise SkillFailure(result.reason, **details)
+            raise SkillFailure(result.kind, result.detail, **details)
         self._update_state(ctx, argument)
         return details
 
@@ -265,7 +266,7 @@ class SlapSkill:
         seen = observe_for_slap(ctx, target, self.scan, update_map=self.approach)
         marked = int((seen.cloud.channels[MASK_CHANNEL] >= 0.5).sum())
         if marked < self.min_mask_points:
-            raise SkillFailure(f"not found: the detector marked {marked} points as {target!r}", skill=name)
+            raise SkillFailure(FailureKind.NOT_FOUND, f"the detector marked {marked} points as {target!r}", skill=name)
         prediction = self.policy.predict(seen.cloud, self.instruction(argument), seen.proprio, skill=name)
         self.last_prediction = prediction
         return seen, prediction
@@ -339,13 +340,13 @@ class SlapSkill:
         try:
             drive_to(ctx, goal, self.navigation, [argument])
         except SkillFailure as failure:
-            if not failure.reason.startswith("unreachable"):
-                raise SkillFailure(failure.reason, **details) from None
+            if failure.kind != FailureKind.UNREACHABLE:
+                raise SkillFailure(failure.kind, failure.detail, **details) from None
             look_around(ctx, [argument])
             try:
                 drive_to(ctx, goal, self.navigation, [argument])
             except SkillFailure as again:
-                raise SkillFailure(f"{again.reason} (the approach pose)", **details) from None
+                raise SkillFailure(again.kind, f"{again.detail} (the approach pose)", **details) from None
 
     def _update_state(self, ctx: SkillContext, argument: str) -> None:
         state = ctx.state
