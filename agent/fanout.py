@@ -72,6 +72,7 @@ class FanoutConfig:
         records: the JSONL file records stream to (None: kept in memory only).
         resume: skip the jobs ``records`` already holds.
         progress: show a progress bar.
+        force_ray: run on a local Ray even with one worker (to measure Ray's own cost).
     """
 
     workers: int | None = None
@@ -79,6 +80,7 @@ class FanoutConfig:
     records: Path | None = None
     resume: bool = False
     progress: bool = True
+    force_ray: bool = False
 
     def __post_init__(self) -> None:
         if self.workers is not None and self.workers < 1:
@@ -88,7 +90,7 @@ class FanoutConfig:
 
     @property
     def in_process(self) -> bool:
-        return self.ray_address is None and (self.workers or 1) == 1
+        return self.ray_address is None and (self.workers or 1) == 1 and not self.force_ray
 
 
 def fingerprint(config: dict) -> str:

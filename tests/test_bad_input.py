@@ -73,6 +73,9 @@ def test_cli_refuses_an_out_path_that_is_a_file(tmp_path, capsys):
 @pytest.mark.parametrize("argv, message", [
     (["eval", "skill", "goto", "--resume"], "--resume needs --records"),
     (["eval", "skill", "goto", "--seeds", "100:102", "--episodes", "3"], "either --seeds A:B or --seed/--episodes"),
+    (["bench", "fanout", "--workers", "0,2"], "counts >= 1"),
+    (["bench", "fanout", "--workers", "two"], "comma-separated counts"),
+    (["bench", "fanout", "--task", "juggling"], "unknown task id"),
 ])
 def test_evaluations_refuse_contradictory_options_with_exit_code_2(argv, message, capsys):
     assert main(argv) == 2

@@ -6,7 +6,7 @@ import argparse
 import json
 from pathlib import Path
 
-from agent.commands.common import SPLITS, positive_int
+from agent.commands.common import SPLITS, positive_int, seed_block_range, write_json
 from agent.commands.planner import add_model_args
 from agent.errors import UsageError
 
@@ -26,6 +26,19 @@ def register(sub: argparse._SubParsersAction) -> None:
     world.add_argument("--frames", type=positive_int, default=60, help="frames per render run")
     world.add_argument("--json", type=Path, default=None, help="also write the results here")
     world.set_defaults(handler=bench_world)
+
+    fan = bench_sub.add_parser(
+        "fanout", help="end-to-end episodes per hour in this process and on Ray workers",
+        description="Run the same end-to-end episodes (ground-truth plans, heuristic + SLAP skills) in this "
+                    "process, then on a local Ray with each --workers count, from a cold start each time; "
+                    "print episodes per hour and check that every run wrote the same records.")
+    fan.add_argument("--seeds", type=seed_block_range, default=range(100, 102), metavar="A:B",
+                     help="seeds per task (default 100:102, dev)")
+    fan.add_argument("--task", action="append", default=[], metavar="ID", help="only these task ids (repeatable)")
+    fan.add_argument("--workers", default="1,2", help="comma-separated Ray worker counts (default 1,2)")
+    fan.add_argument("--split", choices=SPLITS, default="unseen")
+    fan.add_argument("--json", type=Path, default=None, help="also write the results here")
+    fan.set_defaults(handler=bench_fanout)
 
     planner = bench_sub.add_parser(
         "planner", help="planner accuracy and latency: verb, noun, acc, task correctness, p50/p95",
@@ -101,3 +114,38 @@ def bench_planner(args: argparse.Namespace) -> int:
         args.json.parent.mkdir(parents=True, exist_ok=True)
         args.json.write_text(json.dumps(result.as_dict(), indent=2))
     return 0
+
+
+def bench_fanout(args: argparse.Namespace) -> int:
+    import os
+
+    from agent.e2e import E2EConfig, load_tasks
+    from agent.fanout_benchmark import measure
+    from agent.skill_choice import SkillChoice
+
+    try:
+        workers = [int(w) for w in args.workers.split(",") if w.strip()]
+    except ValueError:
+        raise UsageError(f"--workers takes comma-separated counts such as 1,2; got {args.workers!r}") from None
+    if not workers or min(workers) < 1:
+        raise UsageError(f"--workers takes counts >= 1, got {args.workers!r}")
+    tasks = load_tasks()
+    unknown = sorted(set(args.task) - {t.id for t in tasks})
+    if unknown:
+        raise UsageError(f"unknown task id(s) {', '.join(unknown)}; known: {', '.join(t.id for t in tasks)}")
+    tasks = [t for t in tasks if not args.task or t.id in args.task]
+    config = E2EConfig(plans="gt", split=args.split, skills=SkillChoice())
+    print(f"bench fanout: {len(tasks)} tasks x seeds {args.seeds.start}:{args.seeds.stop}, {os.cpu_count()} CPUs; "
+          f"in process, then Ray with {', '.join(map(str, workers))} worker(s)")
+    runs, differ = measure(config, tasks, args.seeds, workers)
+    base = runs[0].wall_seconds
+    for run in runs:
+        print(f"{run.label:18s} {run.episodes} episodes in {run.wall_seconds:7.1f} s wall: "
+              f"{run.episodes_per_hour:6.1f} episodes/hour ({run.wall_seconds / base:.2f}x the in-process time)")
+    print("records: the same in every run" if not differ else f"records differ: {', '.join(differ)}")
+    if args.json:
+        write_json(args.json, {"tasks": [t.id for t in tasks], "seeds": [args.seeds.start, args.seeds.stop],
+                               "cpus": os.cpu_count(),
+                               "runs": [{**vars(r), "episodes_per_hour": r.episodes_per_hour} for r in runs],
+                               "records_differ": differ})
+    return 0 if not differ else 1
