@@ -28,3 +28,13 @@ def test_seeds_read_as_a_half_open_range_with_seed_and_episodes_as_shorthand():
     for bad in ("10", "3:3", "4:2", "-1:3", "a:b", "1:2:3"):
         with pytest.raises(ValueError, match="A:B"):
             parse_seed_range(bad)
+
+
+def test_a_test_block_episode_line_shows_the_kind_of_failure_not_its_story():
+    from agent.commands.evaluate import _why
+
+    record = {"seed": 10004, "reason": "unreachable: no arm pose reaches there (IK residual 3 cm)",
+              "kind": "unreachable", "failed_step": "place_on"}
+    assert _why(record, "unseen", 100) == "place_on: unreachable"
+    assert _why({**record, "seed": 104}, "unseen", 100) == record["reason"]
+    assert _why({**record, "seed": 104}, "unseen", 11) == "unreachable"

@@ -93,6 +93,17 @@ def _verdict(record: dict) -> str:
     return "ok  " if record["success"] else ("skip" if not record["valid"] else "FAIL")
 
 
+def _why(record: dict, split: str, width: int) -> str:
+    """What a finished episode's line says of its failure: the reason on dev seeds; on the test
+    block only the kind (and the failed step), since test episodes are counted, never opened."""
+    from agent.seeds import in_test_block
+
+    if not in_test_block(split, record["seed"]):
+        return record["reason"][:width]
+    step = record.get("failed_step") or ""
+    return f"{step}: {record['kind']}" if step and record["kind"] else record["kind"]
+
+
 def eval_skill(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
@@ -107,7 +118,7 @@ def eval_skill(args: argparse.Namespace) -> int:
 
     def report(record: dict) -> None:
         tqdm.write(f"  seed {record['seed']:5d} {_verdict(record)} {record['target']:28s} "
-                   f"{record['wall_seconds']:6.1f} s  {record['reason'][:110]}")
+                   f"{record['wall_seconds']:6.1f} s  {_why(record, args.split, 110)}")
 
     print(_header(args.name, args.split, seeds, config.detector_noise))
     rows = run_jobs(runner, runner.jobs(seeds), fan, fingerprint(described), report, label=args.name)
@@ -168,7 +179,7 @@ def eval_e2e(args: argparse.Namespace) -> int:
 
     def report(record: dict) -> None:
         tqdm.write(f"  {record['task']:24s} seed {record['seed']:5d} {_verdict(record)} "
-                   f"{record['wall_seconds']:6.1f} s  {record['reason'][:100]}")
+                   f"{record['wall_seconds']:6.1f} s  {_why(record, args.split, 100)}")
 
     print(_header("e2e", args.split, seeds, config.detector_noise,
                   f", {len(tasks)} tasks, plans {args.plans}, skills {args.skill_set}"))
@@ -230,7 +241,7 @@ def eval_slap(args: argparse.Namespace) -> int:
     def report(e: dict) -> None:
         err = f"{e['ipm_error_cm']:5.1f} cm" if e["ipm_error_cm"] is not None else "    -   "
         tqdm.write(f"  {e['skill']:18s} {e['model']:10s} seed {e['seed']:5d} {_verdict(e)} p_I err {err} "
-                   f"{e['wall_seconds']:6.1f} s  {e['reason'][:90]}")
+                   f"{e['wall_seconds']:6.1f} s  {_why(e, args.split, 90)}")
 
     print(_header("slap", args.split, seeds, config.detector_noise,
                   f", {len(wanted)} skills, policies {', '.join(names)}"))
