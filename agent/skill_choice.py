@@ -10,7 +10,7 @@ that an open door in front of the robot often spoils, and the learned placing wa
 with objects held from above while the heuristic pick takes tall ones from the side;
 and place_in on a drawer runs `skills.heuristic.drawer_place`, because the learned one let the
 object go over the drawer's front instead of its opening in two of three end-to-end episodes
-(BENCHMARKS.md, session 14). `open_object=slap` (or `open_object(fridge)=slap`,
+(measured on dev seeds). `open_object=slap` (or `open_object(fridge)=slap`,
 `place_in(top drawer)=slap`) brings the learned one back. hand_over,
 pour_into and wipe, learned in the SKILLS.md table, have learned skills in the shipped
 checkpoints (16 skills) and heuristic ones (`skills.heuristic.handover`, `skills.heuristic.pour`,

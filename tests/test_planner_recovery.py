@@ -174,8 +174,8 @@ def test_the_oracle_baseline_needs_recovery_cases():
 
 
 def test_a_recovery_answer_the_gripper_cannot_run_is_replaced_by_the_instruction_planned_again():
-    """The shipped model's answer to the main job's open_object failure before the fetch
-    (session 9): it forgot the bottle."""
+    """The shipped model's answer to the main job's open_object failure before the fetch:
+    it forgot the bottle."""
     forgot = plan('goto("fridge")', 'open_object("fridge")', 'goto("fridge")', 'place_in("fridge")',
                   'close_object("fridge")')
     assert gripper_problem(forgot, None) == 'place_in("fridge") with nothing in the gripper'

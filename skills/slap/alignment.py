@@ -4,7 +4,7 @@ pi_R's keyframes are offsets from p_I, and in the paper they are expressed in th
 frame. A door's arc then turns with the robot's heading before the door: the demos stood within
 about +-10 degrees of their median heading, the approach step accepts up to 15 degrees more, and
 at the end of a 40 cm arc 10-25 degrees move the keyframe 7-17 cm off the handle's circle, where
-the bar slides out of the fingers (BENCHMARKS.md, session 18: the learned door openings reached
+the bar slides out of the fingers (on dev seeds the learned door openings reached
 every keyframe and left the door at 8-50% of its travel). Driving to the demos' median pose
 first opened 8 of 10 doors instead of 4, but cost the drawers and the closings their success
 elsewhere (17 of 24 against 22), so the base pose is not the place to fix it.

@@ -117,8 +117,8 @@ class SlapPolicy:
 
     Further pi_I checkpoints in ``folder/interaction_*`` (other seeds, say) make an ensemble:
     their log-softmax voxel scores are averaged over the one voxel set P, so they must share
-    their input settings. One pi_I's argmax moves with its training seed (BENCHMARKS.md,
-    session 16); the average is steadier, at one pi_I pass more per member. Further pi_R
+    their input settings. One pi_I's argmax moves with its training seed (seen on dev
+    seeds); the average is steadier, at one pi_I pass more per member. Further pi_R
     checkpoints in ``folder/relative_action_*`` do the same for the keyframes: each member
     predicts at the one interaction point in its own frame (its face alignment), and positions,
     gripper probabilities and sign-matched quaternions are averaged in the base frame; they must
