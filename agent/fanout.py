@@ -246,6 +246,9 @@ def _ray_init(config: FanoutConfig) -> int:
         except (ConnectionError, RuntimeError, ValueError) as err:
             raise UsageError(f"cannot join the Ray cluster at {config.ray_address}: {err}") from None
         return config.workers or max(1, int(ray.cluster_resources().get("CPU", 1)))
+    # Ray lowers its workers' priority (nice 15) by default; here the workers are the work, so
+    # they run at the priority the episodes would have in this process.
+    os.environ.setdefault("RAY_worker_niceness", "0")
     ray.init(num_cpus=config.workers, include_dashboard=False, log_to_driver=False, runtime_env=runtime_env,
              logging_level=logging.ERROR)
     return config.workers or 1

@@ -39,7 +39,7 @@ class SquareRunner:
         # What a pure episode looks like: its randomness seeded from the job alone.
         noise = random.Random(n).random()
         return {"key": job.key, "n": n, "square": n * n, "noise": noise, "success": n % 2 == 0,
-                "pid": self.model["pid"], "loads": self.model["loads"]}
+                "pid": self.model["pid"], "loads": self.model["loads"], "nice": os.nice(0)}
 
     def failed(self, job: Job, error: str) -> dict:
         return {"key": job.key, "n": job.args[0], "success": False, "error": error}

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import os
 
 import pytest
 
@@ -12,7 +13,7 @@ from tests.fanout_jobs import CRASH, INTERRUPT, RAISE, SquareRunner, jobs
 
 
 def _strip(rows: list[dict]) -> list[dict]:
-    return [{k: v for k, v in r.items() if k not in ("pid", "loads", "error")} for r in rows]
+    return [{k: v for k, v in r.items() if k not in ("pid", "loads", "error", "nice")} for r in rows]
 
 
 def test_in_process_run_streams_records_and_keeps_the_jobs_order(tmp_path):
@@ -97,6 +98,8 @@ def test_two_ray_workers_give_the_serial_records_and_a_crash_fails_only_its_job(
     # Each worker process loaded its model once: no record saw a second load.
     assert {r["loads"] for r in parallel if "loads" in r} == {1}
     assert len({r["pid"] for r in parallel if "pid" in r}) >= 2
+    # The workers run at this process's priority (Ray would lower it to nice 15).
+    assert {r["nice"] for r in parallel if "nice" in r} == {os.nice(0)}
 
 
 def test_a_skill_evaluation_on_two_workers_writes_the_serial_records(tmp_path):
