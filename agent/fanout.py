@@ -185,10 +185,11 @@ def run_jobs(runner: EpisodeRunner, jobs: Sequence[Job], config: FanoutConfig, s
     order of ``jobs``. ``on_record`` hears each new record as it finishes; once ``stop()`` is
     true no job starts and those still running are abandoned."""
     keys = [j.key for j in jobs]
-    if len(set(keys)) != len(keys):
+    wanted = set(keys)
+    if len(wanted) != len(keys):
         raise ValueError("job keys must be unique")
     records = RecordFile(config.records, stamp, config.resume)
-    results = {k: r for k, r in records.done.items() if k in set(keys)}
+    results = {k: r for k, r in records.done.items() if k in wanted}
     todo = [j for j in jobs if j.key not in results]
     wins = sum(bool(r.get("success")) for r in results.values())
     with _progress(len(jobs), len(results), wins, config.progress, label) as bar:
@@ -232,6 +233,14 @@ class _Worker:
         return safe_run(self.runner, job)
 
 
+def _send_cluster_token() -> None:
+    """Ray 2.60 clusters check a token by default (`ray start --head` writes ~/.ray/auth_token),
+    and a driver joining one sends it only when told so before Ray is imported."""
+    if "RAY_AUTH_MODE" not in os.environ and (
+            "RAY_AUTH_TOKEN" in os.environ or (Path.home() / ".ray" / "auth_token").is_file()):
+        os.environ["RAY_AUTH_MODE"] = "token"
+
+
 def _ray_init(config: FanoutConfig) -> int:
     """Start or join Ray; the number of workers to use."""
     import ray
@@ -256,11 +265,8 @@ def _ray_init(config: FanoutConfig) -> int:
 
 def _run_on_ray(runner: EpisodeRunner, jobs: Sequence[Job], config: FanoutConfig,
                 finished: Callable[[dict], None], stop: Callable[[], bool]) -> None:
-    if config.ray_address is not None and "RAY_AUTH_MODE" not in os.environ and (
-            "RAY_AUTH_TOKEN" in os.environ or (Path.home() / ".ray" / "auth_token").is_file()):
-        # Ray 2.60 clusters check a token by default (`ray start --head` writes ~/.ray/auth_token),
-        # and a driver joining one sends it only when told so before Ray is imported.
-        os.environ["RAY_AUTH_MODE"] = "token"
+    if config.ray_address is not None:
+        _send_cluster_token()
     import ray
     from ray.exceptions import RayActorError, RayTaskError
 
