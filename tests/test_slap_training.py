@@ -112,36 +112,3 @@ def test_agent_train_slap_refuses_a_bad_config_file(tmp_path, capsys):
     assert main(["train", "slap", "--demos", str(tmp_path / "demos"), "--config", str(bad)]) == 2
     assert "unknown field(s) ['learning_rate']" in capsys.readouterr().err
 
-
-@pytest.mark.parametrize("reset", [False, True])
-def test_fit_keeps_the_best_validation_checkpoint_and_can_reset_to_it(reset):
-    """Training pulls w towards 5 while validation wants 0.5: validation improves, then worsens; the
-    best epoch is saved, and with reset_to_best the weights return to it after every worse epoch."""
-    import torch
-
-    from skills.slap.training import fit
-
-    def make(demo, rng, is_train):
-        return 5.0 if is_train else 0.5
-
-    def step(model, target):
-        return (model.w - target).square().sum(), {}
-
-    saved = []
-
-    def save(model, info):
-        saved.append((info["epoch"], model.w.item()))
-        return "ckpt"
-
-    model = torch.nn.Module()
-    model.w = torch.nn.Parameter(torch.zeros(1))
-    result = fit("toy", model, [object()], [object()], make, step,
-                 FitConfig(epochs=6, batch_size=1, lr=0.3, weight_decay=0.0, grad_clip=0.0, reset_to_best=reset),
-                 seed=0, save=save, progress=False)
-    val = [h["val"]["loss"] for h in result.history]
-    assert result.best_loss == min(val) and result.best_epoch == int(np.argmin(val)) == saved[-1][0]
-    assert result.best_epoch < 5 and val[-1] > result.best_loss  # later epochs overshoot
-    if reset:  # the last epoch was worse, so the weights are back at the best checkpoint's
-        assert model.w.item() == saved[-1][1]
-    else:
-        assert model.w.item() > saved[-1][1] + 0.2

@@ -1,12 +1,13 @@
 """Training SLAP: pi_I and pi_R separately (as the paper), and the monolithic baseline.
 
 `train_slap(demos, out, config)` embeds every distinct instruction once, splits the demos per
-skill into train and validation, and trains each requested model with its own loop: Adam, one
-scene per forward pass with gradients accumulated over ``batch_size`` scenes, fresh
-augmentations every epoch, validation on un-augmented examples after every epoch. The
-checkpoint with the best validation loss is written as soon as it is found (so an interrupted
-run keeps it); with no validation demos the last epoch's is kept. The paper's optional rule "if
-validation did not improve, reset to the last best model" is `FitConfig.reset_to_best`.
+skill into train and validation, and trains each requested model with the one loop every
+trainer shares (`skills.learning.fit`): AdamW, one scene per forward pass with gradients
+accumulated over ``batch_size`` scenes, fresh augmentations every epoch, validation on
+un-augmented examples after every epoch. The checkpoint with the best validation loss is
+written as soon as it is found (so an interrupted run keeps it); with no validation demos the
+last epoch's is kept. The paper's optional rule "if validation did not improve, reset to the
+last best model" is `FitConfig.reset_to_best`.
 
 Output: ``out/interaction``, ``out/relative_action``, ``out/monolithic`` checkpoint folders and
 ``out/train_summary.json``.
@@ -15,18 +16,15 @@ Output: ``out/interaction``, ``out/relative_action``, ``out/monolithic`` checkpo
 from __future__ import annotations
 
 import dataclasses
-import json
-import math
-import time
-from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 import torch
 from torch import nn
-from tqdm.auto import tqdm
 
+from skills.learning.fit import FitConfig, FitResult, FitTask, fit
+from skills.learning.summary import write_train_summary
 from skills.slap.alignment import FaceAlignment, aligned_demo, face_alignment
 from skills.slap.approach import FaceConfig, start_pose_statistics
 from skills.slap.checkpoint import save_checkpoint
@@ -53,35 +51,6 @@ from skills.slap.monolithic import MonolithicConfig, MonolithicPolicy
 from skills.slap.relative_action import RelativeActionConfig, RelativeActionPredictor
 
 MODELS = ("interaction", "relative_action", "monolithic")
-
-
-@dataclass(frozen=True)
-class FitConfig:
-    """One model's optimization.
-
-    Fields:
-        epochs: passes over the training demos.
-        samples_per_demo: augmented samples drawn per demo per epoch (the data volume per epoch).
-        batch_size: scenes whose gradients are accumulated per optimizer step.
-        lr, weight_decay: AdamW.
-        grad_clip: max gradient norm per step (0 = off).
-        reset_to_best: after an epoch that did not improve validation, reload the best weights.
-    """
-
-    epochs: int = 40
-    samples_per_demo: int = 1
-    batch_size: int = 8
-    lr: float = 5e-4
-    weight_decay: float = 1e-4
-    grad_clip: float = 1.0
-    reset_to_best: bool = False
-
-    def __post_init__(self) -> None:
-        for name in ("epochs", "samples_per_demo", "batch_size"):
-            if getattr(self, name) < 1:
-                raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")
-        if not self.lr > 0 or self.weight_decay < 0 or self.grad_clip < 0:
-            raise ValueError("need lr > 0, weight_decay >= 0 and grad_clip >= 0")
 
 
 def _sub(cls, value):
@@ -166,19 +135,6 @@ class SlapTrainConfig:
                              f"relative_action.crop_radius ({self.relative_action.crop_radius})")
 
 
-@dataclass
-class FitResult:
-    """One model's training record: best epoch and validation figures, per-epoch history, seconds."""
-
-    model: str
-    best_epoch: int
-    best_loss: float
-    best_metrics: dict
-    history: list[dict]
-    seconds: float
-    checkpoint: str
-
-
 # ---- per-model loss and metrics ------------------------------------------------------------------
 
 def _interaction_step(model: InteractionPredictor, ex: InteractionExample, config: SlapTrainConfig
@@ -211,67 +167,6 @@ def _monolithic_step(model: MonolithicPolicy, ex: KeyframeExample, config: SlapT
     loss, parts = action_loss(pos, q, g, ex.positions, ex.quaternions, ex.gripper,
                               config.action_loss.weights_for(ex.skill))
     return loss, {**parts, **_keyframe_metrics(pos, q, g, ex)}
-
-
-# ---- the loop --------------------------------------------------------------------------------------
-
-def _mean(records: Sequence[dict[str, float]]) -> dict[str, float]:
-    return {k: float(np.mean([r[k] for r in records])) for k in records[0]} if records else {}
-
-
-def fit(name: str, model: nn.Module, train: list[Demo], val: list[Demo],
-        make_example: Callable[[Demo, np.random.Generator, bool], object],
-        step: Callable[[nn.Module, object], tuple[torch.Tensor, dict[str, float]]],
-        fit_config: FitConfig, seed: int, save: Callable[[nn.Module, dict], Path], progress: bool = True
-        ) -> FitResult:
-    """Train ``model`` on fresh examples of ``train`` each epoch; keep (save) the best by validation loss.
-
-    ``make_example(demo, rng, train)`` builds one example (augmented when ``train``); ``step(model,
-    example)`` returns the loss and logged figures.
-    """
-    start = time.perf_counter()
-    rng = np.random.default_rng(seed)
-    val_examples = [make_example(d, np.random.default_rng([seed, i]), False) for i, d in enumerate(val)]
-    opt = torch.optim.AdamW(model.parameters(), lr=fit_config.lr, weight_decay=fit_config.weight_decay)
-    per_epoch = len(train) * fit_config.samples_per_demo
-    best_loss, best_epoch, best_metrics, best_state = math.inf, -1, {}, None
-    history: list[dict] = []
-    checkpoint = ""
-    bar = tqdm(total=fit_config.epochs * per_epoch, desc=f"train {name}", disable=not progress, unit="sample")
-    for epoch in range(fit_config.epochs):
-        model.train()
-        order = [train[i] for i in rng.permutation(len(train))] * fit_config.samples_per_demo
-        records = []
-        opt.zero_grad(set_to_none=True)
-        for i, demo in enumerate(order):
-            loss, parts = step(model, make_example(demo, rng, True))
-            (loss / fit_config.batch_size).backward()
-            records.append({"loss": loss.item(), **parts})
-            if (i + 1) % fit_config.batch_size == 0 or i + 1 == len(order):
-                if fit_config.grad_clip:
-                    nn.utils.clip_grad_norm_(model.parameters(), fit_config.grad_clip)
-                opt.step()
-                opt.zero_grad(set_to_none=True)
-            bar.update(1)
-        train_stats = _mean(records)
-        model.eval()
-        with torch.no_grad():
-            val_records = [{"loss": loss.item(), **parts} for loss, parts in (step(model, ex) for ex in val_examples)]
-        val_stats = _mean(val_records)
-        score = val_stats["loss"] if val_stats else train_stats["loss"]
-        history.append({"epoch": epoch, "train": train_stats, "val": val_stats})
-        improved = score < best_loss or not val_stats
-        if improved:
-            best_loss, best_epoch, best_metrics = score, epoch, val_stats or train_stats
-            checkpoint = str(save(model, {"epoch": epoch, "val": val_stats, "train": train_stats}))
-            if fit_config.reset_to_best:
-                best_state = {k: v.detach().clone() for k, v in model.state_dict().items()}
-        elif fit_config.reset_to_best and best_state is not None:
-            model.load_state_dict(best_state)
-        bar.set_postfix(loss=f"{train_stats['loss']:.4f}", val=f"{val_stats.get('loss', float('nan')):.4f}",
-                        best=best_epoch)
-    bar.close()
-    return FitResult(name, best_epoch, best_loss, best_metrics, history, time.perf_counter() - start, checkpoint)
 
 
 def train_slap(demos: list[Demo], out: str | Path, config: SlapTrainConfig | None = None,
@@ -312,8 +207,8 @@ def train_slap(demos: list[Demo], out: str | Path, config: SlapTrainConfig | Non
     def saver(kind: str, inputs):
         extra = {"face_alignment": alignment.to_meta()} if kind == "relative_action" and alignment else {}
 
-        def save(model: nn.Module, info: dict) -> Path:
-            return save_checkpoint(out / kind, model, inputs, {**meta, **extra, **info})
+        def save(model: nn.Module, history: list[dict]) -> Path:
+            return save_checkpoint(out / kind, model, inputs, {**meta, **extra, **history[-1]})
         return save
 
     for kind in config.models:
@@ -321,9 +216,9 @@ def train_slap(demos: list[Demo], out: str | Path, config: SlapTrainConfig | Non
         torch.manual_seed(seed)
         model, make, step, fit_config, inputs = _setup(kind, config, embeddings, scene_aug, alignment)
         train_k, val_k = local_sets if kind == "relative_action" else scene_sets
-        results[kind] = fit(kind, model, train_k, val_k, make, step, fit_config, seed, saver(kind, inputs),
-                            config.progress)
-        _write_summary(out, config, results)
+        task = FitTask(kind, model, make, step, saver(kind, inputs))
+        results[kind] = fit(task, train_k, val_k, fit_config, seed, config.progress)
+        write_train_summary(out, config, results=results)
     return results
 
 
@@ -361,11 +256,3 @@ def _setup(kind: str, config: SlapTrainConfig, embeddings: dict[str, np.ndarray]
                                   scene_aug if is_train else None, rng)
     return (MonolithicPolicy(config.monolithic), make, lambda m, ex: _monolithic_step(m, ex, config),
             config.monolithic_fit, config.scene_inputs)
-
-
-def _write_summary(out: Path, config: SlapTrainConfig, results: dict[str, FitResult]) -> None:
-    summary = {"config": dataclasses.asdict(config),
-               "results": {k: dataclasses.asdict(r) for k, r in results.items()}}
-    tmp = out / ".train_summary.json.tmp"
-    tmp.write_text(json.dumps(summary, indent=2, default=str))
-    tmp.replace(out / "train_summary.json")
