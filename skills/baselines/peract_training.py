@@ -30,22 +30,22 @@ same split), and trains one multi-task `PerActModel`:
   validation loss of every epoch is recorded (checkpoint metadata and the summary) but selects
   nothing.
 
-Output: ``out/peract`` (checkpoint) and ``out/peract/train_summary.json``.
+The loop itself (order of demos, accumulation, steps, validation, checkpoints, progress) is
+`skills.learning.fit`, the one SLAP's models train with; this module supplies PerAct's
+examples, loss and figures.
+
+Output: ``out/peract`` (checkpoint) and ``out/peract/train_summary.json`` (rewritten after every
+epoch).
 """
 
 from __future__ import annotations
 
-import dataclasses
-import json
-import time
-from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 import torch
 from torch import nn
-from tqdm.auto import tqdm
 
 from perception.augment import Compose, Sample
 from skills.baselines.checkpoint import save_peract
@@ -60,6 +60,9 @@ from skills.baselines.voxel_grid import (
     voxel_centres,
     voxelize_scene,
 )
+from skills.learning.configs import coerce_nested
+from skills.learning.fit import Figures, FitConfig, FitResult, FitTask, fit, seeded_model
+from skills.learning.summary import write_train_summary
 from skills.slap.datasets import (
     SceneAugmentConfig,
     capped_scene,
@@ -71,13 +74,8 @@ from skills.slap.datasets import (
 )
 from skills.slap.demos import Demo
 from skills.slap.language import InstructionEmbedder, MiniLMEmbedder, embed_all
-from skills.slap.training import FitConfig
 
 OUT_NAME = "peract"
-
-
-def _sub(cls, value):
-    return cls(**value) if isinstance(value, dict) else value
 
 
 @dataclass(frozen=True)
@@ -118,9 +116,8 @@ class PerActTrainConfig:
     collision_weight: float = 1.0
 
     def __post_init__(self) -> None:
-        for name, cls in (("voxels", VoxelGridConfig), ("scene_augment", SceneAugmentConfig),
-                          ("model", PerActConfig), ("fit", FitConfig)):
-            object.__setattr__(self, name, _sub(cls, getattr(self, name)))
+        coerce_nested(self, {"voxels": VoxelGridConfig, "scene_augment": SceneAugmentConfig, "model": PerActConfig,
+                             "fit": FitConfig})
         if self.threads < 1:
             raise ValueError(f"threads must be >= 1, got {self.threads}")
         if self.scene_cache_points < 1:
@@ -251,9 +248,12 @@ class PerActResult:
     samples: int
     checkpoint: str
 
-
-def _mean(records: Sequence[dict[str, float]]) -> dict[str, float]:
-    return {k: float(np.mean([r[k] for r in records])) for k in records[0]} if records else {}
+    @classmethod
+    def of(cls, fitted: FitResult) -> PerActResult:
+        """PerAct's view of `fit`'s record (it keeps the last epoch)."""
+        last = fitted.history[-1]
+        return cls(last["epoch"], last["train"], last["val"], fitted.history, fitted.seconds,
+                   fitted.seconds_per_sample, fitted.samples, fitted.checkpoint)
 
 
 def train_peract(demos: list[Demo], out: str | Path, config: PerActTrainConfig | None = None,
@@ -284,60 +284,20 @@ def train_peract(demos: list[Demo], out: str | Path, config: PerActTrainConfig |
             "instructions": {skill: sorted(texts) for skill, texts in phrasings.items()},
             "train_demos": len(train), "val_demos": len(val), "checkpoint_rule": "last epoch"}
     augment = config.scene_augment.transform()
-    fit = config.fit
-    torch.manual_seed(config.seed)
-    model = PerActModel(config.model)
+    model = seeded_model(config.seed, lambda: PerActModel(config.model))
 
-    def make(d: Demo, rng: np.random.Generator, is_train: bool) -> PerActExample:
+    def example(d: Demo, rng: np.random.Generator, is_train: bool) -> PerActExample:
         return peract_example(d, embeddings[d.instruction], config, augment if is_train else None, rng)
 
-    def step(ex: PerActExample) -> tuple[torch.Tensor, dict[str, float]]:
+    def loss(model: PerActModel, ex: PerActExample) -> tuple[torch.Tensor, Figures]:
         return peract_loss(model(ex.voxels, ex.language, ex.proprio, ex.keyframes), ex, config)
 
-    start = time.perf_counter()
-    rng = np.random.default_rng(config.seed)
-    val_examples = [make(d, np.random.default_rng([config.seed, i]), False) for i, d in enumerate(val)]
-    opt = torch.optim.AdamW(model.parameters(), lr=fit.lr, weight_decay=fit.weight_decay)
-    per_epoch = len(train) * fit.samples_per_demo
-    history: list[dict] = []
-    checkpoint, train_seconds, samples = "", 0.0, 0
-    bar = tqdm(total=fit.epochs * per_epoch, desc="train peract", disable=not config.progress, unit="sample")
-    for epoch in range(fit.epochs):
-        model.train()
-        order = [train[i] for i in rng.permutation(len(train))] * fit.samples_per_demo
-        records = []
-        opt.zero_grad(set_to_none=True)
-        epoch_start = time.perf_counter()
-        for i, demo in enumerate(order):
-            loss, parts = step(make(demo, rng, True))
-            (loss / fit.batch_size).backward()
-            records.append({"loss": loss.item(), **parts})
-            if (i + 1) % fit.batch_size == 0 or i + 1 == len(order):
-                if fit.grad_clip:
-                    nn.utils.clip_grad_norm_(model.parameters(), fit.grad_clip)
-                opt.step()
-                opt.zero_grad(set_to_none=True)
-            bar.update(1)
-        train_seconds += time.perf_counter() - epoch_start
-        samples += len(order)
-        model.eval()
-        with torch.no_grad():
-            val_records = [{"loss": loss.item(), **parts} for loss, parts in (step(ex) for ex in val_examples)]
-        train_stats, val_stats = _mean(records), _mean(val_records)
-        history.append({"epoch": epoch, "train": train_stats, "val": val_stats})
-        checkpoint = str(save_peract(folder, model, config.voxels,
-                                     {**meta, "epoch": epoch, "train": train_stats, "val": val_stats,
-                                      "val_loss_per_epoch": [h["val"].get("loss") for h in history]}))
-        bar.set_postfix(loss=f"{train_stats['loss']:.3f}", val=f"{val_stats.get('loss', float('nan')):.3f}")
-        result = PerActResult(epoch, train_stats, val_stats, history, time.perf_counter() - start,
-                              train_seconds / max(samples, 1), samples, checkpoint)
-        _write_summary(folder, config, result)
-    bar.close()
-    return result
+    def save(model: PerActModel, history: list[dict]) -> Path:
+        return save_peract(folder, model, config.voxels,
+                           {**meta, **history[-1], "val_loss_per_epoch": [h["val"].get("loss") for h in history]})
 
+    def write_summary(fitted: FitResult) -> None:
+        write_train_summary(folder, config, result=PerActResult.of(fitted))
 
-def _write_summary(folder: Path, config: PerActTrainConfig, result: PerActResult) -> None:
-    summary = {"config": dataclasses.asdict(config), "result": dataclasses.asdict(result)}
-    tmp = folder / ".train_summary.json.tmp"
-    tmp.write_text(json.dumps(summary, indent=2, default=str))
-    tmp.replace(folder / "train_summary.json")
+    task = FitTask(OUT_NAME, model, example, loss, save, keep="last")
+    return PerActResult.of(fit(task, train, val, config.fit, config.seed, config.progress, on_epoch=write_summary))

@@ -41,6 +41,7 @@ from tqdm.auto import tqdm
 
 Demo = TypeVar("Demo")
 Example = TypeVar("Example")
+Model = TypeVar("Model", bound=nn.Module)
 Figures = dict[str, float]
 KEEP_RULES = ("best", "last")
 
@@ -129,6 +130,13 @@ class FitResult:
     @property
     def seconds_per_sample(self) -> float:
         return self.train_seconds / max(self.samples, 1)
+
+
+def seeded_model(seed: int, build: Callable[[], Model]) -> Model:
+    """``build()`` right after seeding torch with ``seed``: a model's initial weights depend on the
+    seed alone, and the torch draws of its training follow from there."""
+    torch.manual_seed(seed)
+    return build()
 
 
 def mean_figures(records: Sequence[Figures]) -> Figures:

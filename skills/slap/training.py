@@ -23,6 +23,7 @@ import numpy as np
 import torch
 from torch import nn
 
+from skills.learning.configs import coerce_nested
 from skills.learning.fit import FitConfig, FitResult, FitTask, fit
 from skills.learning.summary import write_train_summary
 from skills.slap.alignment import FaceAlignment, aligned_demo, face_alignment
@@ -51,10 +52,6 @@ from skills.slap.monolithic import MonolithicConfig, MonolithicPolicy
 from skills.slap.relative_action import RelativeActionConfig, RelativeActionPredictor
 
 MODELS = ("interaction", "relative_action", "monolithic")
-
-
-def _sub(cls, value):
-    return cls(**value) if isinstance(value, dict) else value
 
 
 @dataclass(frozen=True)
@@ -122,14 +119,12 @@ class SlapTrainConfig:
             raise ValueError(f"val_fraction must be in [0, 1), got {self.val_fraction}")
         if self.face_aligned_share is not None and not 0 < self.face_aligned_share <= 1:
             raise ValueError(f"face_aligned_share must be in (0, 1] or None, got {self.face_aligned_share}")
-        for name, cls in (("scene_inputs", SceneInputConfig), ("crop_inputs", CropInputConfig),
-                          ("scene_augment", SceneAugmentConfig), ("crop_augment", CropAugmentConfig),
-                          ("interaction", InteractionConfig), ("relative_action", RelativeActionConfig),
-                          ("monolithic", MonolithicConfig), ("interaction_loss", InteractionLossConfig),
-                          ("action_loss", ActionLossConfig), ("interaction_fit", FitConfig),
-                          ("relative_fit", FitConfig), ("monolithic_fit", FitConfig),
-                          ("approach_face", FaceConfig)):
-            object.__setattr__(self, name, _sub(cls, getattr(self, name)))
+        coerce_nested(self, {"scene_inputs": SceneInputConfig, "crop_inputs": CropInputConfig,
+                             "scene_augment": SceneAugmentConfig, "crop_augment": CropAugmentConfig,
+                             "interaction": InteractionConfig, "relative_action": RelativeActionConfig,
+                             "monolithic": MonolithicConfig, "interaction_loss": InteractionLossConfig,
+                             "action_loss": ActionLossConfig, "interaction_fit": FitConfig,
+                             "relative_fit": FitConfig, "monolithic_fit": FitConfig, "approach_face": FaceConfig})
         if abs(self.crop_inputs.crop_radius - self.relative_action.crop_radius) > 1e-9:
             raise ValueError(f"crop_inputs.crop_radius ({self.crop_inputs.crop_radius}) must equal "
                              f"relative_action.crop_radius ({self.relative_action.crop_radius})")
