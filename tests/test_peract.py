@@ -24,8 +24,15 @@ from skills.baselines.voxel_grid import (
     voxel_centres,
     voxelize_scene,
 )
-from skills.slap.datasets import SceneAugmentConfig, quaternion_to_matrix
+from skills.slap.datasets import (
+    SceneAugmentConfig,
+    augment_scene,
+    interaction_example,
+    monolithic_example,
+    quaternion_to_matrix,
+)
 from skills.slap.demos import MASK_CHANNEL, DemoFile
+from skills.slap.inputs import SceneInputConfig
 from skills.slap.skill import SlapSkill
 from skills.slap.synthetic import synthetic_demo
 from skills.slap.training import FitConfig, SlapTrainConfig
@@ -167,6 +174,25 @@ def test_checkpoint_round_trip_gives_identical_predictions_and_keeps_the_last_ep
         policy.predict(d.cloud, d.instruction, d.proprio, num_keyframes=9)
     with pytest.raises(ValueError, match="text embedder"):
         PerActPolicy(tmp_path / "run", embedder=type("E", (), {"name": "other", "embed": None})())
+
+
+def test_peract_and_slap_scene_models_see_the_same_augmented_keyframes():
+    """One augmentation path: from the same generator state, PerAct's and the monolithic
+    ablation's examples of a demo carry the same moved keyframes, and pi_I's the same moved p_I."""
+    demo = synthetic_demo(2, points=800)
+    language = HashEmbedder().embed(demo.instruction)
+    augment = SceneAugmentConfig(crop_probability=0.0).transform()
+    scene = SceneInputConfig(max_points=800, max_tokens=128)
+    peract = peract_example(demo, language, _config(1), augment, np.random.default_rng(3))
+    mono = monolithic_example(demo, language, scene, augment, np.random.default_rng(3))
+    pi_i = interaction_example(demo, language, scene, augment, np.random.default_rng(3))
+    assert torch.equal(peract.positions, mono.positions) and torch.equal(peract.quaternions, mono.quaternions)
+    assert not torch.allclose(mono.positions, torch.as_tensor(demo.positions))  # the draw moved them
+    moved = augment_scene(demo, augment, np.random.default_rng(3))
+    np.testing.assert_array_equal(pi_i.target_point.numpy(), moved.interaction_point.astype(np.float32))
+    rotation = moved.sample.poses[0, :3, :3]  # the demo's orientations are identity: the scene's rotation
+    np.testing.assert_allclose(moved.positions - moved.interaction_point,
+                               (demo.positions - demo.interaction_point) @ rotation.T, atol=1e-6)
 
 
 def test_defaults_match_slap_pi_i_data_volume_and_augmentations():

@@ -32,7 +32,8 @@ same split), and trains one multi-task `PerActModel`:
 
 The loop itself (order of demos, accumulation, steps, validation, checkpoints, progress) is
 `skills.learning.fit`, the one SLAP's models train with; this module supplies PerAct's
-examples, loss and figures.
+examples, loss and figures, its scenes augmented through the same path as pi_I's
+(`skills.slap.datasets.augment_scene`).
 
 Output: ``out/peract`` (checkpoint) and ``out/peract/train_summary.json`` (rewritten after every
 epoch).
@@ -47,7 +48,7 @@ import numpy as np
 import torch
 from torch import nn
 
-from perception.augment import Compose, Sample
+from perception.augment import Transform
 from skills.baselines.checkpoint import save_peract
 from skills.baselines.peract import PerActConfig, PerActModel
 from skills.baselines.voxel_grid import (
@@ -65,11 +66,11 @@ from skills.learning.fit import Figures, FitConfig, FitResult, FitTask, fit, see
 from skills.learning.summary import write_train_summary
 from skills.slap.datasets import (
     SceneAugmentConfig,
+    augment_scene,
     capped_scene,
     check_embeddings,
+    float_tensor,
     keyframe_counts,
-    matrix_to_quaternion,
-    quaternion_to_matrix,
     split_demos,
 )
 from skills.slap.demos import Demo
@@ -167,31 +168,19 @@ def collision_targets(num_keyframes: int) -> np.ndarray:
     return target
 
 
-def augmented_sample(demo: Demo, transform: Compose[Sample] | None, rng: np.random.Generator) -> Sample:
-    """The demo's cloud with its interaction point and keyframe poses, augmented together."""
-    poses = np.tile(np.eye(4), (demo.num_keyframes, 1, 1))
-    poses[:, :3, :3] = quaternion_to_matrix(demo.quaternions)
-    poses[:, :3, 3] = demo.positions
-    sample = Sample(demo.cloud, demo.interaction_point[None], poses)
-    return transform(sample, rng) if transform is not None else sample
-
-
-def _t(a) -> torch.Tensor:
-    return torch.as_tensor(np.asarray(a, dtype=np.float32))
-
-
 def peract_example(demo: Demo, language: np.ndarray, config: PerActTrainConfig,
-                   augment: Compose[Sample] | None, rng: np.random.Generator) -> PerActExample:
-    sample = augmented_sample(demo, augment, rng)
-    grid = voxelize_scene(sample.cloud, config.voxels, rng)
-    positions = sample.poses[:, :3, 3]
-    quaternions = matrix_to_quaternion(sample.poses[:, :3, :3])
+                   augment: Transform | None, rng: np.random.Generator) -> PerActExample:
+    """The demo's scene augmented (`augment_scene`, as pi_I's) and voxelized, with its K keyframes' targets."""
+    augmented = augment_scene(demo, augment, rng)
+    grid = voxelize_scene(augmented.cloud, config.voxels, rng)
+    positions, quaternions = augmented.positions, augmented.quaternions
     ijk, inside = target_voxels(positions, config.voxels)
     k = demo.num_keyframes
+    bins = quaternion_to_bins(quaternions, config.model.rotation_bin_deg)
     return PerActExample(
-        torch.from_numpy(grid.features), _t(language), _t(demo.proprio), torch.arange(k), ijk, inside,
-        _t(positions), _t(quaternions), torch.as_tensor(quaternion_to_bins(quaternions, config.model.rotation_bin_deg)),
-        _t(demo.gripper), _t(collision_targets(k)), demo.skill)
+        torch.from_numpy(grid.features), float_tensor(language), float_tensor(demo.proprio), torch.arange(k), ijk,
+        inside, float_tensor(positions), float_tensor(quaternions), torch.as_tensor(bins), float_tensor(demo.gripper),
+        float_tensor(collision_targets(k)), demo.skill)
 
 
 def peract_loss(out: dict[str, torch.Tensor], ex: PerActExample, config: PerActTrainConfig

@@ -12,6 +12,9 @@ augmentations (the paper's "data volume" = augmented samples per collected demo)
   is off by a few centimetres, as pi_I's will be.
 * monolithic: pi_I's scene augmentation, with the keyframe poses moved with the scene.
 
+pi_I, the monolithic ablation and the PerAct baseline (`skills.baselines.peract_training`) all
+augment scenes through `augment_scene`, so they see the same augmentations of the same demos.
+
 Instruction embeddings are looked up in a precomputed table (MiniLM runs once per distinct text).
 """
 
@@ -24,7 +27,16 @@ from dataclasses import dataclass
 import numpy as np
 import torch
 
-from perception.augment import AdditiveNoise, Compose, RandomCrop, RotateZ, Sample, slap_cloud_augmentation
+from perception.augment import (
+    AdditiveNoise,
+    Compose,
+    RandomCrop,
+    RotateZ,
+    Sample,
+    Transform,
+    slap_cloud_augmentation,
+)
+from perception.pointcloud import PointCloud
 from skills.slap.demos import Demo
 from skills.slap.inputs import (
     CropInput,
@@ -160,42 +172,79 @@ def matrix_to_quaternion(m: np.ndarray) -> np.ndarray:
     return np.asarray(out, dtype=np.float32).reshape(-1, 4)
 
 
-def _augmented_sample(demo: Demo, transform: Compose[Sample] | None, rng: np.random.Generator) -> Sample:
+@dataclass(frozen=True, eq=False)
+class AugmentedScene:
+    """One training draw of a demo's scene: the (augmented) cloud with the labels moved along.
+
+    Fields:
+        sample: the `perception.augment.Sample`: the cloud, the interaction point as its first
+            label point and the keyframe poses.
+    """
+
+    sample: Sample
+
+    @property
+    def cloud(self) -> PointCloud:
+        return self.sample.cloud
+
+    @property
+    def interaction_point(self) -> np.ndarray:
+        """(3,) float64."""
+        return self.sample.points[0]
+
+    @property
+    def positions(self) -> np.ndarray:
+        """(K, 3) float64 keyframe positions."""
+        return self.sample.poses[:, :3, 3]
+
+    @property
+    def quaternions(self) -> np.ndarray:
+        """(K, 4) float32 unit (w, x, y, z) keyframe orientations, w >= 0."""
+        return matrix_to_quaternion(self.sample.poses[:, :3, :3])
+
+
+def augment_scene(demo: Demo, transform: Transform | None, rng: np.random.Generator) -> AugmentedScene:
+    """The demo's scene through ``transform`` (e.g. `SceneAugmentConfig.transform`; None: as it is).
+
+    The one scene-augmentation path of training, for pi_I, the monolithic ablation and the PerAct
+    baseline alike: the interaction point and the keyframe poses are labels of the cloud's
+    `Sample`, so geometric transforms move them with the scene.
+    """
     poses = np.tile(np.eye(4), (demo.num_keyframes, 1, 1))
     poses[:, :3, :3] = quaternion_to_matrix(demo.quaternions)
     poses[:, :3, 3] = demo.positions
     sample = Sample(demo.cloud, demo.interaction_point[None], poses)
-    return transform(sample, rng) if transform is not None else sample
+    return AugmentedScene(transform(sample, rng) if transform is not None else sample)
 
 
-def _t(a) -> torch.Tensor:
+def float_tensor(a) -> torch.Tensor:
+    """A float32 tensor of ``a`` (an array, a list, a scalar)."""
     return torch.as_tensor(np.asarray(a, dtype=np.float32))
 
 
 def interaction_example(demo: Demo, language: np.ndarray, inputs: SceneInputConfig,
-                        augment: Compose[Sample] | None, rng: np.random.Generator) -> InteractionExample:
-    sample = _augmented_sample(demo, augment, rng)
-    scene = scene_input(sample.cloud, inputs, rng)
-    point = sample.points[0]
-    return InteractionExample(scene, _t(language), _t(demo.proprio), nearest_index(scene.centres, point), _t(point),
-                              demo.skill)
+                        augment: Transform | None, rng: np.random.Generator) -> InteractionExample:
+    augmented = augment_scene(demo, augment, rng)
+    scene = scene_input(augmented.cloud, inputs, rng)
+    point = augmented.interaction_point
+    return InteractionExample(scene, float_tensor(language), float_tensor(demo.proprio),
+                              nearest_index(scene.centres, point), float_tensor(point), demo.skill)
 
 
 def relative_example(demo: Demo, language: np.ndarray, inputs: CropInputConfig, augment: CropAugmentConfig,
                      rng: np.random.Generator) -> KeyframeExample:
     centre = demo.interaction_point + augment.shift(rng)
     crop = crop_input(demo.cloud, centre, inputs, rng)
-    return KeyframeExample(_t(language[0]), _t(demo.proprio), _t(demo.positions - centre), _t(demo.quaternions),
-                           _t(demo.gripper), demo.skill, crop=crop)
+    return KeyframeExample(float_tensor(language[0]), float_tensor(demo.proprio), float_tensor(demo.positions - centre),
+                           float_tensor(demo.quaternions), float_tensor(demo.gripper), demo.skill, crop=crop)
 
 
 def monolithic_example(demo: Demo, language: np.ndarray, inputs: SceneInputConfig,
-                       augment: Compose[Sample] | None, rng: np.random.Generator) -> KeyframeExample:
-    sample = _augmented_sample(demo, augment, rng)
-    scene = scene_input(sample.cloud, inputs, rng)
-    return KeyframeExample(_t(language), _t(demo.proprio), _t(sample.poses[:, :3, 3]),
-                           _t(matrix_to_quaternion(sample.poses[:, :3, :3])), _t(demo.gripper), demo.skill,
-                           scene=scene)
+                       augment: Transform | None, rng: np.random.Generator) -> KeyframeExample:
+    augmented = augment_scene(demo, augment, rng)
+    scene = scene_input(augmented.cloud, inputs, rng)
+    return KeyframeExample(float_tensor(language), float_tensor(demo.proprio), float_tensor(augmented.positions),
+                           float_tensor(augmented.quaternions), float_tensor(demo.gripper), demo.skill, scene=scene)
 
 
 def capped_scene(demo: Demo, max_points: int, rng: np.random.Generator) -> Demo:
