@@ -112,3 +112,20 @@ def test_agent_train_slap_refuses_a_bad_config_file(tmp_path, capsys):
     assert main(["train", "slap", "--demos", str(tmp_path / "demos"), "--config", str(bad)]) == 2
     assert "unknown field(s) ['learning_rate']" in capsys.readouterr().err
 
+
+
+def test_prepared_demos_are_split_per_skill_and_capped_reproducibly():
+    from skills.slap.training_demos import prepare_demos
+
+    demos = [synthetic_demo(s, points=900) for s in range(3)] + [
+        synthetic_demo(s, "pour_into", "pour it into the bowl", points=900, keyframes=4) for s in range(3)]
+    run = prepare_demos(demos, 0.34, seed=4, embedder=HashEmbedder())
+    assert sorted(d.skill for d in run.val) == ["open_drawer", "pour_into"] and len(run.train) == 4
+    assert run.meta["skills"] == {"open_drawer": 3, "pour_into": 4} and run.meta["embedder"] == "test-hash"
+    assert set(run.embeddings) == {"open the drawer", "pour it into the bowl"}
+    train, val = run.capped(500, seed=4)
+    assert all(len(d.cloud) == 500 for d in train + val)
+    again, _ = run.capped(500, seed=4)
+    assert all(np.array_equal(a.cloud.xyz, b.cloud.xyz) for a, b in zip(train, again, strict=True))
+    with pytest.raises(ValueError, match="no demos"):
+        prepare_demos([], 0.2, seed=0, embedder=HashEmbedder())

@@ -31,9 +31,9 @@ same split), and trains one multi-task `PerActModel`:
   nothing.
 
 The loop itself (order of demos, accumulation, steps, validation, checkpoints, progress) is
-`skills.learning.fit`, the one SLAP's models train with; this module supplies PerAct's
-examples, loss and figures, its scenes augmented through the same path as pi_I's
-(`skills.slap.datasets.augment_scene`).
+`skills.learning.fit`, the one SLAP's models train with; the demos are prepared and augmented
+as SLAP's are (`skills.slap.training_demos`, `skills.slap.datasets.augment_scene`). This module
+supplies PerAct's examples, loss and figures.
 
 Output: ``out/peract`` (checkpoint) and ``out/peract/train_summary.json`` (rewritten after every
 epoch).
@@ -64,17 +64,10 @@ from skills.baselines.voxel_grid import (
 from skills.learning.configs import coerce_nested
 from skills.learning.fit import Figures, FitConfig, FitResult, FitTask, fit, seeded_model
 from skills.learning.summary import write_train_summary
-from skills.slap.datasets import (
-    SceneAugmentConfig,
-    augment_scene,
-    capped_scene,
-    check_embeddings,
-    float_tensor,
-    keyframe_counts,
-    split_demos,
-)
+from skills.slap.datasets import SceneAugmentConfig, augment_scene, float_tensor
 from skills.slap.demos import Demo
-from skills.slap.language import InstructionEmbedder, MiniLMEmbedder, embed_all
+from skills.slap.language import InstructionEmbedder
+from skills.slap.training_demos import prepare_demos
 
 OUT_NAME = "peract"
 
@@ -252,31 +245,20 @@ def train_peract(demos: list[Demo], out: str | Path, config: PerActTrainConfig |
     ``embedder`` defaults to MiniLM; its name is recorded so `PerActPolicy` embeds the same way.
     """
     config = config or PerActTrainConfig()
-    if not demos:
-        raise ValueError("no demos to train on")
-    longest = max(d.num_keyframes for d in demos)
+    longest = max((d.num_keyframes for d in demos), default=0)
     if longest > config.model.max_keyframes:
         raise ValueError(f"a demo has {longest} keyframes; model.max_keyframes is {config.model.max_keyframes}")
+    torch.set_num_threads(config.threads)
+    run = prepare_demos(demos, config.val_fraction, config.seed, embedder)
     folder = Path(out) / OUT_NAME
     folder.mkdir(parents=True, exist_ok=True)
-    torch.set_num_threads(config.threads)
-    embedder = embedder or MiniLMEmbedder()
-    embeddings = embed_all(embedder, (d.instruction for d in demos))
-    check_embeddings(embeddings, demos)
-    train, val = split_demos(demos, config.val_fraction, config.seed)
-    cap_rng = np.random.default_rng([config.seed, 7])
-    train, val = ([capped_scene(d, config.scene_cache_points, cap_rng) for d in part] for part in (train, val))
-    phrasings: dict[str, set[str]] = {}
-    for d in demos:
-        phrasings.setdefault(d.skill, set()).add(d.instruction)
-    meta = {"skills": keyframe_counts(demos), "embedder": embedder.name, "seed": config.seed,
-            "instructions": {skill: sorted(texts) for skill, texts in phrasings.items()},
-            "train_demos": len(train), "val_demos": len(val), "checkpoint_rule": "last epoch"}
+    train, val = run.capped(config.scene_cache_points, config.seed)
+    meta = {**run.meta, "checkpoint_rule": "last epoch"}
     augment = config.scene_augment.transform()
     model = seeded_model(config.seed, lambda: PerActModel(config.model))
 
     def example(d: Demo, rng: np.random.Generator, is_train: bool) -> PerActExample:
-        return peract_example(d, embeddings[d.instruction], config, augment if is_train else None, rng)
+        return peract_example(d, run.embeddings[d.instruction], config, augment if is_train else None, rng)
 
     def loss(model: PerActModel, ex: PerActExample) -> tuple[torch.Tensor, Figures]:
         return peract_loss(model(ex.voxels, ex.language, ex.proprio, ex.keyframes), ex, config)

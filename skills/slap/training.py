@@ -1,7 +1,7 @@
 """Training SLAP: pi_I and pi_R separately (as the paper), and the monolithic baseline.
 
 `train_slap(demos, out, config)` embeds every distinct instruction once, splits the demos per
-skill into train and validation, and trains each requested model with the one loop every
+skill into train and validation (`skills.slap.training_demos`), and trains each requested model with the one loop every
 trainer shares (`skills.learning.fit`): AdamW, one scene per forward pass with gradients
 accumulated over ``batch_size`` scenes, fresh augmentations every epoch, validation on
 un-augmented examples after every epoch. The checkpoint with the best validation loss is
@@ -34,22 +34,19 @@ from skills.slap.datasets import (
     InteractionExample,
     KeyframeExample,
     SceneAugmentConfig,
-    capped_scene,
-    check_embeddings,
     interaction_example,
-    keyframe_counts,
     local_scene,
     monolithic_example,
     relative_example,
-    split_demos,
 )
 from skills.slap.demos import Demo
 from skills.slap.inputs import CropInputConfig, SceneInputConfig
 from skills.slap.interaction import InteractionConfig, InteractionPredictor
-from skills.slap.language import InstructionEmbedder, MiniLMEmbedder, embed_all
+from skills.slap.language import InstructionEmbedder
 from skills.slap.losses import ActionLossConfig, InteractionLossConfig, action_loss, interaction_loss
 from skills.slap.monolithic import MonolithicConfig, MonolithicPolicy
 from skills.slap.relative_action import RelativeActionConfig, RelativeActionPredictor
+from skills.slap.training_demos import TrainingDemos, prepare_demos
 
 MODELS = ("interaction", "relative_action", "monolithic")
 
@@ -171,31 +168,18 @@ def train_slap(demos: list[Demo], out: str | Path, config: SlapTrainConfig | Non
     ``embedder`` defaults to MiniLM; its name is recorded so `SlapPolicy` embeds the same way.
     """
     config = config or SlapTrainConfig()
-    if not demos:
-        raise ValueError("no demos to train on")
+    torch.set_num_threads(config.threads)
+    run = prepare_demos(demos, config.val_fraction, config.seed, embedder)
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    torch.set_num_threads(config.threads)
-    embedder = embedder or MiniLMEmbedder()
-    embeddings = embed_all(embedder, (d.instruction for d in demos))
-    check_embeddings(embeddings, demos)
-    train, val = split_demos(demos, config.val_fraction, config.seed)
-    cap_rng = np.random.default_rng([config.seed, 7])
-    scene_sets = tuple([capped_scene(d, config.scene_cache_points, cap_rng) for d in part] for part in (train, val))
+    scene_sets = run.capped(config.scene_cache_points, config.seed)
     alignment = None
     if config.face_aligned_share is not None and "relative_action" in config.models:
-        alignment = face_alignment(train, config.approach_face or FaceConfig(), config.face_aligned_share,
+        alignment = face_alignment(run.train, config.approach_face or FaceConfig(), config.face_aligned_share,
                                    config.face_aligned_spread)
     local_radius = config.crop_inputs.crop_radius + config.crop_augment.max_shift * np.sqrt(3.0) + 1e-3
-    local_sets = tuple([_local_demo(d, local_radius, alignment) for d in part] for part in (train, val))
-    phrasings: dict[str, set[str]] = {}
-    for d in demos:
-        phrasings.setdefault(d.skill, set()).add(d.instruction)
-    meta = {"skills": keyframe_counts(demos), "embedder": embedder.name, "seed": config.seed,
-            "instructions": {skill: sorted(texts) for skill, texts in phrasings.items()},
-            "train_demos": len(train), "val_demos": len(val)}
-    if config.approach_face is not None:
-        meta["approach"] = start_pose_statistics(train, config.approach_face).to_meta()
+    local_sets = tuple([_local_demo(d, local_radius, alignment) for d in part] for part in (run.train, run.val))
+    meta = _checkpoint_meta(run, config)
     scene_aug = config.scene_augment.transform()
     results: dict[str, FitResult] = {}
 
@@ -209,12 +193,20 @@ def train_slap(demos: list[Demo], out: str | Path, config: SlapTrainConfig | Non
     for kind in config.models:
         seed = config.seed * 1000 + MODELS.index(kind)  # a model's run does not depend on which others run
         torch.manual_seed(seed)
-        model, make, step, fit_config, inputs = _setup(kind, config, embeddings, scene_aug, alignment)
+        model, make, step, fit_config, inputs = _setup(kind, config, run.embeddings, scene_aug, alignment)
         train_k, val_k = local_sets if kind == "relative_action" else scene_sets
         task = FitTask(kind, model, make, step, saver(kind, inputs))
         results[kind] = fit(task, train_k, val_k, fit_config, seed, config.progress)
         write_train_summary(out, config, results=results)
     return results
+
+
+def _checkpoint_meta(run: TrainingDemos, config: SlapTrainConfig) -> dict:
+    """The demos' meta, with the demo start-pose statistics of the approach step."""
+    meta = dict(run.meta)
+    if config.approach_face is not None:
+        meta["approach"] = start_pose_statistics(run.train, config.approach_face).to_meta()
+    return meta
 
 
 def _local_demo(demo: Demo, radius: float, alignment: FaceAlignment | None) -> Demo:
