@@ -15,13 +15,14 @@ from skills.slap.datasets import (
     quaternion_to_matrix,
     relative_example,
 )
+from skills.slap.fit_tasks import relative_step
 from skills.slap.inputs import CropInputConfig, SceneInputConfig
 from skills.slap.interaction import InteractionConfig, InteractionPredictor, SceneEncoderConfig
 from skills.slap.losses import InteractionLossConfig, LossWeights, action_loss, interaction_loss
 from skills.slap.monolithic import MonolithicConfig, MonolithicPolicy
 from skills.slap.relative_action import RelativeActionConfig, RelativeActionPredictor
 from skills.slap.synthetic import synthetic_demo
-from skills.slap.training import SlapTrainConfig, _relative_step
+from skills.slap.training import SlapTrainConfig
 from tests.slap_fakes import HashEmbedder
 
 SMALL_ENCODER = SceneEncoderConfig(width=64, latents=32, self_attention_layers=1)
@@ -123,8 +124,8 @@ def test_training_step_uses_each_skills_loss_weights(demo, language):
     torch.manual_seed(0)
     model = RelativeActionPredictor(RelativeActionConfig(decoder={"hidden": 32}))
     config = SlapTrainConfig()
-    tight, parts = _relative_step(model, ex, config)
-    loose, _ = _relative_step(model, dataclasses.replace(ex, skill="pour_into"), config)
+    tight, parts = relative_step(model, ex, config)
+    loose, _ = relative_step(model, dataclasses.replace(ex, skill="pour_into"), config)
     w_t, w_l = config.action_loss.weights_for("open_drawer"), config.action_loss.weights_for("pour_into")
     assert w_t != w_l
     expected = [w.position * parts["position"] + w.orientation * parts["orientation"] + w.gripper * parts["gripper"]

@@ -113,7 +113,6 @@ def test_agent_train_slap_refuses_a_bad_config_file(tmp_path, capsys):
     assert "unknown field(s) ['learning_rate']" in capsys.readouterr().err
 
 
-
 def test_prepared_demos_are_split_per_skill_and_capped_reproducibly():
     from skills.slap.training_demos import prepare_demos
 
@@ -129,3 +128,11 @@ def test_prepared_demos_are_split_per_skill_and_capped_reproducibly():
     assert all(np.array_equal(a.cloud.xyz, b.cloud.xyz) for a, b in zip(train, again, strict=True))
     with pytest.raises(ValueError, match="no demos"):
         prepare_demos([], 0.2, seed=0, embedder=HashEmbedder())
+
+
+def test_every_slap_model_kind_is_registered_in_seed_order():
+    from skills.slap.fit_tasks import MODEL_KINDS
+    from skills.slap.training import MODELS
+
+    assert tuple(MODEL_KINDS) == MODELS  # MODELS' order fixes each model's seed
+    assert [k for k, kind in MODEL_KINDS.items() if kind.local] == ["relative_action"]

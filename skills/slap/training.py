@@ -1,21 +1,22 @@
 """Training SLAP: pi_I and pi_R separately (as the paper), and the monolithic baseline.
 
 `train_slap(demos, out, config)` embeds every distinct instruction once, splits the demos per
-skill into train and validation (`skills.slap.training_demos`), and trains each requested model with the one loop every
-trainer shares (`skills.learning.fit`): AdamW, one scene per forward pass with gradients
-accumulated over ``batch_size`` scenes, fresh augmentations every epoch, validation on
-un-augmented examples after every epoch. The checkpoint with the best validation loss is
-written as soon as it is found (so an interrupted run keeps it); with no validation demos the
-last epoch's is kept. The paper's optional rule "if validation did not improve, reset to the
-last best model" is `FitConfig.reset_to_best`.
+skill into train and validation (`skills.slap.training_demos`), and trains each requested model
+with the one loop every trainer shares (`skills.learning.fit`): AdamW, one scene per forward
+pass with gradients accumulated over ``batch_size`` scenes, fresh augmentations every epoch,
+validation on un-augmented examples after every epoch. The checkpoint with the best validation
+loss is written as soon as it is found (so an interrupted run keeps it); with no validation
+demos the last epoch's is kept. The paper's optional rule "if validation did not improve, reset
+to the last best model" is `FitConfig.reset_to_best`. What differs between the three models
+(their examples, losses and figures) is in `skills.slap.fit_tasks`.
 
 Output: ``out/interaction``, ``out/relative_action``, ``out/monolithic`` checkpoint folders and
-``out/train_summary.json``.
+``out/train_summary.json`` (rewritten as each model finishes).
 """
 
 from __future__ import annotations
 
-import dataclasses
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -24,31 +25,28 @@ import torch
 from torch import nn
 
 from skills.learning.configs import coerce_nested
-from skills.learning.fit import FitConfig, FitResult, FitTask, fit
+from skills.learning.fit import FitConfig, FitResult, fit
 from skills.learning.summary import write_train_summary
 from skills.slap.alignment import FaceAlignment, aligned_demo, face_alignment
 from skills.slap.approach import FaceConfig, start_pose_statistics
 from skills.slap.checkpoint import save_checkpoint
-from skills.slap.datasets import (
-    CropAugmentConfig,
-    InteractionExample,
-    KeyframeExample,
-    SceneAugmentConfig,
-    interaction_example,
-    local_scene,
-    monolithic_example,
-    relative_example,
-)
+from skills.slap.datasets import CropAugmentConfig, SceneAugmentConfig, local_scene
 from skills.slap.demos import Demo
+from skills.slap.fit_tasks import MODEL_KINDS, ExampleSource, interaction_step, relative_step
 from skills.slap.inputs import CropInputConfig, SceneInputConfig
-from skills.slap.interaction import InteractionConfig, InteractionPredictor
+from skills.slap.interaction import InteractionConfig
 from skills.slap.language import InstructionEmbedder
-from skills.slap.losses import ActionLossConfig, InteractionLossConfig, action_loss, interaction_loss
-from skills.slap.monolithic import MonolithicConfig, MonolithicPolicy
-from skills.slap.relative_action import RelativeActionConfig, RelativeActionPredictor
+from skills.slap.losses import ActionLossConfig, InteractionLossConfig
+from skills.slap.monolithic import MonolithicConfig
+from skills.slap.relative_action import RelativeActionConfig
 from skills.slap.training_demos import TrainingDemos, prepare_demos
 
+# the order fixes each model's seed (config.seed * 1000 + its index): never reorder
 MODELS = ("interaction", "relative_action", "monolithic")
+
+# skills.slap.benchmark times training steps under these names
+_interaction_step = interaction_step
+_relative_step = relative_step
 
 
 @dataclass(frozen=True)
@@ -127,40 +125,6 @@ class SlapTrainConfig:
                              f"relative_action.crop_radius ({self.relative_action.crop_radius})")
 
 
-# ---- per-model loss and metrics ------------------------------------------------------------------
-
-def _interaction_step(model: InteractionPredictor, ex: InteractionExample, config: SlapTrainConfig
-                      ) -> tuple[torch.Tensor, dict[str, float]]:
-    s = ex.scene
-    scores = model(s.xyz, s.features, s.centres, ex.language, ex.proprio)
-    loss, parts = interaction_loss(scores, s.centres, ex.target_index, ex.target_point, config.interaction_loss)
-    parts["error_m"] = torch.linalg.norm(s.centres[int(torch.argmax(scores))] - ex.target_point).item()
-    return loss, parts
-
-
-def _keyframe_metrics(pos, q, g, ex: KeyframeExample) -> dict[str, float]:
-    pos, q, g = pos.detach(), q.detach(), g.detach()
-    dot = (q * ex.quaternions).sum(-1).abs().clamp(max=1.0)
-    return {"position_error_m": float(torch.linalg.norm(pos - ex.positions, dim=-1).mean()),
-            "angle_error_deg": float(torch.rad2deg(2 * torch.arccos(dot)).mean()),
-            "gripper_accuracy": float(((g > 0).float() == ex.gripper).float().mean())}
-
-
-def _relative_step(model: RelativeActionPredictor, ex: KeyframeExample, config: SlapTrainConfig):
-    pos, q, g = model(ex.crop, ex.language, ex.proprio, ex.num_keyframes)
-    loss, parts = action_loss(pos, q, g, ex.positions, ex.quaternions, ex.gripper,
-                              config.action_loss.weights_for(ex.skill))
-    return loss, {**parts, **_keyframe_metrics(pos, q, g, ex)}
-
-
-def _monolithic_step(model: MonolithicPolicy, ex: KeyframeExample, config: SlapTrainConfig):
-    s = ex.scene
-    pos, q, g = model(s.xyz, s.features, s.centres, ex.language, ex.proprio, ex.num_keyframes)
-    loss, parts = action_loss(pos, q, g, ex.positions, ex.quaternions, ex.gripper,
-                              config.action_loss.weights_for(ex.skill))
-    return loss, {**parts, **_keyframe_metrics(pos, q, g, ex)}
-
-
 def train_slap(demos: list[Demo], out: str | Path, config: SlapTrainConfig | None = None,
                embedder: InstructionEmbedder | None = None) -> dict[str, FitResult]:
     """Train the models ``config.models`` on ``demos``; checkpoints go to ``out/<model>``.
@@ -180,23 +144,16 @@ def train_slap(demos: list[Demo], out: str | Path, config: SlapTrainConfig | Non
     local_radius = config.crop_inputs.crop_radius + config.crop_augment.max_shift * np.sqrt(3.0) + 1e-3
     local_sets = tuple([_local_demo(d, local_radius, alignment) for d in part] for part in (run.train, run.val))
     meta = _checkpoint_meta(run, config)
-    scene_aug = config.scene_augment.transform()
+    source = ExampleSource(config, run.embeddings, config.scene_augment.transform(), alignment)
     results: dict[str, FitResult] = {}
-
-    def saver(kind: str, inputs):
-        extra = {"face_alignment": alignment.to_meta()} if kind == "relative_action" and alignment else {}
-
-        def save(model: nn.Module, history: list[dict]) -> Path:
-            return save_checkpoint(out / kind, model, inputs, {**meta, **extra, **history[-1]})
-        return save
-
-    for kind in config.models:
-        seed = config.seed * 1000 + MODELS.index(kind)  # a model's run does not depend on which others run
-        torch.manual_seed(seed)
-        model, make, step, fit_config, inputs = _setup(kind, config, run.embeddings, scene_aug, alignment)
-        train_k, val_k = local_sets if kind == "relative_action" else scene_sets
-        task = FitTask(kind, model, make, step, saver(kind, inputs))
-        results[kind] = fit(task, train_k, val_k, fit_config, seed, config.progress)
+    for name in config.models:
+        kind = MODEL_KINDS[name]
+        seed = config.seed * 1000 + MODELS.index(name)  # a model's run does not depend on which others run
+        extra = {"face_alignment": alignment.to_meta()} if name == "relative_action" and alignment else {}
+        save = _saver(out / name, kind.inputs(config), {**meta, **extra})
+        train, val = local_sets if kind.local else scene_sets
+        results[name] = fit(kind.task(name, source, seed, save), train, val, kind.fit_config(config), seed,
+                            config.progress)
         write_train_summary(out, config, results=results)
     return results
 
@@ -209,6 +166,15 @@ def _checkpoint_meta(run: TrainingDemos, config: SlapTrainConfig) -> dict:
     return meta
 
 
+def _saver(folder: Path, inputs: SceneInputConfig | CropInputConfig, meta: dict
+           ) -> Callable[[nn.Module, list[dict]], Path]:
+    """``save(model, history)`` for `fit`: the checkpoint with the run's meta and the epoch's record."""
+
+    def save(model: nn.Module, history: list[dict]) -> Path:
+        return save_checkpoint(folder, model, inputs, {**meta, **history[-1]})
+    return save
+
+
 def _local_demo(demo: Demo, radius: float, alignment: FaceAlignment | None) -> Demo:
     """What pi_R trains on of a demo: its points near p_I (`local_scene`), face-aligned where
     its skill is (the face is fitted on the whole cloud: its radius exceeds the crop's)."""
@@ -216,30 +182,3 @@ def _local_demo(demo: Demo, radius: float, alignment: FaceAlignment | None) -> D
     if alignment is None or not alignment.aligned(demo.skill):
         return local
     return aligned_demo(local, alignment.yaw(demo.skill, demo.cloud, demo.interaction_point)[0])
-
-
-def _setup(kind: str, config: SlapTrainConfig, embeddings: dict[str, np.ndarray], scene_aug,
-           alignment: FaceAlignment | None = None):
-    """(model, make_example, step, fit config, input config) of one model kind."""
-    if kind == "interaction":
-        def make(d, rng, is_train):
-            return interaction_example(d, embeddings[d.instruction], config.scene_inputs,
-                                       scene_aug if is_train else None, rng)
-        return (InteractionPredictor(config.interaction), make, lambda m, ex: _interaction_step(m, ex, config),
-                config.interaction_fit, config.scene_inputs)
-    if kind == "relative_action":
-        no_shift = dataclasses.replace(config.crop_augment, enabled=False)
-
-        def make(d, rng, is_train):
-            if is_train and alignment is not None and alignment.aligned(d.skill):
-                d = aligned_demo(d, config.crop_augment.turn(rng))  # the run-time fit's error
-            return relative_example(d, embeddings[d.instruction], config.crop_inputs,
-                                    config.crop_augment if is_train else no_shift, rng)
-        return (RelativeActionPredictor(config.relative_action), make, lambda m, ex: _relative_step(m, ex, config),
-                config.relative_fit, config.crop_inputs)
-
-    def make(d, rng, is_train):
-        return monolithic_example(d, embeddings[d.instruction], config.scene_inputs,
-                                  scene_aug if is_train else None, rng)
-    return (MonolithicPolicy(config.monolithic), make, lambda m, ex: _monolithic_step(m, ex, config),
-            config.monolithic_fit, config.scene_inputs)
