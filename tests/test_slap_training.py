@@ -113,35 +113,26 @@ def test_agent_train_slap_refuses_a_bad_config_file(tmp_path, capsys):
     assert "unknown field(s) ['learning_rate']" in capsys.readouterr().err
 
 
-@pytest.mark.parametrize("reset", [False, True])
-def test_fit_keeps_the_best_validation_checkpoint_and_can_reset_to_it(reset):
-    """Training pulls w towards 5 while validation wants 0.5: validation improves, then worsens; the
-    best epoch is saved, and with reset_to_best the weights return to it after every worse epoch."""
-    import torch
+def test_prepared_demos_are_split_per_skill_and_capped_reproducibly():
+    from skills.slap.training_demos import prepare_demos
 
-    from skills.slap.training import fit
+    demos = [synthetic_demo(s, points=900) for s in range(3)] + [
+        synthetic_demo(s, "pour_into", "pour it into the bowl", points=900, keyframes=4) for s in range(3)]
+    run = prepare_demos(demos, 0.34, seed=4, embedder=HashEmbedder())
+    assert sorted(d.skill for d in run.val) == ["open_drawer", "pour_into"] and len(run.train) == 4
+    assert run.meta["skills"] == {"open_drawer": 3, "pour_into": 4} and run.meta["embedder"] == "test-hash"
+    assert set(run.embeddings) == {"open the drawer", "pour it into the bowl"}
+    train, val = run.capped(500, seed=4)
+    assert all(len(d.cloud) == 500 for d in train + val)
+    again, _ = run.capped(500, seed=4)
+    assert all(np.array_equal(a.cloud.xyz, b.cloud.xyz) for a, b in zip(train, again, strict=True))
+    with pytest.raises(ValueError, match="no demos"):
+        prepare_demos([], 0.2, seed=0, embedder=HashEmbedder())
 
-    def make(demo, rng, is_train):
-        return 5.0 if is_train else 0.5
 
-    def step(model, target):
-        return (model.w - target).square().sum(), {}
+def test_every_slap_model_kind_is_registered_in_seed_order():
+    from skills.slap.fit_tasks import MODEL_KINDS
+    from skills.slap.training import MODELS
 
-    saved = []
-
-    def save(model, info):
-        saved.append((info["epoch"], model.w.item()))
-        return "ckpt"
-
-    model = torch.nn.Module()
-    model.w = torch.nn.Parameter(torch.zeros(1))
-    result = fit("toy", model, [object()], [object()], make, step,
-                 FitConfig(epochs=6, batch_size=1, lr=0.3, weight_decay=0.0, grad_clip=0.0, reset_to_best=reset),
-                 seed=0, save=save, progress=False)
-    val = [h["val"]["loss"] for h in result.history]
-    assert result.best_loss == min(val) and result.best_epoch == int(np.argmin(val)) == saved[-1][0]
-    assert result.best_epoch < 5 and val[-1] > result.best_loss  # later epochs overshoot
-    if reset:  # the last epoch was worse, so the weights are back at the best checkpoint's
-        assert model.w.item() == saved[-1][1]
-    else:
-        assert model.w.item() > saved[-1][1] + 0.2
+    assert tuple(MODEL_KINDS) == MODELS  # MODELS' order fixes each model's seed
+    assert [k for k, kind in MODEL_KINDS.items() if kind.local] == ["relative_action"]

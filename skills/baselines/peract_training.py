@@ -30,24 +30,25 @@ same split), and trains one multi-task `PerActModel`:
   validation loss of every epoch is recorded (checkpoint metadata and the summary) but selects
   nothing.
 
-Output: ``out/peract`` (checkpoint) and ``out/peract/train_summary.json``.
+The loop itself (order of demos, accumulation, steps, validation, checkpoints, progress) is
+`skills.learning.fit`, the one SLAP's models train with; the demos are prepared and augmented
+as SLAP's are (`skills.slap.training_demos`, `skills.slap.datasets.augment_scene`). This module
+supplies PerAct's examples, loss and figures.
+
+Output: ``out/peract`` (checkpoint) and ``out/peract/train_summary.json`` (rewritten after every
+epoch).
 """
 
 from __future__ import annotations
 
-import dataclasses
-import json
-import time
-from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 import torch
 from torch import nn
-from tqdm.auto import tqdm
 
-from perception.augment import Compose, Sample
+from perception.augment import Transform
 from skills.baselines.checkpoint import save_peract
 from skills.baselines.peract import PerActConfig, PerActModel
 from skills.baselines.voxel_grid import (
@@ -60,24 +61,15 @@ from skills.baselines.voxel_grid import (
     voxel_centres,
     voxelize_scene,
 )
-from skills.slap.datasets import (
-    SceneAugmentConfig,
-    capped_scene,
-    check_embeddings,
-    keyframe_counts,
-    matrix_to_quaternion,
-    quaternion_to_matrix,
-    split_demos,
-)
+from skills.learning.configs import coerce_nested
+from skills.learning.fit import Figures, FitConfig, FitResult, FitTask, fit, seeded_model
+from skills.learning.summary import write_train_summary
+from skills.slap.datasets import SceneAugmentConfig, augment_scene, float_tensor
 from skills.slap.demos import Demo
-from skills.slap.language import InstructionEmbedder, MiniLMEmbedder, embed_all
-from skills.slap.training import FitConfig
+from skills.slap.language import InstructionEmbedder
+from skills.slap.training_demos import prepare_demos
 
 OUT_NAME = "peract"
-
-
-def _sub(cls, value):
-    return cls(**value) if isinstance(value, dict) else value
 
 
 @dataclass(frozen=True)
@@ -118,9 +110,8 @@ class PerActTrainConfig:
     collision_weight: float = 1.0
 
     def __post_init__(self) -> None:
-        for name, cls in (("voxels", VoxelGridConfig), ("scene_augment", SceneAugmentConfig),
-                          ("model", PerActConfig), ("fit", FitConfig)):
-            object.__setattr__(self, name, _sub(cls, getattr(self, name)))
+        coerce_nested(self, {"voxels": VoxelGridConfig, "scene_augment": SceneAugmentConfig, "model": PerActConfig,
+                             "fit": FitConfig})
         if self.threads < 1:
             raise ValueError(f"threads must be >= 1, got {self.threads}")
         if self.scene_cache_points < 1:
@@ -170,31 +161,19 @@ def collision_targets(num_keyframes: int) -> np.ndarray:
     return target
 
 
-def augmented_sample(demo: Demo, transform: Compose[Sample] | None, rng: np.random.Generator) -> Sample:
-    """The demo's cloud with its interaction point and keyframe poses, augmented together."""
-    poses = np.tile(np.eye(4), (demo.num_keyframes, 1, 1))
-    poses[:, :3, :3] = quaternion_to_matrix(demo.quaternions)
-    poses[:, :3, 3] = demo.positions
-    sample = Sample(demo.cloud, demo.interaction_point[None], poses)
-    return transform(sample, rng) if transform is not None else sample
-
-
-def _t(a) -> torch.Tensor:
-    return torch.as_tensor(np.asarray(a, dtype=np.float32))
-
-
 def peract_example(demo: Demo, language: np.ndarray, config: PerActTrainConfig,
-                   augment: Compose[Sample] | None, rng: np.random.Generator) -> PerActExample:
-    sample = augmented_sample(demo, augment, rng)
-    grid = voxelize_scene(sample.cloud, config.voxels, rng)
-    positions = sample.poses[:, :3, 3]
-    quaternions = matrix_to_quaternion(sample.poses[:, :3, :3])
+                   augment: Transform | None, rng: np.random.Generator) -> PerActExample:
+    """The demo's scene augmented (`augment_scene`, as pi_I's) and voxelized, with its K keyframes' targets."""
+    augmented = augment_scene(demo, augment, rng)
+    grid = voxelize_scene(augmented.cloud, config.voxels, rng)
+    positions, quaternions = augmented.positions, augmented.quaternions
     ijk, inside = target_voxels(positions, config.voxels)
     k = demo.num_keyframes
+    bins = quaternion_to_bins(quaternions, config.model.rotation_bin_deg)
     return PerActExample(
-        torch.from_numpy(grid.features), _t(language), _t(demo.proprio), torch.arange(k), ijk, inside,
-        _t(positions), _t(quaternions), torch.as_tensor(quaternion_to_bins(quaternions, config.model.rotation_bin_deg)),
-        _t(demo.gripper), _t(collision_targets(k)), demo.skill)
+        torch.from_numpy(grid.features), float_tensor(language), float_tensor(demo.proprio), torch.arange(k), ijk,
+        inside, float_tensor(positions), float_tensor(quaternions), torch.as_tensor(bins), float_tensor(demo.gripper),
+        float_tensor(collision_targets(k)), demo.skill)
 
 
 def peract_loss(out: dict[str, torch.Tensor], ex: PerActExample, config: PerActTrainConfig
@@ -251,9 +230,12 @@ class PerActResult:
     samples: int
     checkpoint: str
 
-
-def _mean(records: Sequence[dict[str, float]]) -> dict[str, float]:
-    return {k: float(np.mean([r[k] for r in records])) for k in records[0]} if records else {}
+    @classmethod
+    def of(cls, fitted: FitResult) -> PerActResult:
+        """PerAct's view of `fit`'s record (it keeps the last epoch)."""
+        last = fitted.history[-1]
+        return cls(last["epoch"], last["train"], last["val"], fitted.history, fitted.seconds,
+                   fitted.seconds_per_sample, fitted.samples, fitted.checkpoint)
 
 
 def train_peract(demos: list[Demo], out: str | Path, config: PerActTrainConfig | None = None,
@@ -263,81 +245,30 @@ def train_peract(demos: list[Demo], out: str | Path, config: PerActTrainConfig |
     ``embedder`` defaults to MiniLM; its name is recorded so `PerActPolicy` embeds the same way.
     """
     config = config or PerActTrainConfig()
-    if not demos:
-        raise ValueError("no demos to train on")
-    longest = max(d.num_keyframes for d in demos)
+    longest = max((d.num_keyframes for d in demos), default=0)
     if longest > config.model.max_keyframes:
         raise ValueError(f"a demo has {longest} keyframes; model.max_keyframes is {config.model.max_keyframes}")
+    torch.set_num_threads(config.threads)
+    run = prepare_demos(demos, config.val_fraction, config.seed, embedder)
     folder = Path(out) / OUT_NAME
     folder.mkdir(parents=True, exist_ok=True)
-    torch.set_num_threads(config.threads)
-    embedder = embedder or MiniLMEmbedder()
-    embeddings = embed_all(embedder, (d.instruction for d in demos))
-    check_embeddings(embeddings, demos)
-    train, val = split_demos(demos, config.val_fraction, config.seed)
-    cap_rng = np.random.default_rng([config.seed, 7])
-    train, val = ([capped_scene(d, config.scene_cache_points, cap_rng) for d in part] for part in (train, val))
-    phrasings: dict[str, set[str]] = {}
-    for d in demos:
-        phrasings.setdefault(d.skill, set()).add(d.instruction)
-    meta = {"skills": keyframe_counts(demos), "embedder": embedder.name, "seed": config.seed,
-            "instructions": {skill: sorted(texts) for skill, texts in phrasings.items()},
-            "train_demos": len(train), "val_demos": len(val), "checkpoint_rule": "last epoch"}
+    train, val = run.capped(config.scene_cache_points, config.seed)
+    meta = {**run.meta, "checkpoint_rule": "last epoch"}
     augment = config.scene_augment.transform()
-    fit = config.fit
-    torch.manual_seed(config.seed)
-    model = PerActModel(config.model)
+    model = seeded_model(config.seed, lambda: PerActModel(config.model))
 
-    def make(d: Demo, rng: np.random.Generator, is_train: bool) -> PerActExample:
-        return peract_example(d, embeddings[d.instruction], config, augment if is_train else None, rng)
+    def example(d: Demo, rng: np.random.Generator, is_train: bool) -> PerActExample:
+        return peract_example(d, run.embeddings[d.instruction], config, augment if is_train else None, rng)
 
-    def step(ex: PerActExample) -> tuple[torch.Tensor, dict[str, float]]:
+    def loss(model: PerActModel, ex: PerActExample) -> tuple[torch.Tensor, Figures]:
         return peract_loss(model(ex.voxels, ex.language, ex.proprio, ex.keyframes), ex, config)
 
-    start = time.perf_counter()
-    rng = np.random.default_rng(config.seed)
-    val_examples = [make(d, np.random.default_rng([config.seed, i]), False) for i, d in enumerate(val)]
-    opt = torch.optim.AdamW(model.parameters(), lr=fit.lr, weight_decay=fit.weight_decay)
-    per_epoch = len(train) * fit.samples_per_demo
-    history: list[dict] = []
-    checkpoint, train_seconds, samples = "", 0.0, 0
-    bar = tqdm(total=fit.epochs * per_epoch, desc="train peract", disable=not config.progress, unit="sample")
-    for epoch in range(fit.epochs):
-        model.train()
-        order = [train[i] for i in rng.permutation(len(train))] * fit.samples_per_demo
-        records = []
-        opt.zero_grad(set_to_none=True)
-        epoch_start = time.perf_counter()
-        for i, demo in enumerate(order):
-            loss, parts = step(make(demo, rng, True))
-            (loss / fit.batch_size).backward()
-            records.append({"loss": loss.item(), **parts})
-            if (i + 1) % fit.batch_size == 0 or i + 1 == len(order):
-                if fit.grad_clip:
-                    nn.utils.clip_grad_norm_(model.parameters(), fit.grad_clip)
-                opt.step()
-                opt.zero_grad(set_to_none=True)
-            bar.update(1)
-        train_seconds += time.perf_counter() - epoch_start
-        samples += len(order)
-        model.eval()
-        with torch.no_grad():
-            val_records = [{"loss": loss.item(), **parts} for loss, parts in (step(ex) for ex in val_examples)]
-        train_stats, val_stats = _mean(records), _mean(val_records)
-        history.append({"epoch": epoch, "train": train_stats, "val": val_stats})
-        checkpoint = str(save_peract(folder, model, config.voxels,
-                                     {**meta, "epoch": epoch, "train": train_stats, "val": val_stats,
-                                      "val_loss_per_epoch": [h["val"].get("loss") for h in history]}))
-        bar.set_postfix(loss=f"{train_stats['loss']:.3f}", val=f"{val_stats.get('loss', float('nan')):.3f}")
-        result = PerActResult(epoch, train_stats, val_stats, history, time.perf_counter() - start,
-                              train_seconds / max(samples, 1), samples, checkpoint)
-        _write_summary(folder, config, result)
-    bar.close()
-    return result
+    def save(model: PerActModel, history: list[dict]) -> Path:
+        return save_peract(folder, model, config.voxels,
+                           {**meta, **history[-1], "val_loss_per_epoch": [h["val"].get("loss") for h in history]})
 
+    def write_summary(fitted: FitResult) -> None:
+        write_train_summary(folder, config, result=PerActResult.of(fitted))
 
-def _write_summary(folder: Path, config: PerActTrainConfig, result: PerActResult) -> None:
-    summary = {"config": dataclasses.asdict(config), "result": dataclasses.asdict(result)}
-    tmp = folder / ".train_summary.json.tmp"
-    tmp.write_text(json.dumps(summary, indent=2, default=str))
-    tmp.replace(folder / "train_summary.json")
+    task = FitTask(OUT_NAME, model, example, loss, save, keep="last")
+    return PerActResult.of(fit(task, train, val, config.fit, config.seed, config.progress, on_epoch=write_summary))

@@ -1,91 +1,52 @@
 """Training SLAP: pi_I and pi_R separately (as the paper), and the monolithic baseline.
 
 `train_slap(demos, out, config)` embeds every distinct instruction once, splits the demos per
-skill into train and validation, and trains each requested model with its own loop: Adam, one
-scene per forward pass with gradients accumulated over ``batch_size`` scenes, fresh
-augmentations every epoch, validation on un-augmented examples after every epoch. The
-checkpoint with the best validation loss is written as soon as it is found (so an interrupted
-run keeps it); with no validation demos the last epoch's is kept. The paper's optional rule "if
-validation did not improve, reset to the last best model" is `FitConfig.reset_to_best`.
+skill into train and validation (`skills.slap.training_demos`), and trains each requested model
+with the one loop every trainer shares (`skills.learning.fit`): AdamW, one scene per forward
+pass with gradients accumulated over ``batch_size`` scenes, fresh augmentations every epoch,
+validation on un-augmented examples after every epoch. The checkpoint with the best validation
+loss is written as soon as it is found (so an interrupted run keeps it); with no validation
+demos the last epoch's is kept. The paper's optional rule "if validation did not improve, reset
+to the last best model" is `FitConfig.reset_to_best`. What differs between the three models
+(their examples, losses and figures) is in `skills.slap.fit_tasks`.
 
 Output: ``out/interaction``, ``out/relative_action``, ``out/monolithic`` checkpoint folders and
-``out/train_summary.json``.
+``out/train_summary.json`` (rewritten as each model finishes).
 """
 
 from __future__ import annotations
 
-import dataclasses
-import json
-import math
-import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 import torch
 from torch import nn
-from tqdm.auto import tqdm
 
+from skills.learning.configs import coerce_nested
+from skills.learning.fit import FitConfig, FitResult, fit
+from skills.learning.summary import write_train_summary
 from skills.slap.alignment import FaceAlignment, aligned_demo, face_alignment
 from skills.slap.approach import FaceConfig, start_pose_statistics
 from skills.slap.checkpoint import save_checkpoint
-from skills.slap.datasets import (
-    CropAugmentConfig,
-    InteractionExample,
-    KeyframeExample,
-    SceneAugmentConfig,
-    capped_scene,
-    check_embeddings,
-    interaction_example,
-    keyframe_counts,
-    local_scene,
-    monolithic_example,
-    relative_example,
-    split_demos,
-)
+from skills.slap.datasets import CropAugmentConfig, SceneAugmentConfig, local_scene
 from skills.slap.demos import Demo
+from skills.slap.fit_tasks import MODEL_KINDS, ExampleSource, interaction_step, relative_step
 from skills.slap.inputs import CropInputConfig, SceneInputConfig
-from skills.slap.interaction import InteractionConfig, InteractionPredictor
-from skills.slap.language import InstructionEmbedder, MiniLMEmbedder, embed_all
-from skills.slap.losses import ActionLossConfig, InteractionLossConfig, action_loss, interaction_loss
-from skills.slap.monolithic import MonolithicConfig, MonolithicPolicy
-from skills.slap.relative_action import RelativeActionConfig, RelativeActionPredictor
+from skills.slap.interaction import InteractionConfig
+from skills.slap.language import InstructionEmbedder
+from skills.slap.losses import ActionLossConfig, InteractionLossConfig
+from skills.slap.monolithic import MonolithicConfig
+from skills.slap.relative_action import RelativeActionConfig
+from skills.slap.training_demos import TrainingDemos, prepare_demos
 
+# the order fixes each model's seed (config.seed * 1000 + its index): never reorder
 MODELS = ("interaction", "relative_action", "monolithic")
 
-
-@dataclass(frozen=True)
-class FitConfig:
-    """One model's optimization.
-
-    Fields:
-        epochs: passes over the training demos.
-        samples_per_demo: augmented samples drawn per demo per epoch (the data volume per epoch).
-        batch_size: scenes whose gradients are accumulated per optimizer step.
-        lr, weight_decay: AdamW.
-        grad_clip: max gradient norm per step (0 = off).
-        reset_to_best: after an epoch that did not improve validation, reload the best weights.
-    """
-
-    epochs: int = 40
-    samples_per_demo: int = 1
-    batch_size: int = 8
-    lr: float = 5e-4
-    weight_decay: float = 1e-4
-    grad_clip: float = 1.0
-    reset_to_best: bool = False
-
-    def __post_init__(self) -> None:
-        for name in ("epochs", "samples_per_demo", "batch_size"):
-            if getattr(self, name) < 1:
-                raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")
-        if not self.lr > 0 or self.weight_decay < 0 or self.grad_clip < 0:
-            raise ValueError("need lr > 0, weight_decay >= 0 and grad_clip >= 0")
-
-
-def _sub(cls, value):
-    return cls(**value) if isinstance(value, dict) else value
+# skills.slap.benchmark times training steps under these names
+_interaction_step = interaction_step
+_relative_step = relative_step
 
 
 @dataclass(frozen=True)
@@ -153,125 +114,15 @@ class SlapTrainConfig:
             raise ValueError(f"val_fraction must be in [0, 1), got {self.val_fraction}")
         if self.face_aligned_share is not None and not 0 < self.face_aligned_share <= 1:
             raise ValueError(f"face_aligned_share must be in (0, 1] or None, got {self.face_aligned_share}")
-        for name, cls in (("scene_inputs", SceneInputConfig), ("crop_inputs", CropInputConfig),
-                          ("scene_augment", SceneAugmentConfig), ("crop_augment", CropAugmentConfig),
-                          ("interaction", InteractionConfig), ("relative_action", RelativeActionConfig),
-                          ("monolithic", MonolithicConfig), ("interaction_loss", InteractionLossConfig),
-                          ("action_loss", ActionLossConfig), ("interaction_fit", FitConfig),
-                          ("relative_fit", FitConfig), ("monolithic_fit", FitConfig),
-                          ("approach_face", FaceConfig)):
-            object.__setattr__(self, name, _sub(cls, getattr(self, name)))
+        coerce_nested(self, {"scene_inputs": SceneInputConfig, "crop_inputs": CropInputConfig,
+                             "scene_augment": SceneAugmentConfig, "crop_augment": CropAugmentConfig,
+                             "interaction": InteractionConfig, "relative_action": RelativeActionConfig,
+                             "monolithic": MonolithicConfig, "interaction_loss": InteractionLossConfig,
+                             "action_loss": ActionLossConfig, "interaction_fit": FitConfig,
+                             "relative_fit": FitConfig, "monolithic_fit": FitConfig, "approach_face": FaceConfig})
         if abs(self.crop_inputs.crop_radius - self.relative_action.crop_radius) > 1e-9:
             raise ValueError(f"crop_inputs.crop_radius ({self.crop_inputs.crop_radius}) must equal "
                              f"relative_action.crop_radius ({self.relative_action.crop_radius})")
-
-
-@dataclass
-class FitResult:
-    """One model's training record: best epoch and validation figures, per-epoch history, seconds."""
-
-    model: str
-    best_epoch: int
-    best_loss: float
-    best_metrics: dict
-    history: list[dict]
-    seconds: float
-    checkpoint: str
-
-
-# ---- per-model loss and metrics ------------------------------------------------------------------
-
-def _interaction_step(model: InteractionPredictor, ex: InteractionExample, config: SlapTrainConfig
-                      ) -> tuple[torch.Tensor, dict[str, float]]:
-    s = ex.scene
-    scores = model(s.xyz, s.features, s.centres, ex.language, ex.proprio)
-    loss, parts = interaction_loss(scores, s.centres, ex.target_index, ex.target_point, config.interaction_loss)
-    parts["error_m"] = torch.linalg.norm(s.centres[int(torch.argmax(scores))] - ex.target_point).item()
-    return loss, parts
-
-
-def _keyframe_metrics(pos, q, g, ex: KeyframeExample) -> dict[str, float]:
-    pos, q, g = pos.detach(), q.detach(), g.detach()
-    dot = (q * ex.quaternions).sum(-1).abs().clamp(max=1.0)
-    return {"position_error_m": float(torch.linalg.norm(pos - ex.positions, dim=-1).mean()),
-            "angle_error_deg": float(torch.rad2deg(2 * torch.arccos(dot)).mean()),
-            "gripper_accuracy": float(((g > 0).float() == ex.gripper).float().mean())}
-
-
-def _relative_step(model: RelativeActionPredictor, ex: KeyframeExample, config: SlapTrainConfig):
-    pos, q, g = model(ex.crop, ex.language, ex.proprio, ex.num_keyframes)
-    loss, parts = action_loss(pos, q, g, ex.positions, ex.quaternions, ex.gripper,
-                              config.action_loss.weights_for(ex.skill))
-    return loss, {**parts, **_keyframe_metrics(pos, q, g, ex)}
-
-
-def _monolithic_step(model: MonolithicPolicy, ex: KeyframeExample, config: SlapTrainConfig):
-    s = ex.scene
-    pos, q, g = model(s.xyz, s.features, s.centres, ex.language, ex.proprio, ex.num_keyframes)
-    loss, parts = action_loss(pos, q, g, ex.positions, ex.quaternions, ex.gripper,
-                              config.action_loss.weights_for(ex.skill))
-    return loss, {**parts, **_keyframe_metrics(pos, q, g, ex)}
-
-
-# ---- the loop --------------------------------------------------------------------------------------
-
-def _mean(records: Sequence[dict[str, float]]) -> dict[str, float]:
-    return {k: float(np.mean([r[k] for r in records])) for k in records[0]} if records else {}
-
-
-def fit(name: str, model: nn.Module, train: list[Demo], val: list[Demo],
-        make_example: Callable[[Demo, np.random.Generator, bool], object],
-        step: Callable[[nn.Module, object], tuple[torch.Tensor, dict[str, float]]],
-        fit_config: FitConfig, seed: int, save: Callable[[nn.Module, dict], Path], progress: bool = True
-        ) -> FitResult:
-    """Train ``model`` on fresh examples of ``train`` each epoch; keep (save) the best by validation loss.
-
-    ``make_example(demo, rng, train)`` builds one example (augmented when ``train``); ``step(model,
-    example)`` returns the loss and logged figures.
-    """
-    start = time.perf_counter()
-    rng = np.random.default_rng(seed)
-    val_examples = [make_example(d, np.random.default_rng([seed, i]), False) for i, d in enumerate(val)]
-    opt = torch.optim.AdamW(model.parameters(), lr=fit_config.lr, weight_decay=fit_config.weight_decay)
-    per_epoch = len(train) * fit_config.samples_per_demo
-    best_loss, best_epoch, best_metrics, best_state = math.inf, -1, {}, None
-    history: list[dict] = []
-    checkpoint = ""
-    bar = tqdm(total=fit_config.epochs * per_epoch, desc=f"train {name}", disable=not progress, unit="sample")
-    for epoch in range(fit_config.epochs):
-        model.train()
-        order = [train[i] for i in rng.permutation(len(train))] * fit_config.samples_per_demo
-        records = []
-        opt.zero_grad(set_to_none=True)
-        for i, demo in enumerate(order):
-            loss, parts = step(model, make_example(demo, rng, True))
-            (loss / fit_config.batch_size).backward()
-            records.append({"loss": loss.item(), **parts})
-            if (i + 1) % fit_config.batch_size == 0 or i + 1 == len(order):
-                if fit_config.grad_clip:
-                    nn.utils.clip_grad_norm_(model.parameters(), fit_config.grad_clip)
-                opt.step()
-                opt.zero_grad(set_to_none=True)
-            bar.update(1)
-        train_stats = _mean(records)
-        model.eval()
-        with torch.no_grad():
-            val_records = [{"loss": loss.item(), **parts} for loss, parts in (step(model, ex) for ex in val_examples)]
-        val_stats = _mean(val_records)
-        score = val_stats["loss"] if val_stats else train_stats["loss"]
-        history.append({"epoch": epoch, "train": train_stats, "val": val_stats})
-        improved = score < best_loss or not val_stats
-        if improved:
-            best_loss, best_epoch, best_metrics = score, epoch, val_stats or train_stats
-            checkpoint = str(save(model, {"epoch": epoch, "val": val_stats, "train": train_stats}))
-            if fit_config.reset_to_best:
-                best_state = {k: v.detach().clone() for k, v in model.state_dict().items()}
-        elif fit_config.reset_to_best and best_state is not None:
-            model.load_state_dict(best_state)
-        bar.set_postfix(loss=f"{train_stats['loss']:.4f}", val=f"{val_stats.get('loss', float('nan')):.4f}",
-                        best=best_epoch)
-    bar.close()
-    return FitResult(name, best_epoch, best_loss, best_metrics, history, time.perf_counter() - start, checkpoint)
 
 
 def train_slap(demos: list[Demo], out: str | Path, config: SlapTrainConfig | None = None,
@@ -281,50 +132,47 @@ def train_slap(demos: list[Demo], out: str | Path, config: SlapTrainConfig | Non
     ``embedder`` defaults to MiniLM; its name is recorded so `SlapPolicy` embeds the same way.
     """
     config = config or SlapTrainConfig()
-    if not demos:
-        raise ValueError("no demos to train on")
+    torch.set_num_threads(config.threads)
+    run = prepare_demos(demos, config.val_fraction, config.seed, embedder)
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    torch.set_num_threads(config.threads)
-    embedder = embedder or MiniLMEmbedder()
-    embeddings = embed_all(embedder, (d.instruction for d in demos))
-    check_embeddings(embeddings, demos)
-    train, val = split_demos(demos, config.val_fraction, config.seed)
-    cap_rng = np.random.default_rng([config.seed, 7])
-    scene_sets = tuple([capped_scene(d, config.scene_cache_points, cap_rng) for d in part] for part in (train, val))
+    scene_sets = run.capped(config.scene_cache_points, config.seed)
     alignment = None
     if config.face_aligned_share is not None and "relative_action" in config.models:
-        alignment = face_alignment(train, config.approach_face or FaceConfig(), config.face_aligned_share,
+        alignment = face_alignment(run.train, config.approach_face or FaceConfig(), config.face_aligned_share,
                                    config.face_aligned_spread)
     local_radius = config.crop_inputs.crop_radius + config.crop_augment.max_shift * np.sqrt(3.0) + 1e-3
-    local_sets = tuple([_local_demo(d, local_radius, alignment) for d in part] for part in (train, val))
-    phrasings: dict[str, set[str]] = {}
-    for d in demos:
-        phrasings.setdefault(d.skill, set()).add(d.instruction)
-    meta = {"skills": keyframe_counts(demos), "embedder": embedder.name, "seed": config.seed,
-            "instructions": {skill: sorted(texts) for skill, texts in phrasings.items()},
-            "train_demos": len(train), "val_demos": len(val)}
-    if config.approach_face is not None:
-        meta["approach"] = start_pose_statistics(train, config.approach_face).to_meta()
-    scene_aug = config.scene_augment.transform()
+    local_sets = tuple([_local_demo(d, local_radius, alignment) for d in part] for part in (run.train, run.val))
+    meta = _checkpoint_meta(run, config)
+    source = ExampleSource(config, run.embeddings, config.scene_augment.transform(), alignment)
     results: dict[str, FitResult] = {}
-
-    def saver(kind: str, inputs):
-        extra = {"face_alignment": alignment.to_meta()} if kind == "relative_action" and alignment else {}
-
-        def save(model: nn.Module, info: dict) -> Path:
-            return save_checkpoint(out / kind, model, inputs, {**meta, **extra, **info})
-        return save
-
-    for kind in config.models:
-        seed = config.seed * 1000 + MODELS.index(kind)  # a model's run does not depend on which others run
-        torch.manual_seed(seed)
-        model, make, step, fit_config, inputs = _setup(kind, config, embeddings, scene_aug, alignment)
-        train_k, val_k = local_sets if kind == "relative_action" else scene_sets
-        results[kind] = fit(kind, model, train_k, val_k, make, step, fit_config, seed, saver(kind, inputs),
+    for name in config.models:
+        kind = MODEL_KINDS[name]
+        seed = config.seed * 1000 + MODELS.index(name)  # a model's run does not depend on which others run
+        extra = {"face_alignment": alignment.to_meta()} if name == "relative_action" and alignment else {}
+        save = _saver(out / name, kind.inputs(config), {**meta, **extra})
+        train, val = local_sets if kind.local else scene_sets
+        results[name] = fit(kind.task(name, source, seed, save), train, val, kind.fit_config(config), seed,
                             config.progress)
-        _write_summary(out, config, results)
+        write_train_summary(out, config, results=results)
     return results
+
+
+def _checkpoint_meta(run: TrainingDemos, config: SlapTrainConfig) -> dict:
+    """The demos' meta, with the demo start-pose statistics of the approach step."""
+    meta = dict(run.meta)
+    if config.approach_face is not None:
+        meta["approach"] = start_pose_statistics(run.train, config.approach_face).to_meta()
+    return meta
+
+
+def _saver(folder: Path, inputs: SceneInputConfig | CropInputConfig, meta: dict
+           ) -> Callable[[nn.Module, list[dict]], Path]:
+    """``save(model, history)`` for `fit`: the checkpoint with the run's meta and the epoch's record."""
+
+    def save(model: nn.Module, history: list[dict]) -> Path:
+        return save_checkpoint(folder, model, inputs, {**meta, **history[-1]})
+    return save
 
 
 def _local_demo(demo: Demo, radius: float, alignment: FaceAlignment | None) -> Demo:
@@ -334,38 +182,3 @@ def _local_demo(demo: Demo, radius: float, alignment: FaceAlignment | None) -> D
     if alignment is None or not alignment.aligned(demo.skill):
         return local
     return aligned_demo(local, alignment.yaw(demo.skill, demo.cloud, demo.interaction_point)[0])
-
-
-def _setup(kind: str, config: SlapTrainConfig, embeddings: dict[str, np.ndarray], scene_aug,
-           alignment: FaceAlignment | None = None):
-    """(model, make_example, step, fit config, input config) of one model kind."""
-    if kind == "interaction":
-        def make(d, rng, is_train):
-            return interaction_example(d, embeddings[d.instruction], config.scene_inputs,
-                                       scene_aug if is_train else None, rng)
-        return (InteractionPredictor(config.interaction), make, lambda m, ex: _interaction_step(m, ex, config),
-                config.interaction_fit, config.scene_inputs)
-    if kind == "relative_action":
-        no_shift = dataclasses.replace(config.crop_augment, enabled=False)
-
-        def make(d, rng, is_train):
-            if is_train and alignment is not None and alignment.aligned(d.skill):
-                d = aligned_demo(d, config.crop_augment.turn(rng))  # the run-time fit's error
-            return relative_example(d, embeddings[d.instruction], config.crop_inputs,
-                                    config.crop_augment if is_train else no_shift, rng)
-        return (RelativeActionPredictor(config.relative_action), make, lambda m, ex: _relative_step(m, ex, config),
-                config.relative_fit, config.crop_inputs)
-
-    def make(d, rng, is_train):
-        return monolithic_example(d, embeddings[d.instruction], config.scene_inputs,
-                                  scene_aug if is_train else None, rng)
-    return (MonolithicPolicy(config.monolithic), make, lambda m, ex: _monolithic_step(m, ex, config),
-            config.monolithic_fit, config.scene_inputs)
-
-
-def _write_summary(out: Path, config: SlapTrainConfig, results: dict[str, FitResult]) -> None:
-    summary = {"config": dataclasses.asdict(config),
-               "results": {k: dataclasses.asdict(r) for k, r in results.items()}}
-    tmp = out / ".train_summary.json.tmp"
-    tmp.write_text(json.dumps(summary, indent=2, default=str))
-    tmp.replace(out / "train_summary.json")
