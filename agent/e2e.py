@@ -1,14 +1,8 @@
 """End-to-end evaluation: multi-step instructions in seeded apartments, judged by the world.
 
 Task set: `agent/data/e2e_tasks.jsonl`, one task a line with an id, an instruction and its
-ground-truth plan (skill code lines). ``{in_hand}`` in a task stands for the object the person
-holds in that apartment; such a task is valid only where the person holds something, and a task
-that hands something over is valid only where the person's hand is empty (one hand, one object).
-
-Episode validity (invalid episodes are reported and left out of the rates, as in the skill
-evaluation): every noun of the ground-truth plan exists in the apartment, placeholders resolve,
-and the goal does not already hold at the start (e.g. "put the apple on the coffee table" where
-it already lies there).
+ground-truth plan; the tasks, their validity rules and their goal are the ``e2e/*`` tasks of
+`agent.eval_tasks` (invalid episodes are reported and left out of the rates).
 
 Success is always judged on the ground-truth plan's goal, so with ``plans="inferred"`` a wrong
 plan from the planner fails the episode even if it executes well. A plan that needs a verb with no
@@ -22,64 +16,23 @@ on, so one episode cannot discard hours of others.
 
 from __future__ import annotations
 
-import json
 import statistics
 import time
 from collections import Counter
 from dataclasses import asdict, dataclass, field
-from importlib import resources
-from pathlib import Path
 
 from agent.episode import BadTaskInput, TaskConfig, TaskRecord, run_task
 from agent.errors import error_summary, internal_error
-from agent.executor import ExecutorConfig, load_plan
+from agent.eval_tasks import Invalid, PlanTask
+from agent.executor import ExecutorConfig
 from agent.fanout import Job, error_line
-from agent.goals import ApartmentNouns, goal_conditions, judge
 from agent.skill_choice import SkillChoice, build_registry, load_policy
 from agent.skill_eval import failure_label, wilson_interval
-from planner.grammar import SkillCodeError
 from skills.base import SkillRegistry
 from skills.failures import FailureKind, describe
 from worlds.world import World, make
 
 PLAN_SOURCES = ("gt", "inferred")
-IN_HAND = "{in_hand}"
-
-
-@dataclass(frozen=True)
-class E2ETask:
-    """One instruction of the task set with its ground-truth plan."""
-
-    id: str
-    instruction: str
-    plan: tuple[str, ...]
-
-    @property
-    def verbs(self) -> tuple[str, ...]:
-        return tuple(line.split("(", 1)[0] for line in self.plan)
-
-
-def load_tasks(path: Path | None = None) -> list[E2ETask]:
-    """The task set (default: the shipped one); a malformed line is a ValueError naming it."""
-    text = path.read_text() if path is not None else \
-        resources.files("agent").joinpath("data/e2e_tasks.jsonl").read_text()
-    tasks = []
-    for n, line in enumerate(text.splitlines(), start=1):
-        if not line.strip():
-            continue
-        try:
-            row = json.loads(line)
-            task = E2ETask(str(row["id"]), str(row["instruction"]), tuple(row["plan"]))
-            load_plan("\n".join(task.plan).replace(IN_HAND, "cup"))
-        except (json.JSONDecodeError, KeyError, TypeError, SkillCodeError) as err:
-            raise ValueError(f"task file line {n}: {err}; expected {{\"id\", \"instruction\", \"plan\": [calls]}}") \
-                from None
-        tasks.append(task)
-    if not tasks:
-        raise ValueError("the task file has no tasks")
-    return tasks
-
-
 @dataclass(frozen=True)
 class E2EConfig:
     """Fields:
@@ -130,37 +83,7 @@ def episode_key(task: str, seed: int) -> str:
     return f"{task}/{seed}"
 
 
-def _person_holds(world: World) -> str | None:
-    truth = world.ground_truth()
-    nouns = ApartmentNouns(truth)
-    from worlds import success
-
-    for category, name in nouns.objects.items():
-        if success.object_in_hand(truth, name):
-            return category
-    return None
-
-
-def _instantiate(task: E2ETask, world: World) -> tuple[str, str] | str:
-    """(instruction, plan text) for this apartment, or the reason the episode is invalid."""
-    instruction, plan = task.instruction, "\n".join(task.plan)
-    if IN_HAND in instruction or IN_HAND in plan:
-        held = _person_holds(world)
-        if held is None:
-            return "the person holds nothing here"
-        instruction, plan = instruction.replace(IN_HAND, held), plan.replace(IN_HAND, held)
-    elif any(c.verb == "hand_over" for c in load_plan(plan)) and (held := _person_holds(world)) is not None:
-        return f"the person's hand is full (it holds the {held})"
-    nouns = ApartmentNouns(world.ground_truth())
-    missing = sorted({c.arg for c in load_plan(plan) if not nouns.has(c.arg)})
-    if missing:
-        return f"the apartment has no {', '.join(missing)}"
-    if judge(world.ground_truth(), goal_conditions(load_plan(plan))).success:
-        return "the goal already holds at the start"
-    return instruction, plan
-
-
-def run_episode(config: E2EConfig, task: E2ETask, seed: int, planner=None, registry: SkillRegistry | None = None
+def run_episode(config: E2EConfig, task: PlanTask, seed: int, planner=None, registry: SkillRegistry | None = None
                 ) -> E2ERecord:
     """One (task, seed) episode; no state is shared between episodes. ``registry`` (default: built
     from ``config.skills``) is made fresh for each episode by the caller that passes it."""
@@ -192,14 +115,14 @@ def _ending(record: TaskRecord, max_steps: int) -> tuple[FailureKind, str]:
     return FailureKind(last["kind"]) if last["kind"] else FailureKind.INTERNAL_ERROR, last["verb"]
 
 
-def _episode_in(world: World, config: E2EConfig, task: E2ETask, seed: int, planner, t0: float,
+def _episode_in(world: World, config: E2EConfig, task: PlanTask, seed: int, planner, t0: float,
                 registry: SkillRegistry | None = None) -> E2ERecord:
     world.step(duration=0.5)
-    setup = _instantiate(task, world)
-    if isinstance(setup, str):
-        return E2ERecord(task.id, task.instruction, seed, False, False, setup, [], {}, 0.0,
+    setup = task.set_up(world)
+    if isinstance(setup, Invalid):
+        return E2ERecord(task.id, task.instruction, seed, False, False, setup.reason, [], {}, 0.0,
                          time.perf_counter() - t0)
-    instruction, plan = setup
+    instruction, plan = setup.instruction, setup.plan
     task_config = TaskConfig(instruction=instruction, seed=seed, split=config.split,
                              plan_text=plan if config.plans == "gt" else None, gold_plan=plan,
                              detector_noise=config.detector_noise, executor=config.executor, skills=config.skills)
@@ -265,7 +188,7 @@ class E2EEpisodes:
     planner (inferred plans) and the SLAP policy load once per process, in `start`; each episode
     gets a fresh skill registry around that policy."""
 
-    def __init__(self, config: E2EConfig, tasks: list[E2ETask]) -> None:
+    def __init__(self, config: E2EConfig, tasks: list[PlanTask]) -> None:
         self.config = config
         self.tasks = {t.id: t for t in tasks}
         self._planner = None

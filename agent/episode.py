@@ -201,9 +201,10 @@ def run_task(config: TaskConfig, planner=None, on_plan: Callable[[Plan, int], No
             world.close()
 
 
-def _run_in(world: World, plan: Plan, planning_seconds: float, wall0: float, config: TaskConfig, planner,
-            on_plan, on_outcome, registry: SkillRegistry | None) -> TaskRecord:
-    nouns = ApartmentNouns(world.ground_truth())
+def _checked_executor(plan: Plan, config: TaskConfig, planner, registry: SkillRegistry | None,
+                      inventory: set[str]) -> tuple[Executor, Plan]:
+    """The executor for ``plan`` and the plan whose goal is judged, once the plan has passed the
+    checks against the skills and the apartment (`BadTaskInput` otherwise: nothing moved)."""
     try:
         registry = registry or build_registry(config.skills)
     except ValueError as err:
@@ -212,10 +213,16 @@ def _run_in(world: World, plan: Plan, planning_seconds: float, wall0: float, con
                  else PlannerReplanner(planner) if planner is not None else None)
     executor = Executor(registry, config.executor, replanner=replanner)
     try:
-        executor.check(plan, nouns.all())
-        judged = load_plan(config.gold_plan) if config.gold_plan else plan
+        executor.check(plan, inventory)
+        return executor, load_plan(config.gold_plan) if config.gold_plan else plan
     except (PlanRejected, SkillCodeError) as err:
         raise BadTaskInput(str(err)) from None
+
+
+def _run_in(world: World, plan: Plan, planning_seconds: float, wall0: float, config: TaskConfig, planner,
+            on_plan, on_outcome, registry: SkillRegistry | None) -> TaskRecord:
+    nouns = ApartmentNouns(world.ground_truth())
+    executor, judged = _checked_executor(plan, config, planner, registry, nouns.all())
     sinks = _sinks(config, world)
     robot = RecordingRobot(world, sinks, max_step=VIDEO_PERIOD if config.video is not None else None)
     noise = NoiseModel() if config.detector_noise else NoiseModel.off()

@@ -14,7 +14,8 @@ from __future__ import annotations
 import time
 from dataclasses import dataclass
 
-from agent.e2e import E2EConfig, E2EEpisodes, E2ETask
+from agent.e2e import E2EConfig, E2EEpisodes
+from agent.eval_tasks import PlanTask
 from agent.fanout import FanoutConfig, run_jobs
 
 
@@ -42,7 +43,7 @@ def without_times(value):
     return value
 
 
-def measure(config: E2EConfig, tasks: list[E2ETask], seeds: range, workers: list[int],
+def measure(config: E2EConfig, tasks: list[PlanTask], seeds: range, workers: list[int],
             progress: bool = False) -> tuple[list[FanoutRun], list[str]]:
     """Run the episodes in this process, then on a local Ray with each number of ``workers``.
     Returns the runs and the keys of episodes whose records differ from the in-process run."""

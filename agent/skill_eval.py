@@ -1,5 +1,8 @@
 """Evaluating the heuristic skills one at a time, judged by the world's success checks.
 
+The episodes' set-up, validity and success are the ``skill/*`` tasks of `agent.eval_tasks`;
+this module runs them with the heuristic skills and records what happened.
+
 Each episode is a function of (config, seed) -> record with no shared state, so
 episodes can fan out over processes. The evaluator may use ground truth to set
 an episode up (choose the object, put the robot near it) and to judge it; the
@@ -45,8 +48,8 @@ from dataclasses import asdict, dataclass, replace
 import numpy as np
 
 from agent.errors import error_summary, internal_error
+from agent.eval_tasks import SKILL_TASKS, Invalid, SkillSetup, SkillTask
 from agent.fanout import Job, error_line
-from agent.goals import ApartmentNouns
 from perception.detector import DetectorConfig, NoiseModel
 from skills.base import SkillContext, SkillResult
 from skills.context import context_for
@@ -58,23 +61,13 @@ from skills.heuristic.pick import PickUpSkill, TakeFromHumanSkill
 from skills.heuristic.place import PlaceOnSkill
 from skills.heuristic.pour import PourIntoSkill
 from skills.heuristic.wipe import WipeSkill
-from skills.motion.base_planner import BasePlanner, GridMap, PlannerConfig
-from skills.motion.standoff import StandoffConfig, choose_standoff
-from worlds import success as S
-from worlds.apartment.generator import GRID_CELL, furniture_occupancy
 from worlds.world import PhysicsFault, World, make
 
-SKILLS = ("goto", "pick_up", "place_on", "take_from_human", "open_object", "close_object", "wipe", "pour_into",
-          "hand_over")
-# These need the object fetched first: a failed fetch makes the episode invalid.
-FETCH_FIRST = ("place_on", "wipe", "pour_into", "hand_over")
-DOOR_SKILLS = ("open_object", "close_object")
-HINGED = ("fridge", "cabinet")
-PICKABLE = ("bottle", "cup", "mug", "apple", "sponge", "lemon", "bowl", "cup of candies")
-PLACE_SURFACES = ("table", "kitchen counter", "coffee table", "desk")
-POUR_TARGETS = ("bowl", "sink", "pot")
-SPILLABLE = "cup of candies"
-PERSON = "human"
+SKILLS = tuple(SKILL_TASKS)
+# The heuristic skill that runs each verb of a skill episode; a fresh one for every call.
+HEURISTIC = {"goto": GotoSkill, "pick_up": PickUpSkill, "take_from_human": TakeFromHumanSkill,
+             "place_on": PlaceOnSkill, "wipe": WipeSkill, "pour_into": PourIntoSkill, "hand_over": HandOverSkill,
+             "open_object": OpenHingedDoorSkill, "close_object": CloseHingedDoorSkill}
 
 
 @dataclass(frozen=True)
@@ -126,47 +119,6 @@ def episode_key(skill: str, seed: int) -> str:
     return f"{skill}/{seed}"
 
 
-def within_reach(world: World, obj: str) -> bool:
-    """X's true position lies in the arm's workspace from the base's true pose: on the arm side
-    between 0.1 and 0.95 m out, within 0.35 m along the heading, below 1.25 m."""
-    truth = world.ground_truth()
-    p = truth.object_position(obj)
-    x, y, yaw = world.joint_state().base
-    d = p[:2] - np.array([x, y])
-    along = d @ np.array([math.cos(yaw), math.sin(yaw)])
-    out = d @ np.array([math.sin(yaw), -math.cos(yaw)])
-    return bool(0.1 <= out <= 0.95 and abs(along) <= 0.35 and p[2] < 1.25)
-
-
-def _ground_truth_grid(world: World) -> GridMap:
-    b = world.apartment.layout.bounds
-    return GridMap(furniture_occupancy(world.apartment, GRID_CELL), (b.x0, b.y0), GRID_CELL)
-
-
-def _start_near(world: World, obj: str, rng: np.random.Generator) -> bool:
-    """Set up: put the robot (stowed) about 1.2 m from X (an object, or a piece of furniture by
-    category), on free floor, facing a random way."""
-    # A generous margin: the episode tests the skill, not squeezing out of a corner.
-    planner = BasePlanner(_ground_truth_grid(world), config=PlannerConfig(margin=0.2))
-    truth = world.ground_truth()
-    if obj in truth.index.objects:
-        p = truth.object_position(obj)
-    else:
-        piece = next(f for f in world.apartment.furniture if f.category == obj)
-        p = (piece.pose.x, piece.pose.y)
-    start = world.joint_state().base
-    choice = choose_standoff(planner, (float(p[0]), float(p[1])), start, StandoffConfig(distance=1.2))
-    if choice is None:
-        return False
-    pose, _ = choice
-    yaw = float(rng.uniform(-math.pi, math.pi))
-    if not planner.valid(pose[0], pose[1], yaw):
-        yaw = pose[2]
-    world.place_robot(pose[0], pose[1], yaw)
-    world.step(duration=0.5)
-    return True
-
-
 @dataclass(frozen=True)
 class _Episode:
     """What one episode is running: its config and seed, the apartment and the target."""
@@ -197,32 +149,10 @@ class _Episode:
                              kind.value if kind is not None else "", step or "", self.apartment)
 
 
-def _choose_target(skill: str, world: World, rng: np.random.Generator) -> str | None:
-    """The episode's X (or Y for the door skills) in this apartment, None where it has none."""
-    truth = world.ground_truth()
-    if skill in DOOR_SKILLS:
-        doors = sorted({a.category for a in truth.index.articulations.values()} & set(HINGED))
-        return str(rng.choice(doors)) if doors else None
-    if skill == "take_from_human":
-        held = [o for o in truth.object_names(role="target") if S.object_in_hand(truth, o)]
-        return held[0] if held else None
-    if skill == "wipe":
-        return "sponge" if "sponge" in truth.index.objects and not S.object_in_hand(truth, "sponge") else None
-    if skill == "pour_into":
-        nouns = ApartmentNouns(truth)
-        if SPILLABLE not in truth.index.objects or S.object_in_hand(truth, SPILLABLE) or not any(
-                t in nouns.volumes for t in POUR_TARGETS):
-            return None
-        return SPILLABLE
-    if skill == "hand_over" and any(S.object_in_hand(truth, o) for o in truth.object_names(role="target")):
-        return None
-    choices = [o for o in PICKABLE if o in truth.index.objects and not S.object_in_hand(truth, o)]
-    return str(rng.choice(choices)) if choices else None
-
-
 def run_episode(config: SkillEvalConfig, seed: int) -> EpisodeRecord:
     """One evaluation episode; never raises for a skill failure (it is recorded), nor for a bug in
     the episode (recorded as an internal error)."""
+    task = SKILL_TASKS[config.skill]
     detector = DetectorConfig(seed=seed) if config.detector_noise else DetectorConfig(noise=NoiseModel.off(), seed=seed)
     for attempt in range(config.max_attempts):
         world_seed = seed * 1000 + attempt
@@ -230,15 +160,13 @@ def run_episode(config: SkillEvalConfig, seed: int) -> EpisodeRecord:
         with world:
             world.step(duration=1.0)
             rng = np.random.default_rng(world_seed)
-            target = _choose_target(config.skill, world, rng)
-            if target is None:
+            setup = task.set_up(world, rng)
+            if isinstance(setup, Invalid):
                 continue
-            if config.skill != "goto" and not _start_near(world, target, rng):
-                continue
-            episode = _Episode(config, seed, world_seed, target, world)
+            episode = _Episode(config, seed, world_seed, setup.target, world)
             ctx = context_for(world, detector)
             try:
-                return _run_skill(episode, ctx, rng)
+                return _run_steps(task, setup, episode, ctx)
             except PhysicsFault as fault:
                 return episode.record(None, False, kind=FailureKind.PHYSICS_FAULT, detail=str(fault))
             except Exception as err:  # noqa: BLE001 - one episode's bug must not discard the evaluation
@@ -247,81 +175,28 @@ def run_episode(config: SkillEvalConfig, seed: int) -> EpisodeRecord:
     return EpisodeRecord(config.skill, seed, "", False, False, "no valid setup found", 0.0, 0.0, False, False)
 
 
-def _run_skill(e: _Episode, ctx: SkillContext, rng: np.random.Generator) -> EpisodeRecord:
-    config, world, target = e.config, e.world, e.target
-    truth = world.ground_truth()
-    goto = GotoSkill().run(ctx, target)
-    if config.skill in DOOR_SKILLS:
-        return _run_door(e, ctx, goto)
-    if config.skill == "goto":
-        if goto.success and not within_reach(world, target):
-            return e.record(goto, False, kind=FailureKind.WORLD_DISAGREES,
-                            detail=f"goto stopped with the {target} out of the arm's reach")
-        if goto.success and world.collision_steps > 0:
-            return e.record(goto, False, kind=FailureKind.WORLD_DISAGREES,
-                            detail="goto reached the target but the base struck furniture on the way")
-        return e.record(goto, goto.success)
-    if not goto.success:
-        # For the skills that need X fetched first, reaching and picking it are preconditions.
-        return e.record(goto, False, valid=config.skill not in FETCH_FIRST)
-    if config.skill in ("pick_up", "take_from_human"):
-        skill = PickUpSkill() if config.skill == "pick_up" else TakeFromHumanSkill()
-        result = skill.run(ctx, target)
-        world.step(duration=0.5)
-        return e.record(result, S.object_held(truth, target))
-    pick = PickUpSkill().run(ctx, target)
-    if not (pick.success and S.object_held(truth, target)):
-        return e.record(pick, False, valid=False)
-    return _deliver(e, ctx, rng)
-
-
-def _deliver(e: _Episode, ctx: SkillContext, rng: np.random.Generator) -> EpisodeRecord:
-    """The skill under test with X held: go to where it acts, act, judge."""
-    config, world, target = e.config, e.world, e.target
-    truth = world.ground_truth()
-    nouns = ApartmentNouns(truth)
-    if config.skill == "hand_over":
-        place, skill = PERSON, HandOverSkill()
-    elif config.skill == "pour_into":
-        place, skill = str(rng.choice([t for t in POUR_TARGETS if t in nouns.volumes])), PourIntoSkill()
-    else:
-        wiping = config.skill == "wipe"
-        place = str(rng.choice([s for s in PLACE_SURFACES if (truth.stains_on(s) if wiping else truth.surfaces(s))]))
-        skill = WipeSkill() if wiping else PlaceOnSkill()
-    e = _Episode(config, e.seed, e.apartment, f"{target} -> {place}", world)
-    to_place = GotoSkill().run(ctx, place)
-    if not to_place.success:
-        return e.record(to_place, False, step="goto")
-    result = skill.run(ctx, target if config.skill == "hand_over" else place)
-    world.step(duration=1.0)
-    if config.skill == "hand_over":
-        done = S.object_in_hand(truth, target)
-    elif config.skill == "pour_into":
-        done = any(S.candies_in(truth, v) for v in nouns.volumes[place])
-    elif config.skill == "wipe":
-        done = S.surface_wiped(truth, place) and S.object_held(truth, target)
-    else:
-        done = S.object_on_surface(truth, target, place)
-    return e.record(result, done)
-
-
-def _run_door(e: _Episode, ctx: SkillContext, goto: SkillResult) -> EpisodeRecord:
-    """open_object / close_object episodes after goto(Y) (module docstring)."""
-    config, world, target = e.config, e.world, e.target
-    truth = world.ground_truth()
-    door = next(a.name for a in truth.index.articulations.values() if a.category == target)
-    if not goto.success:
-        return e.record(goto, False, valid=config.skill == "open_object")
-    opened = OpenHingedDoorSkill().run(ctx, target)
-    world.step(duration=1.0)
-    is_open = S.articulation_open(truth, door, 0.5)
-    if config.skill == "open_object":
-        return e.record(opened, is_open)
-    if not (opened.success and is_open):
-        return e.record(opened, False, valid=False)
-    closed = CloseHingedDoorSkill().run(ctx, target)
-    world.step(duration=1.0)
-    return e.record(closed, S.articulation_closed(truth, door))
+def _run_steps(task: SkillTask, setup: SkillSetup, e: _Episode, ctx: SkillContext) -> EpisodeRecord:
+    """The episode's calls in order: a failed precondition makes it invalid, any other failed
+    call before the last ends it as that call's failure, the last is judged by the task."""
+    world = e.world
+    result: SkillResult | None = None
+    for k, step in enumerate(setup.steps):
+        if step.label is not None:
+            e = replace(e, target=step.label)
+        result = HEURISTIC[step.verb]().run(ctx, step.argument)
+        if step.settle:
+            world.step(duration=step.settle)
+        if k == len(setup.steps) - 1:
+            break
+        if step.precondition and not (result.success and (step.check is None or step.check(world))):
+            return e.record(result, False, valid=False)
+        if not result.success:
+            return e.record(result, False, step=step.verb)
+    assert result is not None
+    success, disagreement = task.verdict(world, setup, result)
+    if disagreement is not None:
+        return e.record(result, False, kind=FailureKind.WORLD_DISAGREES, detail=disagreement)
+    return e.record(result, success)
 
 
 def wilson_interval(successes: int, n: int, z: float = 1.96) -> tuple[float, float]:

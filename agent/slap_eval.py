@@ -2,10 +2,11 @@
 states, judged by the experts' success checks.
 
 An episode is a function of (config, skill, seed): build the apartment for the seed and split,
-let the skill's expert construct the start state (the robot at a standoff before the receptacle,
-a door ajar or a drawer open, the object in the gripper for place skills), then run the learned
-skill on what the robot observes and judge it with the world's success check after physics
-settles. Ground truth is used for the set-up, the verdict and one measurement: the interaction
+let the skill's expert construct the start state (the robot at a standoff before the
+receptacle, a door ajar or a drawer open, the object in the gripper for place skills), then run
+the learned skill on what the robot observes and judge it with the expert's success check after
+physics settles; set-up, validity and check are the ``slap/*`` tasks of `agent.eval_tasks`.
+Ground truth is used for the set-up, the verdict and one measurement: the interaction
 predictor's error, the distance from its p_I (from the start pose, before any approach drive) to
 the expert's interaction point in the same frame.
 An episode whose set-up cannot be constructed is invalid and left out of the rates.
@@ -22,19 +23,18 @@ from pathlib import Path
 
 import numpy as np
 
-from agent.demo_collection import grasp_for_setup
 from agent.errors import error_summary, internal_error
+from agent.eval_tasks import SLAP_TASKS, Invalid
 from agent.fanout import Job, error_line
 from agent.skill_eval import wilson_interval
 from perception.detector import DetectorConfig, NoiseModel
+from skills.base import SkillResult
 from skills.context import context_for
 from skills.failures import FailureKind, describe
 from skills.slap.skill import RECEIVER, SlapSkill
 from worlds import make
-from worlds.experts import expert_for
-from worlds.experts.base import after_setup_grasp
 from worlds.stretch import StretchConfig
-from worlds.world import PhysicsFault
+from worlds.world import PhysicsFault, World
 
 MODELS = ("slap", "monolithic", "peract")
 
@@ -98,7 +98,8 @@ def call_argument(runner: SlapSkill, skill: str, target: str, held: str | None =
 def run_episode(config: SlapEvalConfig, skill: str, seed: int, policy, model: str = "slap") -> SlapEpisode:
     """One evaluation episode of ``skill`` with ``policy`` (a SlapPolicy or MonolithicBaselinePolicy)."""
     wall0 = time.perf_counter()
-    expert = expert_for(skill)
+    task = SLAP_TASKS[skill]
+    expert = task.expert
     rng = np.random.default_rng([seed, zlib.crc32(skill.encode()), 1])
     try:
         world = make(seed=seed, split=config.split, render_gripper_camera=False, robot=config.robot)
@@ -116,21 +117,9 @@ def run_episode(config: SlapEvalConfig, skill: str, seed: int, policy, model: st
     if argument is None:
         return episode(False, False, f"the model has no skill {skill!r}")
     try:
-        try:
-            setup = expert.setup(world, rng)
-        except RuntimeError as err:
-            return episode(False, False, f"setup: {err}")
-        world.step(duration=0.5)
-        if expert.holds is not None:
-            ctx_setup = context_for(world)
-            problem = grasp_for_setup(world, ctx_setup.ik, ctx_setup.arm, expert.holds)
-            if problem:
-                return episode(False, False, f"setup: {problem}")
-            after_setup_grasp(expert, world, rng, setup)
-        try:
-            truth_point = np.asarray(expert.plan(world, rng, setup).interaction_point, dtype=float)
-        except RuntimeError as err:
-            return episode(False, False, f"setup: the expert has no plan here ({err})")
+        setup = task.set_up(world, rng)
+        if isinstance(setup, Invalid):
+            return episode(False, False, setup.reason)
         noise = NoiseModel() if config.detector_noise else NoiseModel.off()
         ctx = context_for(world, replace(DetectorConfig(noise=noise), seed=seed))
         if expert.holds is not None:
@@ -138,21 +127,12 @@ def run_episode(config: SlapEvalConfig, skill: str, seed: int, policy, model: st
         result = runner.run(ctx, argument)
         if world.fault is None:
             world.step(duration=config.settle_seconds)
-        success = world.fault is None and expert.success(world)
+        success = task.succeeded(world, setup)
         prediction = getattr(runner, "start_prediction", None) or runner.last_prediction
         error = None
         if prediction is not None and prediction.interaction_point is not None:
-            error = float(np.linalg.norm(prediction.interaction_point - truth_point) * 100.0)
-        if success:
-            kind, reason = None, ""
-        elif not result.success:
-            kind, reason = result.kind or FailureKind.INTERNAL_ERROR, result.reason
-        elif world.fault is not None:
-            kind = FailureKind.PHYSICS_FAULT
-            reason = describe(kind, str(world.fault))
-        else:
-            kind = FailureKind.WORLD_DISAGREES
-            reason = describe(kind, "the success check failed after execution")
+            error = float(np.linalg.norm(prediction.interaction_point - setup.truth_point) * 100.0)
+        kind, reason = _failure(success, result, world)
         return episode(True, success, reason, kind=kind.value if kind is not None else "", ipm_error_cm=error,
                        latency_ms=dict(prediction.timings_ms) if prediction is not None else {},
                        execution_note=str(result.details.get("execution_note") or ""))
@@ -162,6 +142,19 @@ def run_episode(config: SlapEvalConfig, skill: str, seed: int, policy, model: st
     except Exception as err:  # noqa: BLE001 - one episode's bug must not discard the evaluation
         return episode(True, False, describe(FailureKind.INTERNAL_ERROR, error_summary(err)),
                        kind=FailureKind.INTERNAL_ERROR.value, traceback=internal_error(err))
+
+
+def _failure(success: bool, result: SkillResult, world: World) -> tuple[FailureKind | None, str]:
+    """What failed an episode: the skill's own failure, a physics fault, or the world's check
+    refusing what the skill reported as done; (None, "") on success."""
+    if success:
+        return None, ""
+    if not result.success:
+        return result.kind or FailureKind.INTERNAL_ERROR, result.reason
+    if world.fault is not None:
+        return FailureKind.PHYSICS_FAULT, describe(FailureKind.PHYSICS_FAULT, str(world.fault))
+    disagrees = FailureKind.WORLD_DISAGREES
+    return disagrees, describe(disagrees, "the success check failed after execution")
 
 
 def summarize(episodes: list[SlapEpisode]) -> dict:

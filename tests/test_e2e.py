@@ -6,8 +6,9 @@ import pytest
 
 from agent import e2e, skill_eval
 from agent.cli import main
-from agent.e2e import E2EConfig, _instantiate, load_tasks, run_episode
+from agent.e2e import E2EConfig, run_episode
 from agent.episode import TaskRecord
+from agent.eval_tasks import Invalid, load_plan_tasks
 from agent.skill_choice import SkillChoice
 from planner.grammar import parse_plan
 from planner.vocabulary import Verb
@@ -17,7 +18,7 @@ LEARNED = {"place_in", "open_object", "close_object", "pour_into", "wipe", "hand
 
 
 def test_the_shipped_task_set_meets_the_issue():
-    tasks = load_tasks()
+    tasks = load_plan_tasks()
     assert len(tasks) >= 10 and len({t.id for t in tasks}) == len(tasks)
     assert all(4 <= len(t.plan) <= 8 for t in tasks)
     assert sum(bool(set(t.verbs) & LEARNED) for t in tasks) >= 5
@@ -26,31 +27,32 @@ def test_the_shipped_task_set_meets_the_issue():
 
 
 def test_placeholders_resolve_to_what_the_person_holds_and_a_full_hand_takes_nothing():
-    task = next(t for t in load_tasks() if t.id == "from-person-to-table")
-    give = next(t for t in load_tasks() if t.id == "lemon-to-person")
+    task = next(t for t in load_plan_tasks() if t.id == "from-person-to-table")
+    give = next(t for t in load_plan_tasks() if t.id == "lemon-to-person")
     seen, setup_give = {}, {}
     for seed in range(8):
         world = make(seed=seed)
         world.step(duration=0.5)
-        setup = _instantiate(task, world)
+        setup = task.set_up(world)
         seen[seed] = setup
-        setup_give[seed] = _instantiate(give, world)
-    held = [s for s in seen.values() if not isinstance(s, str)]
-    empty = [s for s in seen.values() if isinstance(s, str)]
-    assert held and all("{in_hand}" not in p and "take the " in i for i, p in held)
-    assert all(s == "the person holds nothing here" for s in empty)
-    for instruction, plan in held:
-        assert parse_plan(plan)[1].arg in instruction
+        setup_give[seed] = give.set_up(world)
+    held = [s for s in seen.values() if not isinstance(s, Invalid)]
+    empty = [s for s in seen.values() if isinstance(s, Invalid)]
+    assert held and all("{in_hand}" not in s.plan and "take the " in s.instruction for s in held)
+    assert all(s.reason == "the person holds nothing here" for s in empty)
+    for s in held:
+        assert parse_plan(s.plan)[1].arg in s.instruction
     # Handing over is valid exactly where the person's hand is empty.
     for seed, setup in seen.items():
-        full = not isinstance(setup, str)
-        assert isinstance(setup_give[seed], str) == full
+        full = not isinstance(setup, Invalid)
+        assert isinstance(setup_give[seed], Invalid) == full
         if full:
-            assert setup_give[seed] == f"the person's hand is full (it holds the {parse_plan(setup[1])[1].arg})"
+            assert setup_give[seed].reason == \
+                f"the person's hand is full (it holds the {parse_plan(setup.plan)[1].arg})"
 
 
 def test_a_plan_needing_learned_skills_fails_heuristic_only_without_moving():
-    task = next(t for t in load_tasks() if t.id == "sponge-into-top-drawer")
+    task = next(t for t in load_plan_tasks() if t.id == "sponge-into-top-drawer")
     record = run_episode(E2EConfig(plans="gt", split="seen", skills=SkillChoice(learned=False)), task, 0)
     assert record.valid and not record.success and record.steps == []
     assert "open_object(\"top drawer\")" in record.reason
@@ -68,7 +70,7 @@ def test_bad_task_files_and_ids_exit_2(tmp_path, capsys):
 
 
 def test_a_bug_in_one_episode_fails_it_with_the_error_instead_of_ending_the_evaluation(monkeypatch, capsys):
-    task = next(t for t in load_tasks() if t.id == "put-away-bottle")
+    task = next(t for t in load_plan_tasks() if t.id == "put-away-bottle")
 
     def broken(*args, **kwargs):
         raise TypeError("HandOverSkill._surface_points() takes 3 positional arguments but 4 were given")
@@ -85,14 +87,14 @@ def test_a_bug_in_a_skill_evaluation_episode_is_recorded_not_raised(monkeypatch,
     def broken(*args, **kwargs):
         raise KeyError("sponge")
 
-    monkeypatch.setattr(skill_eval, "_run_skill", broken)
+    monkeypatch.setattr(skill_eval, "_run_steps", broken)
     record = skill_eval.run_episode(skill_eval.SkillEvalConfig(skill="goto", split="seen"), 0)
     assert record.valid and not record.success and record.reason == "internal error: KeyError: 'sponge'"
     assert "Traceback" in capsys.readouterr().err
 
 
 def test_a_failed_goal_names_the_conditions_that_do_not_hold(monkeypatch):
-    task = next(t for t in load_tasks() if t.id == "sponge-into-top-drawer")
+    task = next(t for t in load_plan_tasks() if t.id == "sponge-into-top-drawer")
     verdict = [{"condition": "sponge inside the top drawer", "satisfied": False, "reason": ""},
                {"condition": "top drawer closed", "satisfied": True, "reason": ""}]
     finished = TaskRecord(task.instruction, 0, "seen", [list(task.plan)], [], True, "", verdict, False,

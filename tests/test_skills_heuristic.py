@@ -394,7 +394,7 @@ def test_goto_confirms_an_object_hidden_from_its_standoff_from_farther_out():
     under the next level at 0.77 m. The head sees it from 1.3 m, not from the standoff (the
     level above hides it): the close looks are taken again from farther out on the same line,
     and the robot comes back to the standoff, within reach of the apple."""
-    from agent.skill_eval import within_reach
+    from agent.eval_tasks import within_reach
 
     world = make(seed=108000, split="unseen", render_gripper_camera=False)
     with world:

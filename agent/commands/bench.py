@@ -119,7 +119,8 @@ def bench_planner(args: argparse.Namespace) -> int:
 def bench_fanout(args: argparse.Namespace) -> int:
     import os
 
-    from agent.e2e import E2EConfig, load_tasks
+    from agent.e2e import E2EConfig
+    from agent.eval_tasks import load_plan_tasks
     from agent.fanout_benchmark import measure
     from agent.skill_choice import SkillChoice
 
@@ -129,7 +130,7 @@ def bench_fanout(args: argparse.Namespace) -> int:
         raise UsageError(f"--workers takes comma-separated counts such as 1,2; got {args.workers!r}") from None
     if not workers or min(workers) < 1:
         raise UsageError(f"--workers takes counts >= 1, got {args.workers!r}")
-    tasks = load_tasks()
+    tasks = load_plan_tasks()
     unknown = sorted(set(args.task) - {t.id for t in tasks})
     if unknown:
         raise UsageError(f"unknown task id(s) {', '.join(unknown)}; known: {', '.join(t.id for t in tasks)}")

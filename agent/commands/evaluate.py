@@ -143,14 +143,15 @@ def eval_skill(args: argparse.Namespace) -> int:
 def eval_e2e(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
-    from agent.e2e import E2EConfig, E2EEpisodes, load_tasks, record_from_dict, summarize
+    from agent.e2e import E2EConfig, E2EEpisodes, record_from_dict, summarize
+    from agent.eval_tasks import load_plan_tasks
     from agent.fanout import fingerprint, run_jobs
     from agent.skill_choice import SkillChoice
 
     seeds = seeds_of(args)
     fan = fanout_config(args)
     try:
-        tasks = load_tasks(args.tasks)
+        tasks = load_plan_tasks(args.tasks)
     except (OSError, ValueError) as err:
         raise UsageError(f"cannot use the task file: {err}") from None
     known = {t.id for t in tasks}
