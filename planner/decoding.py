@@ -44,7 +44,8 @@ from typing import Any
 import torch
 
 from planner.grammar import Plan, SkillCall, format_plan
-from planner.vocabulary import VERB_ARGUMENT_KINDS, VOCABULARY, Verb, Vocabulary
+from planner.verbs import VERB_ARGUMENT_KINDS
+from planner.vocabulary import VOCABULARY, Verb, Vocabulary
 
 OPEN_CONTEXT = "x\n"  # what precedes a verb: the end of a line
 NOUN_CONTEXT = 'goto("'  # what precedes a noun

@@ -21,7 +21,8 @@ from __future__ import annotations
 from collections.abc import Iterable, Iterator, Sequence
 from dataclasses import dataclass
 
-from planner.vocabulary import VERB_ARGUMENT_KINDS, VOCABULARY, Kind, Verb, Vocabulary
+from planner.verbs import VERB_ARGUMENT_KINDS
+from planner.vocabulary import VOCABULARY, Kind, Verb, Vocabulary
 
 ACCEPTED_VERBS = ", ".join(verb.value for verb in Verb)
 CALL_SHAPE = 'verb("noun"), e.g. goto("kitchen counter")'

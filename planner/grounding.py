@@ -31,6 +31,7 @@ from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
 
 from planner.grammar import Plan, SkillCall
+from planner.verbs import PERSON_VERBS
 from planner.vocabulary import HOME_RECEPTACLES, HUMAN, NOUN_ALIASES, VOCABULARY, Kind, Verb, Vocabulary
 
 # Words by which an instruction refers to a person: the speaker ("bring me", "my keys", "i'm
@@ -42,8 +43,6 @@ PERSON_WORDS: tuple[str, ...] = (
     "person", "human", "user", "someone", "somebody", "hand", "hands", "here", "here's",
 )  # fmt: skip
 _PERSON_PATTERN = re.compile(rf"(?<![a-z0-9'])({'|'.join(map(re.escape, PERSON_WORDS))})(?![a-z0-9'])")
-PERSON_VERBS = frozenset({Verb.TAKE_FROM_HUMAN, Verb.HAND_OVER})
-"""Verbs that need the person, whatever object they name."""
 
 
 def normalize_instruction(text: str) -> str:

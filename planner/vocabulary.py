@@ -1,4 +1,4 @@
-"""The nouns and verbs skill code may use, and which nouns each verb accepts.
+"""The nouns and verbs skill code may use (what each verb does and accepts: `planner.verbs`).
 
 Why one module: the planner, the executor and the benchmarks must agree on the
 canonical names (``"kitchen counter"``, never ``"counter"``). SKILLS.md fixes a
@@ -331,21 +331,6 @@ VOCABULARY = Vocabulary(
     wipe_targets=_merge(CORE_WIPE_TARGETS, EXTENDED_WIPE_TARGETS),
 )
 """The full vocabulary: core nouns first, then the extensions. The default everywhere."""
-
-# Which nouns each verb accepts (SKILLS.md's "argument" column). goto accepts anything that can be
-# found: an object, a receptacle, a pour target or the person.
-VERB_ARGUMENT_KINDS: Mapping[Verb, frozenset[Kind]] = MappingProxyType({
-    Verb.GOTO: frozenset({Kind.MOVABLE, Kind.SURFACE, Kind.ARTICULATED, Kind.POUR_TARGET, Kind.HUMAN}),
-    Verb.PICK_UP: frozenset({Kind.MOVABLE}),
-    Verb.PLACE_ON: frozenset({Kind.SURFACE}),
-    Verb.PLACE_IN: frozenset({Kind.ARTICULATED}),
-    Verb.OPEN_OBJECT: frozenset({Kind.ARTICULATED}),
-    Verb.CLOSE_OBJECT: frozenset({Kind.ARTICULATED}),
-    Verb.POUR_INTO: frozenset({Kind.POUR_TARGET}),
-    Verb.WIPE: frozenset({Kind.SURFACE}),
-    Verb.TAKE_FROM_HUMAN: frozenset({Kind.MOVABLE}),
-    Verb.HAND_OVER: frozenset({Kind.MOVABLE}),
-})  # fmt: skip
 
 HOME_RECEPTACLES: Mapping[str, str] = MappingProxyType(
     {name: home for home, _, names in HOME_GROUPS for name in names}
