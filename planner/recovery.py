@@ -28,36 +28,33 @@ import random
 from collections.abc import Sequence
 from dataclasses import dataclass
 
+from planner.failure_kinds import (
+    BLOCKED,
+    FAILED,
+    FAILURE_KINDS,
+    GRASP_LOST,
+    GRASP_MISSED,
+    NO_ROOM,
+    NOT_FOUND,
+    UNREACHABLE,
+)
 from planner.grammar import Plan, SkillCall
-from planner.scheduling import EMPTIES, FILLS, hands_free
+from planner.scheduling import hands_free
+from planner.simulation import PlanState, simulate, walk
+from planner.verbs import NEEDS_HELD_VERBS, spec_of
 from planner.vocabulary import Verb
 
-NOT_FOUND = "not found"
-UNREACHABLE = "unreachable"
-BLOCKED = "blocked"
-NO_ROOM = "no room"
-GRASP_MISSED = "grasp missed"
-GRASP_LOST = "grasp lost"
-FAILED = "failed"
+# The failure words are the executor's too; they are defined with the verb table, which names
+# the failures each verb can meet (`planner.verbs.VerbSpec.failures`).
+__all__ = [
+    "BLOCKED", "FAILED", "FAILURE_KINDS", "GRASP_LOST", "GRASP_MISSED", "NEEDS_HELD", "NO_ROOM", "NOT_FOUND",
+    "RECOVERY_MAX_CALLS", "UNREACHABLE", "Recovery", "continuation", "drafted_recovery", "gripper_problem",
+    "recovery_case", "state_after",
+]  # fmt: skip
+
 # The longest answer a recovery case can need: a lost grasp early in a long plan run in
 # hands-free order (the fetch again, the approach and the rest) is 9 calls over the train split.
 RECOVERY_MAX_CALLS = 10
-FAILURE_KINDS = (NOT_FOUND, UNREACHABLE, BLOCKED, NO_ROOM, GRASP_MISSED, GRASP_LOST, FAILED)
-
-# The failures each verb can meet, for generating recovery cases (a goto only loses its
-# object when something is carried; `recovery_case` adds that).
-_KINDS_BY_VERB: dict[Verb, tuple[str, ...]] = {
-    Verb.GOTO: (NOT_FOUND, UNREACHABLE, BLOCKED),
-    Verb.PICK_UP: (NOT_FOUND, UNREACHABLE, BLOCKED, GRASP_MISSED),
-    Verb.TAKE_FROM_HUMAN: (NOT_FOUND, GRASP_MISSED),
-    Verb.PLACE_ON: (NOT_FOUND, UNREACHABLE, BLOCKED, NO_ROOM, GRASP_LOST),
-    Verb.PLACE_IN: (NOT_FOUND, UNREACHABLE, BLOCKED, NO_ROOM, GRASP_LOST),
-    Verb.POUR_INTO: (NOT_FOUND, UNREACHABLE, GRASP_LOST),
-    Verb.HAND_OVER: (NOT_FOUND, UNREACHABLE, GRASP_LOST),
-    Verb.WIPE: (NOT_FOUND, BLOCKED, GRASP_LOST),
-    Verb.OPEN_OBJECT: (NOT_FOUND, UNREACHABLE, BLOCKED),
-    Verb.CLOSE_OBJECT: (NOT_FOUND, UNREACHABLE, BLOCKED),
-}
 
 
 @dataclass(frozen=True)
@@ -80,18 +77,8 @@ class Recovery:
 
 def state_after(calls: Sequence[SkillCall]) -> tuple[str | None, tuple[str, ...]]:
     """(object held, receptacles open) after ``calls`` all succeeded from empty hands, all closed."""
-    held: str | None = None
-    opened: set[str] = set()
-    for call in calls:
-        if call.verb in FILLS:
-            held = call.arg
-        elif call.verb in EMPTIES:
-            held = None
-        elif call.verb == Verb.OPEN_OBJECT:
-            opened.add(call.arg)
-        elif call.verb == Verb.CLOSE_OBJECT:
-            opened.discard(call.arg)
-    return held, tuple(sorted(opened))
+    after = simulate(calls)[-1]
+    return after.held, tuple(sorted(after.opened))
 
 
 def _last_goto(calls: Sequence[SkillCall]) -> SkillCall | None:
@@ -99,7 +86,7 @@ def _last_goto(calls: Sequence[SkillCall]) -> SkillCall | None:
 
 
 # Calls that need an object in the gripper (they put it down or use it).
-NEEDS_HELD = (*EMPTIES, Verb.POUR_INTO, Verb.WIPE)
+NEEDS_HELD = NEEDS_HELD_VERBS
 
 
 def gripper_problem(plan: Plan, held: str | None) -> str | None:
@@ -109,16 +96,12 @@ def gripper_problem(plan: Plan, held: str | None) -> str | None:
     A recovery answer is checked with it before it runs: the model answers most recovery cases
     as the rule does, but not all, and one that forgot the fetch would place nothing.
     """
-    for call in plan:
-        if call.verb in FILLS:
-            if held is not None:
-                return f"{call} while the {held} is still in the gripper"
-            held = call.arg
-        elif call.verb in NEEDS_HELD:
-            if held is None:
-                return f"{call} with nothing in the gripper"
-            if call.verb in EMPTIES:
-                held = None
+    for call, before in walk(plan, PlanState(held=held)):
+        spec = spec_of(call.verb)
+        if spec.fills and before.held is not None:
+            return f"{call} while the {before.held} is still in the gripper"
+        if spec.needs_held and before.held is None:
+            return f"{call} with nothing in the gripper"
     return None
 
 
@@ -130,7 +113,7 @@ def continuation(plan: Plan, index: int, kind: str) -> tuple[Recovery, Plan]:
     calls = list(plan)
     done, failed, rest = calls[:index], calls[index], calls[index:]
     held, opened = state_after(done)
-    lost = held if kind == GRASP_LOST and failed.verb not in FILLS else None
+    lost = held if kind == GRASP_LOST and not spec_of(failed.verb).fills else None
     again: list[SkillCall] = []
     if lost is not None:
         again += [SkillCall(Verb.GOTO, lost), SkillCall(Verb.PICK_UP, lost)]
@@ -148,9 +131,8 @@ def recovery_case(plan: Plan, rng: random.Random) -> tuple[Recovery, Plan]:
     index = rng.randrange(len(calls))
     failed = calls[index]
     held, _ = state_after(calls[:index])
-    kinds = _KINDS_BY_VERB[failed.verb]
-    if failed.verb == Verb.GOTO and held is not None:
-        kinds = (*kinds, GRASP_LOST)
+    spec = spec_of(failed.verb)
+    kinds = (*spec.failures, *spec.failures_carrying) if held is not None else spec.failures
     return continuation(plan, index, rng.choice(kinds))
 
 

@@ -8,40 +8,41 @@ the opening done before the fetch: goto(Z) open_object(Z) goto(Y) pick_up(X) got
 place_in(Z) close_object(Z). Opening Z does not depend on X, so the task and every call stay
 the same; only the order changes, and the robot walks to Z once more.
 
-The rule, applied until nothing changes: an open_object(Z) reached while the gripper holds
-something (filled by pick_up or take_from_human, emptied by place_on, place_in or hand_over) is
-moved, with a goto(Z) before it, to just before the fetch that filled the gripper: the goto
-that led to the pick (over any open_object between them, as in family 11's goto(Y)
-open_object(Y) pick_up(X)). An opening that cannot be moved (the object was held when the plan
-started) is left where it is; the skill then says why it cannot run.
+The rule, applied until nothing changes: a call that needs the fingers though it takes nothing
+(``needs_empty_hand`` in the verb table: open_object) reached while the gripper holds something
+(filled by a fetch, emptied by a place or hand-over: `planner.simulation`) is moved, with a
+goto(Z) before it, to just before the fetch that filled the gripper: the goto that led to the
+pick (over any such opening between them, as in family 11's goto(Y) open_object(Y)
+pick_up(X)). An opening that cannot be moved (the object was held when the plan started) is
+left where it is; the skill then says why it cannot run.
 """
 
 from __future__ import annotations
 
 from planner.grammar import Plan, SkillCall
+from planner.simulation import PlanState, walk
+from planner.verbs import spec_of
 from planner.vocabulary import Verb
-
-FILLS = (Verb.PICK_UP, Verb.TAKE_FROM_HUMAN)
-EMPTIES = (Verb.PLACE_ON, Verb.PLACE_IN, Verb.HAND_OVER)
 
 
 def _fetch_start(calls: list[SkillCall], pick: int) -> int:
     """Index of the goto that began the fetch ending in ``calls[pick]`` (the pick itself if none)."""
     j = pick - 1
-    while j >= 0 and calls[j].verb == Verb.OPEN_OBJECT:
+    while j >= 0 and spec_of(calls[j].verb).needs_empty_hand:
         j -= 1
     return j if j >= 0 and calls[j].verb == Verb.GOTO else pick
 
 
 def _first_move(calls: list[SkillCall], held_at_start: str | None) -> list[SkillCall] | None:
     """The calls with the first movable full-handed opening moved (module docstring), or None."""
-    held, fetch = held_at_start, None
-    for i, call in enumerate(calls):
-        if call.verb in FILLS:
-            held, fetch = call.arg, _fetch_start(calls, i)
-        elif call.verb in EMPTIES:
-            held, fetch = None, None
-        elif call.verb == Verb.OPEN_OBJECT and held is not None and fetch is not None:
+    fetch = None
+    for i, (call, before) in enumerate(walk(calls, PlanState(held=held_at_start))):
+        spec = spec_of(call.verb)
+        if spec.fills:
+            fetch = _fetch_start(calls, i)
+        elif spec.empties:
+            fetch = None
+        elif spec.needs_empty_hand and before.held is not None and fetch is not None:
             return [*calls[:fetch], SkillCall(Verb.GOTO, call.arg), call, *calls[fetch:i], *calls[i + 1:]]
     return None
 
