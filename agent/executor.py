@@ -36,6 +36,9 @@ from planner.recovery import (
     gripper_problem,
 )
 from planner.scheduling import hands_free
+from planner.simulation import PlanState, step
+from planner.verbs import spec_of
+from planner.vocabulary import Verb
 from skills.base import ExecutionState, SkillContext, SkillRegistry, SkillResult
 from skills.failures import FailureKind
 from skills.heuristic.common import look_around
@@ -288,18 +291,13 @@ class Executor:
         return outcome
 
 
-DELIVERING = ("place_on", "place_in", "hand_over")
-FETCHING = ("pick_up", "take_from_human")
-
-
 def note_delivery(state: ExecutionState, call: SkillCall, held_before: str | None) -> None:
     """Record in ``state`` what a successful ``call`` delivered (the object held before it, put
-    down by a place or hand-over) or took back (a fetch clears the object's delivery)."""
-    verb = str(call.verb)
-    if verb in DELIVERING and held_before is not None:
-        state.delivered[held_before] = (verb, call.arg)
-    elif verb in FETCHING:
-        state.delivered.pop(call.arg, None)
+    down by a place or hand-over) or took back (a fetch clears the object's delivery): the
+    verb table's step (`planner.simulation.step`) from what was held, deliveries only."""
+    after = step(PlanState(held=held_before, delivered=state.delivered), call)
+    state.delivered.clear()
+    state.delivered.update(after.delivered)
 
 
 def _skip_deliveries(calls: list[SkillCall], state: ExecutionState) -> list[SkillCall]:
@@ -308,7 +306,7 @@ def _skip_deliveries(calls: list[SkillCall], state: ExecutionState) -> list[Skil
     dropped; what comes between (a goto to the place, closing it afterwards) stays."""
     out = list(calls)
     for obj, (verb, place) in state.delivered.items():
-        fetch = next((i for i, c in enumerate(out) if str(c.verb) in FETCHING and c.arg == obj), None)
+        fetch = next((i for i, c in enumerate(out) if spec_of(c.verb).fills and c.arg == obj), None)
         if fetch is None:
             continue
         put = next((j for j in range(fetch + 1, len(out))
@@ -316,7 +314,7 @@ def _skip_deliveries(calls: list[SkillCall], state: ExecutionState) -> list[Skil
         if put is None:
             continue
         drop = {fetch, put}
-        if fetch > 0 and str(out[fetch - 1].verb) == "goto" and out[fetch - 1].arg == obj:
+        if fetch > 0 and out[fetch - 1].verb == Verb.GOTO and out[fetch - 1].arg == obj:
             drop.add(fetch - 1)
         out = [c for k, c in enumerate(out) if k not in drop]
     return out
@@ -325,18 +323,24 @@ def _skip_deliveries(calls: list[SkillCall], state: ExecutionState) -> list[Skil
 def resume_plan(plan: Plan, state: ExecutionState) -> Plan:
     """The part of a fresh plan still to do from ``state``: what is already held need not be
     fetched again, what was already put where the plan puts it need not be fetched and put
-    there again, and a receptacle already open need not be opened again."""
+    there again, and a receptacle already open need not be opened again.
+
+    "Already open" is what stood open when the replan was asked for and no kept call has closed
+    since; an opening the fresh plan itself repeats is left to the skill, so this walks its own
+    set of what is open rather than `planner.simulation.simulate`.
+    """
     calls = _skip_deliveries(list(plan), state)
     if state.held is not None:
-        grasps = [i for i, c in enumerate(calls) if c.arg == state.held and str(c.verb) in FETCHING]
+        grasps = [i for i, c in enumerate(calls) if c.arg == state.held and spec_of(c.verb).fills]
         if grasps:
             calls = calls[grasps[-1] + 1:]
     opened = set(state.opened)
     kept = []
     for c in calls:
-        if str(c.verb) == "open_object" and c.arg in opened:
+        spec = spec_of(c.verb)
+        if spec.opens and c.arg in opened:
             continue
-        if str(c.verb) == "close_object":
+        if spec.closes:
             opened.discard(c.arg)
         kept.append(c)
     return Plan(tuple(kept))

@@ -1,11 +1,11 @@
 """What a plan should leave true in the apartment, and the world's verdict on it.
 
-A plan's goal is read off its calls symbolically: the held object ends where the last
-`place_on`/`place_in`/`hand_over` put it, a receptacle ends open or closed as the last
-`open_object`/`close_object` left it, a `pour_into` target ends with the candies, a plan that
-ends holding something must still hold it. The verdict evaluates those conditions with the
-world's success checks (`worlds.success`) after physics has settled, so a skill's own belief of
-success never decides a task.
+A plan's goal is read off its calls symbolically, each verb's fact from the verb table
+(`planner.verbs`): the held object ends where the last `place_on`/`place_in`/`hand_over` put
+it, a receptacle ends open or closed as the last `open_object`/`close_object` left it, a
+`pour_into` target ends with the candies, a plan that ends holding something must still hold it.
+The verdict evaluates those conditions with the world's success checks (`worlds.success`) after
+physics has settled, so a skill's own belief of success never decides a task.
 
 Nouns are resolved against the apartment's instances by category: "fridge" is the fridge's
 interior volume and its door, "drawer" is any drawer (a condition on "drawer" holds when it holds
@@ -21,7 +21,8 @@ from collections.abc import Iterable
 from dataclasses import dataclass
 
 from planner.grammar import Plan
-from planner.vocabulary import Verb
+from planner.simulation import simulate
+from planner.verbs import spec_of
 from worlds import success
 from worlds.ground_truth import GroundTruth
 
@@ -69,30 +70,31 @@ class Verdict:
 
 
 def goal_conditions(plan: Plan) -> tuple[Condition, ...]:
-    """The facts ``plan`` should leave true, in the order it establishes them."""
-    held: str | None = None
+    """The facts ``plan`` should leave true, in the order it establishes them.
+
+    Each call's fact is its verb's ``goal`` (`planner.verbs`): a delivery (place, hand-over) is
+    one fact per object, the last one standing, and a fetch takes it back; an opening or closing
+    one fact per receptacle, the last one standing; a pour or a wipe one fact each. A delivery's
+    object is the one held then (`planner.simulation`), except for a verb whose argument names
+    the held object (hand_over), whose fact is about that object whatever the walk holds.
+    """
+    states = simulate(plan)
     placed: dict[str, Condition] = {}
     articulated: dict[str, str] = {}
     extra: list[Condition] = []
-    for call in plan:
-        verb, arg = call.verb, call.arg
-        if verb in (Verb.PICK_UP, Verb.TAKE_FROM_HUMAN):
-            held = arg
+    for call, before in zip(plan, states[:-1], strict=True):
+        spec, arg = spec_of(call.verb), call.arg
+        if spec.fills:
             placed.pop(arg, None)
-        elif verb in (Verb.PLACE_ON, Verb.PLACE_IN) and held is not None:
-            placed[held] = Condition("on" if verb is Verb.PLACE_ON else "inside", held, arg)
-            held = None
-        elif verb is Verb.HAND_OVER:
-            placed[arg] = Condition("in_hand", arg)
-            held = None
-        elif verb is Verb.OPEN_OBJECT:
-            articulated[arg] = "open"
-        elif verb is Verb.CLOSE_OBJECT:
-            articulated[arg] = "closed"
-        elif verb is Verb.POUR_INTO:
-            extra.append(Condition("poured", arg))
-        elif verb is Verb.WIPE:
-            extra.append(Condition("wiped", arg))
+        elif spec.empties:
+            subject = arg if spec.argument_is_held else before.held
+            if subject is not None:
+                placed[subject] = Condition(spec.goal, subject, "" if spec.argument_is_held else arg)
+        elif spec.opens or spec.closes:
+            articulated[arg] = spec.goal
+        elif spec.goal is not None:
+            extra.append(Condition(spec.goal, arg))
+    held = states[-1].held
     conditions = [*placed.values(), *extra, *(Condition(state, name) for name, state in articulated.items())]
     if held is not None:
         conditions.append(Condition("held", held))

@@ -14,12 +14,13 @@ from __future__ import annotations
 from collections.abc import Iterable
 from dataclasses import dataclass
 
-from agent.executor import note_delivery, resume_plan
+from agent.executor import resume_plan
 from planner.cache import CaseRecord
 from planner.gate import PlannerInputError
 from planner.grammar import Plan, plan_from_lines
-from planner.recovery import Recovery, state_after
+from planner.recovery import Recovery
 from planner.scheduling import hands_free
+from planner.simulation import simulate
 from skills.base import ExecutionState
 
 
@@ -40,11 +41,10 @@ class OracleModel:
 
 def state_of(recovery: Recovery) -> ExecutionState:
     """The executor's state when ``recovery`` is asked for: held and open as it says, and the
-    deliveries its done calls made (the executor records them as they succeed)."""
-    state = ExecutionState(held=recovery.held, opened=set(recovery.opened))
-    for k, call in enumerate(recovery.done):
-        note_delivery(state, call, state_after(recovery.done[:k])[0])
-    return state
+    deliveries its done calls made (the executor records them as they succeed, by the same
+    step: `planner.simulation`)."""
+    delivered = simulate(recovery.done)[-1].delivered
+    return ExecutionState(held=recovery.held, opened=set(recovery.opened), delivered=dict(delivered))
 
 
 def resumed(first_plan: Plan, recovery: Recovery) -> Plan:
