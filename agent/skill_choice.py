@@ -27,6 +27,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from planner.verbs import SKILL_PREFIXES
 from planner.vocabulary import Verb
 from skills.base import RoutedSkill, SkillRegistry
 from skills.heuristic import argument_heuristics, heuristic_registry
@@ -141,9 +142,10 @@ def build_registry(choice: SkillChoice, policy=None) -> SkillRegistry:
     def learned(verb: str):
         if policy is None:
             return None
-        from skills.slap.skill import VERB_PREFIX, SlapSkill
+        from skills.slap.skill import SlapSkill
 
-        if verb in VERB_PREFIX and any(name.startswith(VERB_PREFIX[verb] + "_") for name in policy.skills):
+        prefix = SKILL_PREFIXES.get(verb)
+        if prefix is not None and any(name.startswith(prefix + "_") for name in policy.skills):
             return SlapSkill(verb, policy)
         return None
 

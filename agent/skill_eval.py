@@ -48,6 +48,7 @@ from agent.errors import error_summary, internal_error
 from agent.fanout import Job, error_line
 from agent.goals import ApartmentNouns
 from perception.detector import DetectorConfig, NoiseModel
+from planner.verbs import spec_of
 from skills.base import SkillContext, SkillResult
 from skills.context import context_for
 from skills.failures import FailureKind, describe
@@ -66,8 +67,9 @@ from worlds.world import PhysicsFault, World, make
 
 SKILLS = ("goto", "pick_up", "place_on", "take_from_human", "open_object", "close_object", "wipe", "pour_into",
           "hand_over")
-# These need the object fetched first: a failed fetch makes the episode invalid.
-FETCH_FIRST = ("place_on", "wipe", "pour_into", "hand_over")
+# These need the object fetched first (they need it held, `planner.verbs`): a failed fetch makes
+# the episode invalid.
+FETCH_FIRST = tuple(verb for verb in SKILLS if spec_of(verb).needs_held)
 DOOR_SKILLS = ("open_object", "close_object")
 HINGED = ("fridge", "cabinet")
 PICKABLE = ("bottle", "cup", "mug", "apple", "sponge", "lemon", "bowl", "cup of candies")

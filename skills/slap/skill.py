@@ -25,6 +25,7 @@ import numpy as np
 from perception.maps import OccupancyMap
 from perception.pointcloud import PointCloud, to_base, voxelize
 from perception.scan import HeadScanConfig, head_scan, mask_channel, scan_cloud
+from planner.verbs import RECEIVERS, SKILL_INSTRUCTIONS, SKILL_PREFIXES, spec_of
 from skills.base import SkillContext, SkillFailure, SkillResult, timed_run
 from skills.failures import FailureKind
 from skills.heuristic.common import NavigationConfig, base_planner, drive_to, look_around, stow_arm
@@ -68,11 +69,9 @@ def learned_execution(verb: str) -> ExecutionConfig:
         return replace(LEARNED_EXECUTION, push_through=PUSH_THROUGH)
     return LEARNED_EXECUTION
 
-VERB_PREFIX = {"open_object": "open", "close_object": "close", "place_in": "place_in", "pour_into": "pour_into",
-               "wipe": "wipe", "hand_over": "hand_over", "pick_up": "take", "take_from_human": "take_from_human"}
-INSTRUCTION = {"open_object": "open the {}", "close_object": "close the {}", "place_in": "put it in the {}",
-               "pour_into": "pour it into the {}", "wipe": "wipe the {}", "hand_over": "hand the {} over",
-               "pick_up": "take the {}", "take_from_human": "take the {} from the person"}
+# Learned skill names and instructions per verb come from the verb table (`planner.verbs`).
+VERB_PREFIX = SKILL_PREFIXES
+INSTRUCTION = SKILL_INSTRUCTIONS
 
 
 def skill_name(verb: str, argument: str) -> str:
@@ -85,7 +84,7 @@ def skill_name(verb: str, argument: str) -> str:
 # Verbs whose argument is not what the skill acts on: hand_over(X) names the held object, and the
 # skill puts it into the person's hand, whatever X is. Their learned skill is the verb's generic
 # one ("hand_over"), and the detector's mask marks the receiver instead of the argument.
-RECEIVER = {"hand_over": "human"}
+RECEIVER = RECEIVERS
 
 
 def skill_candidates(verb: str, argument: str) -> list[str]:
@@ -349,12 +348,13 @@ class SlapSkill:
                 raise SkillFailure(again.kind, f"{again.detail} (the approach pose)", **details) from None
 
     def _update_state(self, ctx: SkillContext, argument: str) -> None:
-        state = ctx.state
-        if self.verb == "open_object":
+        """What the call did, as the verb table says (`planner.verbs`)."""
+        state, spec = ctx.state, spec_of(self.verb)
+        if spec.opens:
             state.opened.add(argument)
-        elif self.verb == "close_object":
+        elif spec.closes:
             state.opened.discard(argument)
-        elif self.verb in ("place_in", "hand_over"):
+        elif spec.empties:
             state.held = None
-        elif self.verb in ("pick_up", "take_from_human"):
+        elif spec.fills:
             state.held = argument
