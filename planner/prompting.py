@@ -2,8 +2,9 @@
 
 Both modes use one case format (``prompts/case.txt``): the instruction, the homes
 of the objects it mentions, and ``Skill code:``; the plan follows. The LoRA
-model sees exactly one case; the in-context prompt is ``prompts/icl_header.txt``
-followed by solved example cases and then the query case. A replan after a
+model sees exactly one case; the in-context prompt is ``prompts/icl_header.txt`` (its
+``{verbs}`` written from the verb table, `planner.verbs`) followed by solved example cases
+and then the query case. A replan after a
 failure is a *recovery case* (``prompts/recovery.txt``, `planner.recovery`): the
 same lines plus what was done, what is held and open, and what failed and how;
 the calls still to do follow.
@@ -24,6 +25,7 @@ from planner.decoding import SkillCodec
 from planner.grammar import Plan
 from planner.grounding import Lexicon, homes
 from planner.recovery import Recovery
+from planner.verbs import prompt_verb_list
 
 PROMPTS_DIR = Path(__file__).resolve().parent.parent / "prompts"
 CASE_FILE = "case.txt"
@@ -32,6 +34,7 @@ RECOVERY_FILE = "recovery.txt"
 NO_HOMES = "none"
 NOTHING = "nothing"
 RECOVERY_FIELDS = ("{instruction}", "{homes}", "{done}", "{held}", "{opened}", "{failed}")
+VERBS_FIELD = "{verbs}"
 
 
 @dataclass(frozen=True)
@@ -54,11 +57,21 @@ class PromptTemplates:
 
     @classmethod
     def load(cls, folder: Path = PROMPTS_DIR) -> PromptTemplates:
+        """The templates in ``folder``, the header's ``{verbs}`` filled in (`render_header`)."""
         try:
-            names = (CASE_FILE, HEADER_FILE, RECOVERY_FILE)
-            return cls(*((folder / name).read_text(encoding="utf-8") for name in names))
+            case, header, recovery = ((folder / name).read_text(encoding="utf-8")
+                                      for name in (CASE_FILE, HEADER_FILE, RECOVERY_FILE))
         except FileNotFoundError as err:
             raise FileNotFoundError(f"prompt template missing: {err.filename}") from None
+        return cls(case, render_header(header), recovery)
+
+
+def render_header(template: str) -> str:
+    """The in-context header with its verb list (``{verbs}``) written from the verb table
+    (`planner.verbs.prompt_verb_list`), so the prompt names every verb the grammar accepts."""
+    if VERBS_FIELD not in template:
+        raise ValueError(f"the header template must contain {VERBS_FIELD}")
+    return template.replace(VERBS_FIELD, prompt_verb_list())
 
 
 class PromptBuilder:
