@@ -18,7 +18,10 @@ tests. What still needs a hand elsewhere, and why:
   pinned prompt in ``tests/test_verbs.py`` updated;
 - the dataset's task families (`planner.families`) are plan shapes, not verb properties: a verb
   appears in generated plans only when a family uses it;
-- the per-verb skill evaluation (`agent.skill_eval`) sets up each verb's scene by hand;
+- the per-verb skill evaluation (`agent.skill_eval`) sets up each verb's scene by hand, and
+  which implementation runs a verb by default (`agent.skill_choice`) and how a learned verb
+  executes its keyframes (pressing, pulling, pushing: `skills.slap.skill`) are measured
+  choices about its skill, not what the verb means;
 - rules that name one verb for what it does, not for a property others could share, name it
   directly: ``goto`` is the approach the reordering adds and recovery repeats, ``pick_up`` the
   fetch a lost grasp is answered with.

@@ -2,6 +2,9 @@
 is what the modules once listed by hand, and the plan walk gives the states worked out by hand."""
 
 import hashlib
+import subprocess
+import sys
+from pathlib import Path
 
 import pytest
 
@@ -170,3 +173,11 @@ def test_a_walk_from_a_given_state_and_calls_that_cannot_run():
     again = step(after, SkillCall(Verb.PICK_UP, "spoon"))
     assert again.held == "spoon" and list(again.delivered) == ["mug"]
     assert dict(start.delivered) == {"spoon": ("place_in", "drawer")}, "a step never changes the state it is given"
+
+
+def test_the_table_and_the_walk_import_nothing_of_the_robot_side():
+    code = ("import sys, planner.verbs, planner.simulation, planner.scheduling, planner.recovery; "
+            "print(sorted({m.split('.')[0] for m in sys.modules} & {'agent', 'skills', 'worlds', 'perception'}))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True,
+                         cwd=Path(__file__).resolve().parents[1])
+    assert out.stdout.strip() == "[]"
