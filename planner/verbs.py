@@ -16,6 +16,8 @@ tests. What still needs a hand elsewhere, and why:
 - the prompt's verb list is rendered from the table (`prompt_verb_list`), so a new verb changes
   the text the shipped LoRA adapter was trained on: the planner must be trained again, and the
   pinned prompt in ``tests/test_verbs.py`` updated;
+- a verb whose goal is a new kind of fact needs that fact checked in the world (`agent.goals`,
+  `worlds.success`); one that reuses a kind of `GOAL_KINDS` needs nothing there;
 - the dataset's task families (`planner.families`) are plan shapes, not verb properties: a verb
   appears in generated plans only when a family uses it;
 - the per-verb skill evaluation (`agent.skill_eval`) sets up each verb's scene by hand, and
