@@ -29,6 +29,7 @@ import numpy as np
 
 from agent.goals import ApartmentNouns, goal_conditions, judge
 from planner.grammar import SkillCodeError
+from planner.verbs import spec_of
 from skills.base import SkillResult
 from skills.motion.base_planner import BasePlanner, GridMap, PlannerConfig
 from skills.motion.standoff import StandoffConfig, choose_standoff
@@ -244,7 +245,7 @@ class DeliverTask(_JudgedByTheWorld):
     start_near: bool = True
 
     def __post_init__(self) -> None:
-        if self.name not in ("place_on", "wipe", "pour_into", "hand_over"):
+        if self.name not in ("place_on", "wipe", "pour_into", "hand_over") or not spec_of(self.name).needs_held:
             raise ValueError(f"a delivery is place_on, wipe, pour_into or hand_over, not {self.name!r}")
 
     def _object(self, world: World, rng: np.random.Generator) -> str | Invalid:
