@@ -28,7 +28,11 @@ both stages' settings (``init``).
 Resuming: every ``save_every`` steps the adapter and optimizer state go to
 ``OUT/checkpoint/`` (safetensors + JSON, written atomically). Running the same
 command again continues from there; the finished adapter (fp16 safetensors,
-peft's adapter_config.json and our planner.json) replaces the checkpoint.
+peft's adapter_config.json and our planner.json) replaces the checkpoint. Reading an adapter
+back, and merging it into a model for inference, is `planner.llm`'s.
+
+One module of some 520 lines: its parts are one resumable run (the settings, the batches, the
+loss, the checkpoint and the adapter written at the end exist for `train_lora` alone).
 """
 
 from __future__ import annotations
@@ -53,13 +57,21 @@ from planner.cache import CaseRecord, Log, log_to_stderr, split_cases
 from planner.decoding import SkillCodec
 from planner.grammar import Plan, plan_from_lines
 from planner.grounding import Lexicon, normalize_instruction
-from planner.llm import ModelSetupError, bf16_is_fast, fingerprint, load_model, model_name, resolve_model_path
+from planner.llm import (
+    ADAPTER_WEIGHTS,
+    PLANNER_FILE,
+    ModelSetupError,
+    bf16_is_fast,
+    fingerprint,
+    load_model,
+    model_name,
+    read_adapter_meta,
+    resolve_model_path,
+)
 from planner.prompting import PromptBuilder, PromptTemplates
 from planner.recovery import RECOVERY_MAX_CALLS, recovery_case
 from planner.scheduling import hands_free
 
-PLANNER_FILE = "planner.json"
-ADAPTER_WEIGHTS = "adapter_model.safetensors"
 CHECKPOINT_DIR = "checkpoint"
 LOG_FILE = "train_log.jsonl"
 STAGE_LOGS = "train_log_stage*.jsonl"  # earlier stages' logs (planner.lora_recipe), kept with the adapter
@@ -511,30 +523,3 @@ def _start_from(peft_model: Any, config: LoraTrainConfig) -> dict[str, Any]:
     if getattr(result, "unexpected_keys", None):
         raise ModelSetupError(f"the adapter in {folder} does not fit this model: {result.unexpected_keys[:3]}")
     return meta
-
-
-def read_adapter_meta(adapter: Path) -> dict[str, Any]:
-    path = Path(adapter) / PLANNER_FILE
-    if not path.is_file() or not (Path(adapter) / ADAPTER_WEIGHTS).is_file():
-        raise ModelSetupError(
-            f"no trained adapter in {adapter} (expected {PLANNER_FILE} and {ADAPTER_WEIGHTS}); "
-            "train one with `agent planner train --out DIR`"
-        )
-    return json.loads(path.read_text())
-
-
-def merge_adapter(base: Any, adapter: Path) -> Any:
-    """The base model with the LoRA adapter merged into its weights (a plain model again)."""
-    from peft import PeftModel
-
-    meta = read_adapter_meta(adapter)
-    have = fingerprint(base.config)
-    if meta["fingerprint"] != have:
-        diff = {k: (meta["fingerprint"].get(k), v) for k, v in have.items() if meta["fingerprint"].get(k) != v}
-        raise ModelSetupError(
-            f"the adapter in {adapter} was trained on {meta['base_model']}, a different architecture "
-            f"(adapter vs model: {diff}); pass the matching --model or train an adapter for this one"
-        )
-    merged = PeftModel.from_pretrained(base, str(adapter)).merge_and_unload()
-    merged.eval()
-    return merged

@@ -44,17 +44,9 @@ from planner.gate import (
 )
 from planner.grammar import parse_plan, plan_from_lines, plan_problems
 from planner.grounding import Grounding, Lexicon, normalize_instruction, ungrounded
-from planner.llm import ModelSetupError, resolve_precision
+from planner.llm import ADAPTER_WEIGHTS, PLANNER_FILE, ModelSetupError, merge_adapter, resolve_precision
 from planner.llm_planner import Planner, PlannerConfig
-from planner.lora import (
-    ADAPTER_WEIGHTS,
-    PLANNER_FILE,
-    SHIPPED_ADAPTER,
-    LoraTrainConfig,
-    TrainingData,
-    merge_adapter,
-    train_lora,
-)
+from planner.lora import SHIPPED_ADAPTER, LoraTrainConfig, TrainingData, train_lora
 from planner.lora_recipe import chained, train_recipe
 from planner.prompting import PromptBuilder, PromptTemplates
 from planner.recovery import GRASP_LOST, GRASP_MISSED, RECOVERY_MAX_CALLS, continuation, recovery_case
