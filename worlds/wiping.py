@@ -10,15 +10,11 @@ cameras no longer see it, and the model itself holds the state, which `GroundTru
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
-
 import mujoco
 import numpy as np
 
 from worlds.apartment.parts import Stain
-
-if TYPE_CHECKING:
-    from worlds.ground_truth import SceneIndex
+from worlds.scene_index import SceneIndex
 
 HIDE_DEPTH = 0.01
 

@@ -19,10 +19,11 @@ import numpy as np
 
 from worlds.apartment.generator import SPLITS, ApartmentInfo, SplitRanges
 from worlds.control import JOINT_NAMES, ControlLimits, JointController, RobotCommand, base_world_velocity
-from worlds.ground_truth import GroundTruth, SceneIndex
+from worlds.ground_truth import GroundTruth
 from worlds.kinematics import GRIPPER_OPTICAL_FRAME, HEAD_OPTICAL_FRAME, JointState, StretchKinematics
 from worlds.observation import CameraImage, Observation, Proprioception, frozen_array
 from worlds.scene import Scene, build_scene
+from worlds.scene_index import SceneIndex
 from worlds.sensors import CameraRenderer
 from worlds.stretch import (
     ARM_SEGMENTS,
