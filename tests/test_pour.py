@@ -12,10 +12,11 @@ from perception.detector import DetectorConfig
 from skills.context import context_for
 from skills.heuristic.goto import GotoSkill
 from skills.heuristic.pick import PickUpSkill
-from skills.heuristic.pour import PITCH_RANGE, PourIntoSkill, container_opening, mouth_at, tipped
+from skills.heuristic.pour import PourIntoSkill, container_opening, mouth_at, tipped
 from skills.motion.ik import StretchIK
 from worlds import make
 from worlds import success as S
+from worlds.joint_limits import WRIST_PITCH_RANGE as PITCH_RANGE
 from worlds.kinematics import JointState
 
 

@@ -27,6 +27,7 @@ import mujoco
 import numpy as np
 
 from worlds import contacts
+from worlds.joint_limits import ARM_RANGE, LIFT_RANGE
 from worlds.meshes import simplified_mesh
 
 URDF_NAME = "stretch_description_SE3_eoa_wrist_dw3_tool_sg3.urdf"
@@ -346,7 +347,7 @@ def _add_arm(spec: mujoco.MjSpec, config: StretchConfig) -> None:
     tendon.name = "arm_extension"
     for seg in ARM_SEGMENTS:
         tendon.wrap_joint(seg, 1.0)
-    _add_position_actuator(spec, "arm", config.arm, (0.0, 0.52), tendon="arm_extension")
+    _add_position_actuator(spec, "arm", config.arm, ARM_RANGE, tendon="arm_extension")
 
 
 def _add_gripper(spec: mujoco.MjSpec, config: StretchConfig) -> None:
@@ -408,7 +409,7 @@ def build_stretch_spec(config: StretchConfig | None = None) -> mujoco.MjSpec:
     _remove_wheel_joints(spec)
     _add_base_joints(spec, config)
     _set_gains(spec, "joint_lift", config.lift)
-    _add_position_actuator(spec, "lift", config.lift, (0.0, 1.1), joint="joint_lift")
+    _add_position_actuator(spec, "lift", config.lift, LIFT_RANGE, joint="joint_lift")
     _add_arm(spec, config)
     for joint, gains in (("joint_wrist_yaw", config.wrist_yaw), ("joint_wrist_pitch", config.wrist_pitch),
                          ("joint_wrist_roll", config.wrist_roll), ("joint_head_pan", config.head_pan),

@@ -17,6 +17,7 @@ from skills.failures import FailureKind
 from skills.motion.base_planner import QUICK_SOLVE_ITERATIONS, BasePath, BasePlanner, Footprint, GridMap, PlannerConfig
 from skills.motion.follower import PathFollower
 from worlds.control import RobotCommand
+from worlds.joint_limits import HEAD_PAN_RANGE
 from worlds.observation import Observation
 
 HEAD_HEIGHT = 1.3
@@ -129,10 +130,10 @@ def head_angles_to(ctx: SkillContext, point: np.ndarray) -> tuple[float, float]:
     local_x = math.cos(-yaw) * dx - math.sin(-yaw) * dy
     local_y = math.sin(-yaw) * dx + math.cos(-yaw) * dy
     pan = math.atan2(local_y, local_x)
-    if pan > 1.5:
+    if pan > HEAD_PAN_RANGE[1]:
         pan -= 2 * math.pi
     tilt = -math.atan2(HEAD_HEIGHT - point[2], math.hypot(local_x, local_y))
-    return float(np.clip(pan, -3.9, 1.5)), float(np.clip(tilt, -1.5, 0.7))
+    return float(np.clip(pan, *HEAD_PAN_RANGE)), float(np.clip(tilt, -1.5, 0.7))
 
 
 def look_at(ctx: SkillContext, point: np.ndarray, queries: Sequence[str]):

@@ -22,6 +22,7 @@ from perception.maps import OccupancyMap
 from skills.base import SkillContext
 from skills.heuristic.common import HEAD_HEIGHT, head_angles_to, observe_views
 from skills.motion.base_planner import BasePlanner
+from worlds.joint_limits import HEAD_PAN_RANGE
 
 
 @dataclass(frozen=True)
@@ -116,5 +117,5 @@ def next_inspection(ctx: SkillContext, planner: BasePlanner, tried: list[np.ndar
 def look_at_surface(ctx: SkillContext, point: np.ndarray, queries: Sequence[str], config: InspectionConfig) -> int:
     """Head views at ``point`` and beside it; returns the detections made."""
     pan, tilt = head_angles_to(ctx, point)
-    views = [(float(np.clip(pan + offset, -3.9, 1.5)), tilt) for offset in config.pan_offsets]
+    views = [(float(np.clip(pan + offset, *HEAD_PAN_RANGE)), tilt) for offset in config.pan_offsets]
     return observe_views(ctx, views, queries)

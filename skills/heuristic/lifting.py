@@ -12,6 +12,7 @@ import numpy as np
 from skills.base import SkillContext
 from skills.heuristic.common import STOW_HELD_LIFT
 from worlds.control import GRIPPER_CLOSED
+from worlds.joint_limits import LIFT_RANGE
 from worlds.kinematics import JointState
 
 
@@ -36,7 +37,7 @@ def lift_clear(ctx: SkillContext, target: JointState, obstacles: np.ndarray, lif
     into it and, pressed there, neither rose nor came in when stowed)."""
     now = ctx.robot.proprioception().joints
     for fraction in LIFT_FRACTIONS:
-        lifted = replace(now, lift=min(1.1, target.lift + fraction * lift))
+        lifted = replace(now, lift=min(LIFT_RANGE[1], target.lift + fraction * lift))
         if ctx.arm.first_clear_order(now, lifted, obstacles) is not None:
             break
     return lifted

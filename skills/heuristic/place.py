@@ -33,6 +33,7 @@ from skills.heuristic.pick import FIXED_BASE_IK, PickConfig, reach_first
 from skills.heuristic.ways_in import LIFT_TOP, pre_grasp
 from skills.motion.arm import Payload
 from worlds.control import GRIPPER_CLOSED, GRIPPER_OPEN, RobotCommand
+from worlds.joint_limits import LIFT_RANGE
 from worlds.kinematics import JointState
 
 
@@ -326,7 +327,7 @@ def let_go(ctx: SkillContext, target: JointState, back_out: bool, rise: float, r
     if back_out:
         ctx.arm.move_to(replace(ctx.robot.proprioception().joints, arm=max(0.0, target.arm - 0.12)), None,
                         gripper=GRIPPER_OPEN)
-    ctx.arm.move_to(replace(ctx.robot.proprioception().joints, lift=min(1.1, target.lift + rise)), None,
+    ctx.arm.move_to(replace(ctx.robot.proprioception().joints, lift=min(LIFT_RANGE[1], target.lift + rise)), None,
                     gripper=GRIPPER_OPEN)
     if retract:
         ctx.arm.move_to(replace(ctx.robot.proprioception().joints, arm=0.0), None, gripper=GRIPPER_OPEN)

@@ -36,16 +36,12 @@ from skills.heuristic.place import approach_obstacles, check_still_held, finger_
 from skills.motion.arm import Payload
 from skills.motion.ik import StretchIK
 from worlds.control import GRIPPER_CLOSED
+from worlds.joint_limits import ARM_RANGE, LIFT_RANGE, WRIST_PITCH_RANGE, WRIST_ROLL_RANGE, WRIST_YAW_RANGE
 from worlds.kinematics import JointState
 
-PITCH_RANGE = (-1.57, 0.56)
-YAW_RANGE = (-1.75, 4.0)
-LIFT_RANGE = (0.0, 1.1)
-ARM_RANGE = (0.0, 0.52)
 # The highest grasp centre (m) the reach search is asked for: about what the lift reaches
 # pointing down; higher containers are reached tipped (`PourIntoSkill._path`).
 REACHABLE_Z = 0.92
-ROLL_RANGE = (-3.14, 3.14)
 # Fractions of the full tilt tried for holding the container over the rim before pouring.
 APPROACH_TILTS = (0.0, 0.2, 0.35, 0.45)
 
@@ -86,11 +82,11 @@ def tipped(joints: JointState, side: bool, tilt: float) -> JointState:
     """The wrist tipped by ``tilt``: pitch up from pointing down for a container held from above,
     roll (whichever way stays in range) for one held from the side, gripper level."""
     if not side:
-        return replace(joints, wrist_pitch=min(PITCH_RANGE[1], joints.wrist_pitch + tilt))
+        return replace(joints, wrist_pitch=min(WRIST_PITCH_RANGE[1], joints.wrist_pitch + tilt))
     roll = joints.wrist_roll + tilt
-    if roll > ROLL_RANGE[1]:
+    if roll > WRIST_ROLL_RANGE[1]:
         roll = joints.wrist_roll - tilt
-    return replace(joints, wrist_roll=float(np.clip(roll, *ROLL_RANGE)))
+    return replace(joints, wrist_roll=float(np.clip(roll, *WRIST_ROLL_RANGE)))
 
 
 def tipped_further(start: JointState, tipped_state: JointState, more: float) -> JointState:
@@ -100,8 +96,8 @@ def tipped_further(start: JointState, tipped_state: JointState, more: float) -> 
     pitched = tipped_state.wrist_pitch - start.wrist_pitch
     roll = tipped_state.wrist_roll + (math.copysign(more, rolled) if rolled else 0.0)
     pitch = tipped_state.wrist_pitch + (more if pitched > 0 else 0.0)
-    return replace(tipped_state, wrist_roll=float(np.clip(roll, *ROLL_RANGE)),
-                   wrist_pitch=float(min(PITCH_RANGE[1], pitch)))
+    return replace(tipped_state, wrist_roll=float(np.clip(roll, *WRIST_ROLL_RANGE)),
+                   wrist_pitch=float(min(WRIST_PITCH_RANGE[1], pitch)))
 
 
 def wrist_turns(joints: JointState, side: bool) -> list[JointState]:
@@ -112,7 +108,7 @@ def wrist_turns(joints: JointState, side: bool) -> list[JointState]:
     if not side:
         for turn in (math.pi, -math.pi):
             yaw = joints.wrist_yaw + turn
-            if YAW_RANGE[0] <= yaw <= YAW_RANGE[1]:
+            if WRIST_YAW_RANGE[0] <= yaw <= WRIST_YAW_RANGE[1]:
                 out.append(replace(joints, wrist_yaw=yaw))
     return out
 

@@ -33,10 +33,10 @@ from skills.heuristic.place import approach_obstacles, check_still_held
 from skills.motion.arm import Payload
 from skills.motion.contact import TouchConfig, lower_until_contact
 from worlds.control import GRIPPER_CLOSED, RobotCommand
+from worlds.joint_limits import ARM_RANGE
 from worlds.kinematics import JointState
 
 STAIN = "stain"
-ARM_RANGE = (0.0, 0.52)
 LOOK_OFFSETS = (0.0, -0.1, 0.1)
 
 

@@ -24,6 +24,8 @@ from worlds.control import JOINT_TOLERANCES, ControlLimits, RobotCommand
 from worlds.kinematics import JointState, StretchKinematics
 
 ARM_JOINTS = ("lift", "arm", "wrist_yaw", "wrist_pitch", "wrist_roll")
+# The highest lift (m) a motion, a pre-grasp or a raised gripper is sent to: 1 cm below the
+# lift's top (`worlds.joint_limits.LIFT_RANGE`), so that no goal lies on the joint's limit.
 LIFT_TOP = 1.09
 
 # Spheres (frame, offset in that frame, radius) approximating the moving parts. The fingertips'

@@ -18,6 +18,7 @@ from functools import cached_property
 import numpy as np
 import pinocchio as pin
 
+from worlds.joint_limits import arm_joint_limits
 from worlds.kinematics import GRASP_FRAME, JointState, StretchKinematics
 from worlds.stretch import ARM_SEGMENTS
 
@@ -32,7 +33,7 @@ class IKConfig:
     position_tolerance (m) and angle_tolerance (rad): success thresholds.
     base_forward_limit: how far (m) the base may drive along its heading; 0 fixes the base.
     base_yaw_limit: how far (rad) it may turn; 0 fixes the heading.
-    limits: joint ranges of lift, arm, wrist (the URDF's, arm as total extension).
+    limits: joint ranges of lift, arm, wrist (default: `worlds.joint_limits`, the URDF's).
     damping: Levenberg-Marquardt damping; restarts: number of extra seeds tried.
     stall_step: a seed is given up when no variable moves more than this (m or rad) in one
     iteration: damped steps that small mean a joint limit or a local minimum away from the
@@ -49,9 +50,7 @@ class IKConfig:
     damping: float = 1e-3
     restarts: int = 6
     stall_step: float = 1e-6
-    limits: dict[str, tuple[float, float]] = field(default_factory=lambda: {
-        "lift": (0.0, 1.1), "arm": (0.0, 0.52), "wrist_yaw": (-1.75, 4.0), "wrist_pitch": (-1.57, 0.56),
-        "wrist_roll": (-3.14, 3.14)})
+    limits: dict[str, tuple[float, float]] = field(default_factory=arm_joint_limits)
 
     def __post_init__(self) -> None:
         if self.position_tolerance <= 0 or self.angle_tolerance <= 0:

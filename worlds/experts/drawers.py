@@ -29,6 +29,7 @@ from worlds.experts.base import (
     wall_rects,
 )
 from worlds.experts.reach import DOWNWARD, HORIZONTAL, Reach, solve_moving, table
+from worlds.joint_limits import ARM_RANGE, LIFT_RANGE
 from worlds.world import World
 
 OPEN_FRACTION = 0.5
@@ -129,7 +130,7 @@ def _down_reach(tb, p: np.ndarray, closing_angle: float) -> Reach | None:
             continue
         g = tb.pose(Reach(0.0, 0.0, yaw, tb.pitch, tb.roll))
         arm, lift = g[1, 3] - p[1], p[2] - g[2, 3]
-        if 0.0 <= arm <= 0.52 and 0.0 <= lift <= 1.1:
+        if ARM_RANGE[0] <= arm <= ARM_RANGE[1] and LIFT_RANGE[0] <= lift <= LIFT_RANGE[1]:
             r = Reach(float(lift), float(arm), float(yaw), tb.pitch, tb.roll, float(p[0] - g[0, 3]))
             if best is None or abs(r.forward) < abs(best.forward) - 1e-3:
                 best = r

@@ -28,6 +28,7 @@ from worlds.experts.base import (
 )
 from worlds.experts.doors import DoorGeometry, close_all
 from worlds.experts.reach import GRASP_FRAME, Reach, _kinematics
+from worlds.joint_limits import ARM_RANGE, LIFT_RANGE
 from worlds.world import World
 
 HELD = "bottle"
@@ -47,7 +48,7 @@ def wrist_reaches(points_base: np.ndarray, yaw: float, pitch: float, roll: float
     out = []
     for p in points_base:
         arm, lift = float(g[1] - p[1]), float(p[2] - g[2])
-        if not (0.0 <= arm <= 0.52 and 0.0 <= lift <= 1.1):
+        if not (ARM_RANGE[0] <= arm <= ARM_RANGE[1] and LIFT_RANGE[0] <= lift <= LIFT_RANGE[1]):
             raise RuntimeError(f"a keyframe at {np.round(p, 3).tolist()} (base frame) is out of reach")
         out.append(Reach(lift, arm, yaw, pitch, roll, float(p[0] - g[0])))
     return out

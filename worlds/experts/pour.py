@@ -21,7 +21,8 @@ from worlds.apartment.objects import candy_offsets
 from worlds.experts.base import ExpertPlan, keyframes, set_object, to_base
 from worlds.experts.containers import container_frame, move_near_edge, stand_at_support
 from worlds.experts.place import in_gripper_frame, wrist_reaches
-from worlds.experts.reach import GRASP_FRAME, WRIST_YAW_RANGE, Reach, _kinematics
+from worlds.experts.reach import GRASP_FRAME, Reach, _kinematics
+from worlds.joint_limits import WRIST_YAW_RANGE
 from worlds.world import World
 
 CUP = "cup of candies"

@@ -16,11 +16,8 @@ from functools import lru_cache
 
 import numpy as np
 
+from worlds.joint_limits import ARM_RANGE, LIFT_RANGE
 from worlds.kinematics import GRASP_FRAME, JointState, StretchKinematics
-
-LIFT_RANGE = (0.0, 1.1)
-ARM_RANGE = (0.0, 0.52)
-WRIST_YAW_RANGE = (-1.75, 4.0)
 
 
 @dataclass(frozen=True)

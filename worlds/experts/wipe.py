@@ -17,7 +17,8 @@ from worlds import success as S
 from worlds.experts.base import ExpertPlan, keyframes, to_base
 from worlds.experts.containers import stand_at_support
 from worlds.experts.place import hanging_drop, in_gripper_frame, wrist_reaches
-from worlds.experts.reach import GRASP_FRAME, WRIST_YAW_RANGE, Reach, _kinematics
+from worlds.experts.reach import GRASP_FRAME, Reach, _kinematics
+from worlds.joint_limits import WRIST_YAW_RANGE
 from worlds.world import World
 
 TOOL = "sponge"
