@@ -12,12 +12,12 @@ imported inside `voxelize` and ``import perception`` stays cheap.
 
 from __future__ import annotations
 
-import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
 
+from worlds.geometry import base_transform
 from worlds.observation import CameraImage, Observation
 
 ODOM_FRAME = "odom"
@@ -131,9 +131,7 @@ def base_pose_matrix(base_pose: tuple[float, float, float]) -> np.ndarray:
 
     The base frame is the URDF's base_link under the planar root joint: on the floor, x forward.
     """
-    x, y, yaw = base_pose
-    c, s = math.cos(yaw), math.sin(yaw)
-    return np.array([[c, -s, 0.0, x], [s, c, 0.0, y], [0.0, 0.0, 1.0, 0.0], [0.0, 0.0, 0.0, 1.0]])
+    return base_transform(base_pose)
 
 
 def to_base(cloud: PointCloud, base_pose: tuple[float, float, float]) -> PointCloud:

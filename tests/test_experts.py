@@ -17,19 +17,12 @@ from skills.failures import FailureKind
 from skills.motion.arm import ArmMotion
 from skills.motion.ik import StretchIK
 from skills.slap.demos import DemoFile
-from skills.slap.execution import (
-    ExecutionConfig,
-    arc_points,
-    base_transform,
-    circle_through,
-    execute_keyframes,
-    matrix_quaternion,
-    pose_matrix,
-)
+from skills.slap.execution import ExecutionConfig, arc_points, circle_through, execute_keyframes
 from tests.helpers import face_open_floor
 from worlds import make
 from worlds.experts import EXPERTS, expert_for
 from worlds.experts.reach import DOWNWARD, HORIZONTAL, Reach, solve_moving, table
+from worlds.geometry import base_transform, matrix_quaternion, pose_matrix
 from worlds.kinematics import GRASP_FRAME, JointState, StretchKinematics
 
 

@@ -16,17 +16,10 @@ from skills.failures import FailureKind
 from skills.heuristic.grasping import downward_targets
 from skills.motion.arm import ArmMotion
 from skills.motion.ik import IKResult, StretchIK
-from skills.slap.execution import (
-    HALF_TURN,
-    ExecutionConfig,
-    KeyframeExecutor,
-    arc_points,
-    circle_through,
-    matrix_quaternion,
-    offset_pose,
-)
+from skills.slap.execution import HALF_TURN, ExecutionConfig, KeyframeExecutor, arc_points, circle_through, offset_pose
 from skills.slap.skill import LEARNED_EXECUTION
 from worlds import World, WorldConfig
+from worlds.geometry import matrix_quaternion
 from worlds.kinematics import JointState
 from worlds.testbeds import tabletop
 

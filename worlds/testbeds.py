@@ -10,10 +10,11 @@ from collections.abc import Callable
 
 from worlds.apartment.furniture import FURNITURE_KINDS
 from worlds.apartment.generator import ApartmentInfo, add_floor_walls_lights
-from worlds.apartment.geometry import Pose2D, Rect, yaw_to_quat
+from worlds.apartment.geometry import Pose2D, Rect
 from worlds.apartment.layout import Layout, Room, Wall
 from worlds.apartment.objects import SEEN_DISTRACTORS, TARGET_OBJECTS, UNSEEN_DISTRACTORS
 from worlds.apartment.parts import FurnitureInfo, ObjectInfo, Volume
+from worlds.geometry import yaw_to_quat
 from worlds.scene import Scene, compile_scene, robot_spec
 from worlds.stretch import StretchConfig
 

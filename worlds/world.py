@@ -11,7 +11,6 @@ success checks, scripted experts and the detector's sensor model.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 
 import mujoco
@@ -19,6 +18,7 @@ import numpy as np
 
 from worlds.apartment.generator import SPLITS, ApartmentInfo, SplitRanges
 from worlds.control import JOINT_NAMES, ControlLimits, JointController, RobotCommand, base_world_velocity
+from worlds.geometry import wrap_angle
 from worlds.ground_truth import GroundTruth
 from worlds.kinematics import GRIPPER_OPTICAL_FRAME, HEAD_OPTICAL_FRAME, JointState, StretchKinematics
 from worlds.observation import CameraImage, Observation, Proprioception, frozen_array
@@ -201,7 +201,7 @@ class World:
         if self._base_hold is None:
             self._base_hold = pose.copy()
         error = self._base_hold - pose
-        error[2] = _wrap(error[2])
+        error[2] = wrap_angle(error[2])
         self.data.ctrl[self._base_act] = np.minimum(np.maximum(BASE_HOLD_GAIN * error, -0.05), 0.05)
 
     def _robot_hits_furniture(self) -> bool:
@@ -227,7 +227,7 @@ class World:
         q = self.data.qpos
         j = self._joint_qpos
         return JointState(
-            base=(float(q[j["base_x"]]), float(q[j["base_y"]]), float(_wrap(q[j["base_yaw"]]))),
+            base=(float(q[j["base_x"]]), float(q[j["base_y"]]), float(wrap_angle(q[j["base_yaw"]]))),
             lift=float(q[j["joint_lift"]]), arm=float(sum(q[j[s]] for s in ARM_SEGMENTS)),
             wrist_yaw=float(q[j["joint_wrist_yaw"]]), wrist_pitch=float(q[j["joint_wrist_pitch"]]),
             wrist_roll=float(q[j["joint_wrist_roll"]]), gripper=float(q[j["joint_gripper_finger_left"]]),
@@ -289,10 +289,6 @@ def _rotational_dofs(model: mujoco.MjModel) -> np.ndarray:
         elif kind == mujoco.mjtJoint.mjJNT_HINGE:
             spin[adr] = True
     return spin
-
-
-def _wrap(angle: float) -> float:
-    return (angle + math.pi) % (2 * math.pi) - math.pi
 
 
 def make(seed: int = 0, split: str = "seen", **overrides) -> World:

@@ -202,7 +202,7 @@ def render_demo(demo, size: int = 560):
     gripper's pointing direction."""
     from PIL import Image, ImageDraw
 
-    from skills.slap.execution import pose_matrix
+    from worlds.geometry import pose_matrix
 
     xyz = demo.cloud.xyz.astype(float)
     rgb = demo.cloud.rgb.astype(float)

@@ -48,7 +48,7 @@ from skills.heuristic.common import NavigationConfig, base_planner, drive_to, ma
 from skills.heuristic.fronts import FrontConfig, receptacle_front
 from skills.motion.base_planner import BasePath, BasePlanner, GridMap
 from skills.motion.follower import FollowerConfig, PathFollower
-from skills.slap.execution import ExecutionConfig, KeyframeExecutor, base_transform, execute_keyframes, pose_matrix
+from skills.slap.execution import ExecutionConfig, KeyframeExecutor, execute_keyframes
 from skills.slap.skill import arm_obstacles
 from worlds.experts.doors import (
     DoorGeometry,
@@ -60,6 +60,7 @@ from worlds.experts.doors import (
     push_line,
     push_standoff,
 )
+from worlds.geometry import base_transform, pose_matrix, wrap_angle
 from worlds.kinematics import JointState
 
 HINGED = ("fridge", "cabinet")
@@ -375,7 +376,7 @@ class OpenHingedDoorSkill(_HingedDoorSkill):
         base = ctx.robot.proprioception().base_pose
         details = {"standoff": list(standoff), "bar": door.bar.tolist(), "hinge": door.hinge.tolist(),
                    "remeasured": remeasured,
-                   "heading_error_deg": math.degrees((base[2] - standoff[2] + math.pi) % (2 * math.pi) - math.pi)}
+                   "heading_error_deg": math.degrees(wrap_angle(base[2] - standoff[2]))}
         _execute(ctx, cloud, level_keyframes(*open_path(door.geometry(cfg.door_thickness), cfg.open_angle), base),
                  base, cfg.execution, details)
         if cfg.verify:

@@ -32,6 +32,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from skills.motion.ik import IKConfig, StretchIK
+from worlds.geometry import rot_z, rotation_about, wrap_angle
 from worlds.kinematics import JointState
 
 # Detector masks fall about this many pixels short of a round object's lateral edges (1-2 px of
@@ -454,11 +455,6 @@ TILT_MAX_TURN = 0.6
 TILT_MAX_WIDTH = 0.13
 
 
-def _rotation_z(angle: float) -> np.ndarray:
-    c, s = math.cos(angle), math.sin(angle)
-    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
-
-
 def downward_targets(ik: StretchIK, position: np.ndarray, closing: np.ndarray) -> list[np.ndarray]:
     """The two gripper poses (4x4) pointing straight down at ``position`` with the fingers closing
     along ``closing`` (either way round: the gripper is symmetric)."""
@@ -471,7 +467,7 @@ def downward_targets(ik: StretchIK, position: np.ndarray, closing: np.ndarray) -
     targets = []
     for flip in (0.0, math.pi):
         pose = np.eye(4)
-        pose[:3, :3] = _rotation_z(angle + flip) @ down
+        pose[:3, :3] = rot_z(angle + flip) @ down
         pose[:3, 3] = position
         targets.append(pose)
     return targets
@@ -489,7 +485,7 @@ def solve_downward(ik: StretchIK, position: np.ndarray, closing: np.ndarray, sta
 
     def base_motion(r) -> float:
         dx = math.hypot(r.state.base[0] - start.base[0], r.state.base[1] - start.base[1])
-        dyaw = abs((r.state.base[2] - start.base[2] + math.pi) % (2 * math.pi) - math.pi)
+        dyaw = abs(wrap_angle(r.state.base[2] - start.base[2]))
         return dx + 0.3 * dyaw + 0.05 * abs(r.state.wrist_yaw)
 
     return min(good, key=base_motion)
@@ -505,22 +501,16 @@ def side_targets(ik: StretchIK, position: np.ndarray, pointing: np.ndarray, tilt
     angle = math.atan2(pointing[1], pointing[0]) - math.atan2(axis0[1], axis0[0])
     out_axis = np.array([axis0[0], axis0[1], 0.0]) / max(np.linalg.norm(axis0), 1e-9)
     local = level.T @ out_axis
-    roll = _rotation_about(local, math.pi)
+    roll = rotation_about(local, math.pi)
     # Tilting turns the gripper about its (horizontal) closing axis, the pointing going down.
-    down = _rotation_about(np.array([-pointing[1], pointing[0], 0.0]), tilt) if tilt else np.eye(3)
+    down = rotation_about(np.array([-pointing[1], pointing[0], 0.0]), tilt) if tilt else np.eye(3)
     targets = []
     for flip in (np.eye(3), roll):
         pose = np.eye(4)
-        pose[:3, :3] = down @ _rotation_z(angle) @ level @ flip
+        pose[:3, :3] = down @ rot_z(angle) @ level @ flip
         pose[:3, 3] = position
         targets.append(pose)
     return targets
-
-
-def _rotation_about(axis: np.ndarray, angle: float) -> np.ndarray:
-    a = np.asarray(axis, dtype=float) / np.linalg.norm(axis)
-    k = np.array([[0.0, -a[2], a[1]], [a[2], 0.0, -a[0]], [-a[1], a[0], 0.0]])
-    return np.eye(3) + math.sin(angle) * k + (1 - math.cos(angle)) * k @ k
 
 
 def side_pointings(ik: StretchIK, start: JointState, position: np.ndarray,

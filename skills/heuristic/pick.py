@@ -69,6 +69,7 @@ from skills.motion.follower import FollowerConfig, PathFollower
 from skills.motion.ik import IKConfig, IKResult
 from skills.motion.standoff import standoff_pose
 from worlds.control import GRIPPER_CLOSED, GRIPPER_OPEN, RobotCommand
+from worlds.geometry import wrap_angle
 from worlds.kinematics import JointState
 
 # Base adjustments before a grasp are small and must be precise.
@@ -342,7 +343,7 @@ def gripper_pointing(ctx: SkillContext, state: JointState) -> np.ndarray:
 def already_there(here: tuple[float, float, float], pose: tuple[float, float, float]) -> bool:
     """Whether ``pose`` is within 1 cm and 1 degree of ``here``: no base adjustment is made."""
     return math.hypot(pose[0] - here[0], pose[1] - here[1]) < 0.01 and abs(
-        (pose[2] - here[2] + math.pi) % (2 * math.pi) - math.pi) < math.radians(1)
+        wrap_angle(pose[2] - here[2])) < math.radians(1)
 
 
 def shift_waypoints(planner, here: tuple[float, float, float], pose: tuple[float, float, float]):

@@ -21,6 +21,7 @@ from scipy.spatial import cKDTree
 from skills.failures import FailureKind
 from skills.motion.follower import Robot
 from worlds.control import JOINT_TOLERANCES, ControlLimits, RobotCommand
+from worlds.geometry import wrap_angles
 from worlds.kinematics import JointState, StretchKinematics
 
 ARM_JOINTS = ("lift", "arm", "wrist_yaw", "wrist_pitch", "wrist_roll")
@@ -247,7 +248,7 @@ class ArmMotion:
         while elapsed < timeout:
             now = _vector(self.robot.proprioception().joints)
             err = np.abs(target - now)
-            err[2:] = np.abs((target[2:] - now[2:] + math.pi) % (2 * math.pi) - math.pi)
+            err[2:] = np.abs(wrap_angles(target[2:] - now[2:]))
             if np.all(err < tol):
                 return True
             self.robot.step(duration=0.1)

@@ -19,6 +19,8 @@ from functools import cached_property
 import numpy as np
 from scipy import ndimage
 
+from worlds.geometry import wrap_angle
+
 
 @dataclass(frozen=True)
 class GridMap:
@@ -201,7 +203,7 @@ class BasePlanner:
         (driving backwards) when that needs the smaller turn from ``yaw0``."""
         forward = math.atan2(y1 - y0, x1 - x0)
         backward = forward + math.pi
-        return forward if abs(_wrap(forward - yaw0)) <= abs(_wrap(backward - yaw0)) else _wrap(backward)
+        return forward if abs(wrap_angle(forward - yaw0)) <= abs(wrap_angle(backward - yaw0)) else wrap_angle(backward)
 
     def segment_problem(self, a: tuple[float, float, float], b: tuple[float, float, float]) -> str | None:
         """Why turn-drive-turn from pose a to pose b would collide, or None if it would not.
@@ -294,12 +296,8 @@ class BasePlanner:
         return BasePath(tuple((float(x), float(y), float(t)) for x, y, t in waypoints))
 
 
-def _wrap(a: float) -> float:
-    return float((a + math.pi) % (2 * math.pi) - math.pi)
-
-
 def _turn(a0: float, a1: float, step: float) -> np.ndarray:
-    delta = (a1 - a0 + math.pi) % (2 * math.pi) - math.pi
+    delta = wrap_angle(a1 - a0)
     return a0 + np.linspace(0.0, delta, max(2, int(abs(delta) / step) + 1))
 
 
@@ -383,9 +381,9 @@ def _solve_ompl(planner: BasePlanner, start, goal) -> list[tuple[float, float, f
     s, g = space.allocState(), space.allocState()
     # OMPL's SO(2) bounds are [-pi, pi): a heading of exactly pi reads as out of bounds.
     s.setXY(float(start[0]), float(start[1]))
-    s.setYaw(_wrap(start[2]))
+    s.setYaw(wrap_angle(start[2]))
     g.setXY(float(goal[0]), float(goal[1]))
-    g.setYaw(_wrap(goal[2]))
+    g.setYaw(wrap_angle(goal[2]))
     setup.setStartAndGoalStates(s, g)
     rrt = og.RRTConnect(space_info)
     rrt.setRange(planner.config.max_step)

@@ -13,6 +13,7 @@ from typing import Protocol
 
 from skills.motion.base_planner import BasePath
 from worlds.control import RobotCommand
+from worlds.geometry import wrap_angle
 from worlds.observation import Observation, Proprioception
 from worlds.world import StepResult
 
@@ -59,10 +60,6 @@ class FollowResult:
     fault: bool = False
 
 
-def _wrap(a: float) -> float:
-    return (a + math.pi) % (2 * math.pi) - math.pi
-
-
 class _Stopped(Exception):
     def __init__(self, reason: str, fault: bool = False) -> None:
         super().__init__(reason)
@@ -93,7 +90,7 @@ class PathFollower:
         x, y, yaw = self._pose()
         gx, gy, gyaw = path.waypoints[-1]
         reached = (math.hypot(gx - x, gy - y) <= 1.5 * self.config.position_tolerance
-                   and abs(_wrap(gyaw - yaw)) <= 2 * self.config.heading_tolerance)
+                   and abs(wrap_angle(gyaw - yaw)) <= 2 * self.config.heading_tolerance)
         elapsed = self.robot.proprioception().time - t0
         return FollowResult(reached, "" if reached else "ended off the goal", (x, y, yaw), elapsed)
 
@@ -113,9 +110,9 @@ class PathFollower:
 
     def _turn_to(self, heading: float) -> None:
         c = self.config
-        budget = [abs(_wrap(heading - self._pose()[2])) / (0.5 * c.max_angular), 0.0]
+        budget = [abs(wrap_angle(heading - self._pose()[2])) / (0.5 * c.max_angular), 0.0]
         while True:
-            err = _wrap(heading - self._pose()[2])
+            err = wrap_angle(heading - self._pose()[2])
             if abs(err) < c.heading_tolerance:
                 return
             w = max(-c.max_angular, min(c.max_angular, c.heading_gain * err))
@@ -142,7 +139,7 @@ class PathFollower:
             look = min(seg, along + 0.3)
             tx, ty = sx + look * ux, sy + look * uy
             aim = math.atan2(ty - y, tx - x) if direction > 0 else math.atan2(y - ty, x - tx)
-            err = _wrap(aim - yaw)
+            err = wrap_angle(aim - yaw)
             if abs(err) > c.realign_heading:
                 self._turn_to(aim)
                 continue

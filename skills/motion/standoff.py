@@ -26,6 +26,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from skills.motion.base_planner import BasePlanner, GridMap
+from worlds.geometry import wrap_angle, wrap_angles
 
 ARM_SIDE = -math.pi / 2
 
@@ -66,7 +67,7 @@ def choose_standoff(planner: BasePlanner, p: tuple[float, float], robot_pose: Po
     toward = np.array(p) - np.array(robot_pose[:2])
     toward_angle = math.atan2(toward[1], toward[0]) if np.linalg.norm(toward) > 1e-6 else 0.0
     angles = [toward_angle + 2 * math.pi * k / config.directions for k in range(config.directions)]
-    angles.sort(key=lambda a: abs((a - toward_angle + math.pi) % (2 * math.pi) - math.pi))
+    angles.sort(key=lambda a: abs(wrap_angle(a - toward_angle)))
     for extra in config.extra_distances:
         for a in angles:
             v = (math.cos(a), math.sin(a))
@@ -219,7 +220,7 @@ def rank_standoffs(planner: BasePlanner, p, robot_pose: Pose, config: StandoffSe
         ok &= ~arm_path_blocked(walls, np.column_stack([x, y]), roots)
         ok &= ~arm_path_blocked(walls, roots, (px, py), config.wall_margin)
     preferred = config.side_distance if height is not None and height > config.high_point else config.top_distance
-    turn = np.abs((a - toward_angle + math.pi) % (2 * math.pi) - math.pi) / math.pi
+    turn = np.abs(wrap_angles(a - toward_angle)) / math.pi
     drive = np.hypot(x - robot_pose[0], y - robot_pose[1])
     shortfall = np.maximum(0.0, config.wanted_clearance - clearance)
     near, far = config.reach_band(height)
@@ -228,7 +229,7 @@ def rank_standoffs(planner: BasePlanner, p, robot_pose: Pose, config: StandoffSe
              + config.angle_weight * turn + config.clearance_weight * shortfall + config.drive_weight * drive
              + config.out_of_reach * unreachable)
     order = np.flatnonzero(ok)[np.argsort(score[ok], kind="stable")]
-    return [StandoffCandidate((float(x[k]), float(y[k]), float(_wrap(yaw[k]))), (float(vx[k]), float(vy[k])),
+    return [StandoffCandidate((float(x[k]), float(y[k]), wrap_angle(yaw[k])), (float(vx[k]), float(vy[k])),
                               float(s[k]), float(clearance[k]), float(score[k])) for k in order]
 
 
@@ -248,7 +249,3 @@ def arm_path_blocked(walls: GridMap, starts: np.ndarray, ends, end_margin: float
     hit = np.zeros(i.shape, dtype=bool)
     hit[inside] = walls.blocked[i[inside], j[inside]]
     return hit.any(axis=1)
-
-
-def _wrap(angle: float) -> float:
-    return (angle + math.pi) % (2 * math.pi) - math.pi

@@ -34,7 +34,7 @@ from perception.pointcloud import PointCloud
 from skills.slap.approach import FaceConfig, FaceFitError, circular_median, face_frame
 from skills.slap.datasets import matrix_to_quaternion, quaternion_to_matrix
 from skills.slap.demos import MASK_CHANNEL, Demo
-from skills.slap.execution import rot_z
+from worlds.geometry import rot_z
 
 
 def turn_points(xyz: np.ndarray, centre: np.ndarray, yaw: float) -> np.ndarray:

@@ -58,6 +58,7 @@ import numpy as np
 
 from perception.pointcloud import PointCloud
 from skills.slap.demos import MASK_CHANNEL, Demo
+from worlds.geometry import wrap_angle
 
 Pose = tuple[float, float, float]
 
@@ -150,16 +151,12 @@ class FaceFrame:
         """(along-normal distance, lateral offset along the tangent, heading relative to facing the
         face: 0 looks straight at it, +pi/2 has it on the left)."""
         d = np.array(pose[:2], dtype=float) - self.origin
-        return float(d @ self.normal), float(d @ self.tangent), _wrap(pose[2] - self.facing_angle)
+        return float(d @ self.normal), float(d @ self.tangent), wrap_angle(pose[2] - self.facing_angle)
 
     def pose_from(self, distance: float, lateral: float, heading: float) -> Pose:
         """The inverse of `pose_in_frame`."""
         xy = self.origin + distance * self.normal + lateral * self.tangent
-        return float(xy[0]), float(xy[1]), _wrap(self.facing_angle + heading)
-
-
-def _wrap(angle: float) -> float:
-    return float((angle + math.pi) % (2 * math.pi) - math.pi)
+        return float(xy[0]), float(xy[1]), wrap_angle(self.facing_angle + heading)
 
 
 def _line_fit(xy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -301,7 +298,7 @@ class StartPoseStats:
                ) -> bool:
         """Whether a pose in the face frame lies within the demos' ranges (widened by ``margin``: m, rad)."""
         m, a = margin
-        dh = _wrap(heading - self.heading)
+        dh = wrap_angle(heading - self.heading)
         return (self.distance_range[0] - m <= distance <= self.distance_range[1] + m
                 and self.lateral_range[0] - m <= lateral <= self.lateral_range[1] + m
                 and self.heading_range[0] - a <= dh <= self.heading_range[1] + a)
@@ -333,7 +330,7 @@ class ApproachTable:
 def circular_median(angles: np.ndarray) -> float:
     """The median of angles (rad) measured from their circular mean, wrapped to (-pi, pi]."""
     mean = math.atan2(float(np.sin(angles).sum()), float(np.cos(angles).sum()))
-    return _wrap(mean + float(np.median([_wrap(a - mean) for a in angles])))
+    return wrap_angle(mean + float(np.median([wrap_angle(a - mean) for a in angles])))
 
 
 def start_pose_statistics(demos: list[Demo], config: FaceConfig | None = None) -> ApproachTable:
@@ -358,7 +355,7 @@ def start_pose_statistics(demos: list[Demo], config: FaceConfig | None = None) -
             continue
         a = np.array(rows)
         heading = circular_median(a[:, 2])
-        rel = np.array([_wrap(h - heading) for h in a[:, 2]])
+        rel = np.array([wrap_angle(h - heading) for h in a[:, 2]])
 
         def band(v):
             lo, hi = np.percentile(v, [5, 95])

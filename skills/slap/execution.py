@@ -56,6 +56,7 @@ from skills.motion.contact import TouchConfig, lower_until_contact
 from skills.motion.follower import FollowerConfig, PathFollower, Robot
 from skills.motion.ik import IKConfig, IKResult, StretchIK
 from worlds.control import GRIPPER_CLOSED, GRIPPER_OPEN, ControlLimits, RobotCommand
+from worlds.geometry import base_transform, matrix_quaternion, pose_matrix, rot_z, slerp, wrap_angle
 from worlds.kinematics import JointState
 from worlds.world import PhysicsFault
 
@@ -224,64 +225,6 @@ class _Failed(Exception):
 # A half turn about the gripper's axis (the grasp frame's x, pointing out of the fingers),
 # applied on the right of a gripper pose: the parallel fingers trade places.
 HALF_TURN = np.diag([1.0, -1.0, -1.0, 1.0])
-
-
-def pose_matrix(position: np.ndarray, quaternion: np.ndarray) -> np.ndarray:
-    """4x4 from a position and a unit (w, x, y, z) quaternion."""
-    w, x, y, z = np.asarray(quaternion, dtype=float) / np.linalg.norm(quaternion)
-    T = np.eye(4)
-    T[:3, :3] = [[1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-                 [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-                 [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]]
-    T[:3, 3] = position
-    return T
-
-
-def matrix_quaternion(R: np.ndarray) -> np.ndarray:
-    """Unit (w, x, y, z) quaternion with w >= 0 of a rotation matrix."""
-    R = np.asarray(R, dtype=float)[:3, :3]
-    t = np.trace(R)
-    if t > 0:
-        s = math.sqrt(t + 1.0) * 2
-        q = [0.25 * s, (R[2, 1] - R[1, 2]) / s, (R[0, 2] - R[2, 0]) / s, (R[1, 0] - R[0, 1]) / s]
-    elif R[0, 0] > R[1, 1] and R[0, 0] > R[2, 2]:
-        s = math.sqrt(1.0 + R[0, 0] - R[1, 1] - R[2, 2]) * 2
-        q = [(R[2, 1] - R[1, 2]) / s, 0.25 * s, (R[0, 1] + R[1, 0]) / s, (R[0, 2] + R[2, 0]) / s]
-    elif R[1, 1] > R[2, 2]:
-        s = math.sqrt(1.0 + R[1, 1] - R[0, 0] - R[2, 2]) * 2
-        q = [(R[0, 2] - R[2, 0]) / s, (R[0, 1] + R[1, 0]) / s, 0.25 * s, (R[1, 2] + R[2, 1]) / s]
-    else:
-        s = math.sqrt(1.0 + R[2, 2] - R[0, 0] - R[1, 1]) * 2
-        q = [(R[1, 0] - R[0, 1]) / s, (R[0, 2] + R[2, 0]) / s, (R[1, 2] + R[2, 1]) / s, 0.25 * s]
-    q = np.array(q) / np.linalg.norm(q)
-    return -q if q[0] < 0 else q
-
-
-def base_transform(base_pose: tuple[float, float, float]) -> np.ndarray:
-    """4x4 of the base frame (x, y, yaw) in the odometry frame."""
-    x, y, yaw = base_pose
-    T = np.eye(4)
-    c, s = math.cos(yaw), math.sin(yaw)
-    T[:2, :2] = [[c, -s], [s, c]]
-    T[:2, 3] = [x, y]
-    return T
-
-
-def _slerp(q0: np.ndarray, q1: np.ndarray, t: float) -> np.ndarray:
-    d = float(np.dot(q0, q1))
-    if d < 0:
-        q1, d = -q1, -d
-    if d > 0.9995:
-        q = q0 + t * (q1 - q0)
-        return q / np.linalg.norm(q)
-    a = math.acos(d)
-    return (math.sin((1 - t) * a) * q0 + math.sin(t * a) * q1) / math.sin(a)
-
-
-def rot_z(angle: float) -> np.ndarray:
-    """The rotation by ``angle`` about the vertical."""
-    c, s = math.cos(angle), math.sin(angle)
-    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
 
 
 def circle_through(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> tuple[np.ndarray, float, np.ndarray] | None:
@@ -651,7 +594,7 @@ class KeyframeExecutor:
             pa + t * (pb - pa) for t in np.linspace(0.0, 1.0, n + 1)[1:]]
         poses = []
         for i, p in enumerate(points, start=1):
-            T = pose_matrix(p, _slerp(qa, qb, i / n))
+            T = pose_matrix(p, slerp(qa, qb, i / n))
             poses.append(T)
         return poses, circle is not None
 
@@ -719,7 +662,7 @@ class KeyframeExecutor:
                        abs(forward) / self.config.base_speed)
         # Hold the heading the keyframes were planned at: forces on the arm (a door pulling
         # back) would otherwise turn the base, and the IK keeps the heading fixed.
-        turn = (self._heading - yaw + math.pi) % (2 * math.pi) - math.pi
+        turn = wrap_angle(self._heading - yaw)
         command = RobotCommand(base_linear=forward / duration,
                                base_angular=float(np.clip(self.config.heading_gain * turn, -0.5, 0.5)),
                                **{j: float(v) for j, v in zip(ARM_JOINTS, goal, strict=True)},

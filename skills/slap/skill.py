@@ -33,6 +33,7 @@ from skills.slap.approach import FaceFitError, approach_pose, demo_like_poses, f
 from skills.slap.demos import MASK_CHANNEL, proprio_vector
 from skills.slap.execution import ExecutionConfig, PressConfig, execute_keyframes
 from skills.slap.policy import SlapPolicy, SlapPrediction
+from worlds.geometry import rot_z, wrap_angle
 from worlds.kinematics import JointState
 from worlds.observation import Observation
 
@@ -156,8 +157,7 @@ def arm_obstacles(odom_cloud: PointCloud, joints: JointState, first_keyframe: np
 
 def _base_to_odom(base_pose: tuple[float, float, float]):
     x, y, yaw = base_pose
-    c, s = math.cos(yaw), math.sin(yaw)
-    rot = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+    rot = rot_z(yaw)
 
     def convert(points: np.ndarray) -> np.ndarray:
         return np.asarray(points, dtype=float).reshape(-1, 3) @ rot.T + np.array([x, y, 0.0])
@@ -299,7 +299,7 @@ class SlapSkill:
             goal = self._free_goal(ctx, seen.base_pose, approach_pose(stats, odom_frame), stats, odom_frame)
             x, y, yaw = seen.base_pose
             offset = math.hypot(goal[0] - x, goal[1] - y)
-            turn = abs((goal[2] - yaw + math.pi) % (2 * math.pi) - math.pi)
+            turn = abs(wrap_angle(goal[2] - yaw))
             info = {"goal": list(goal), "start": list(seen.base_pose), "offset_m": offset, "turn_rad": turn,
                     "face_frame_pose": list(here)}
             if (offset <= self.approach_tolerance[0] and turn <= self.approach_tolerance[1]) or (

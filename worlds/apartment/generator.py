@@ -37,7 +37,7 @@ from scipy import ndimage
 
 from worlds import contacts
 from worlds.apartment import furniture as fur
-from worlds.apartment.geometry import Pose2D, Rect, footprint_rect, wrap_angle, yaw_to_quat
+from worlds.apartment.geometry import Pose2D, Rect, footprint_rect
 from worlds.apartment.layout import SIDE_YAW, Layout, sample_layout
 from worlds.apartment.objects import (
     CANDY_COLOURS,
@@ -50,6 +50,7 @@ from worlds.apartment.objects import (
 )
 from worlds.apartment.parts import FurnitureInfo, GeomStyle, ObjectInfo, Stain, Surface, Volume, add_box
 from worlds.apartment.stains import STAIN_STREAM, add_stains, plan_stains
+from worlds.geometry import wrap_angle, yaw_to_quat
 
 SPLITS = ("seen", "unseen")
 # Clearance kept around the robot's start and along corridors: enough for it to turn in place.

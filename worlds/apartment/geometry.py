@@ -5,8 +5,6 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-import numpy as np
-
 
 @dataclass(frozen=True)
 class Rect:
@@ -70,13 +68,3 @@ def footprint_rect(pose: Pose2D, depth: float, width: float) -> Rect:
     corners = [pose.transform(sx * depth / 2, sy * width / 2) for sx in (-1, 1) for sy in (-1, 1)]
     xs, ys = zip(*corners, strict=True)
     return Rect(min(xs), min(ys), max(xs), max(ys))
-
-
-def yaw_to_quat(yaw: float) -> list[float]:
-    """MuJoCo quaternion (w, x, y, z) of a rotation about +z."""
-    return [math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2)]
-
-
-def wrap_angle(angle: float) -> float:
-    """Angle in [-pi, pi)."""
-    return float((angle + np.pi) % (2 * np.pi) - np.pi)

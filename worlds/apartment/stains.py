@@ -13,8 +13,9 @@ import math
 import mujoco
 import numpy as np
 
-from worlds.apartment.geometry import Rect, yaw_to_quat
+from worlds.apartment.geometry import Rect
 from worlds.apartment.parts import FurnitureInfo, GeomStyle, Stain, Surface, add_box
+from worlds.geometry import yaw_to_quat
 
 # The surfaces a plan may wipe (SKILLS.md's wipe targets) and what wipes them (its wipe tools).
 WIPE_TARGETS = ("table", "kitchen counter", "coffee table", "desk")
