@@ -222,7 +222,9 @@ def grasp_for_setup(world, ik: StretchIK, arm: ArmMotion, name: str) -> str:
     20 cm), and lifted; then robot and object are moved together,
     rigidly, to the standoff. Drawers are shut during the grasp and reopened after it. Returns a
     problem description, or ''."""
-    from worlds.experts.base import BASE_RADIUS, furniture_rects, rect_distance, set_joint, set_object, wall_rects
+    from worlds.experts.base import furniture_rects, set_joint, set_object, wall_rects
+    from worlds.moving_standoff import BASE_RADIUS
+    from worlds.planar import rect_distance
 
     truth = world.ground_truth()
     # Open drawers would hang over the floor where the object is grasped: shut them meanwhile.

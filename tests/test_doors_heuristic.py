@@ -13,7 +13,7 @@ from skills.motion.base_planner import GridMap
 from tests.test_fronts import _free_grid, _fridge
 from worlds import make
 from worlds import success as S
-from worlds.experts.doors import hook_pose
+from worlds.door_geometry import hook_pose
 
 
 def test_perceived_door_has_its_hinge_at_the_end_away_from_the_handle():

@@ -21,9 +21,9 @@ from skills.slap.execution import ExecutionConfig, arc_points, circle_through, e
 from tests.helpers import face_open_floor
 from worlds import make
 from worlds.experts import EXPERTS, expert_for
-from worlds.experts.reach import DOWNWARD, HORIZONTAL, Reach, solve_moving, table
 from worlds.geometry import base_transform, matrix_quaternion, pose_matrix
 from worlds.kinematics import GRASP_FRAME, JointState, StretchKinematics
+from worlds.reach import DOWNWARD, HORIZONTAL, Reach, solve_moving, table
 
 
 def test_every_expert_names_its_randomization_and_success_and_three_phrasings():

@@ -14,10 +14,10 @@ from worlds import make
 from worlds.experts.base import set_object
 from worlds.experts.handover import HandOver
 from worlds.experts.pour import CUP, TIPPED_CLEARANCE, UPRIGHT_CLEARANCE, PourIntoBowl, _cup_points, refill_cup
-from worlds.experts.reach import GRASP_FRAME, _kinematics
 from worlds.experts.wipe import WipeTable
 from worlds.joint_limits import WRIST_YAW_RANGE
-from worlds.kinematics import JointState
+from worlds.kinematics import GRASP_FRAME, JointState
+from worlds.reach import kinematics as _kinematics
 from worlds.success import candies_in
 
 

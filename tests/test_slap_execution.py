@@ -120,12 +120,12 @@ def _door_opening_with_hook_moved_toward_the_door(config: ExecutionConfig):
     """The cabinet expert's opening (seen seed 0) with its approach and hook keyframes 1.5 cm
     nearer the door, as SLAP's predictions lie: (the execution's result, the door's open fraction)."""
     from skills.slap.execution import execute_keyframes
-    from worlds.experts.base import to_base
-    from worlds.experts.doors import DoorGeometry
+    from worlds.experts.doors import read_door
+    from worlds.geometry import to_base
 
     with _expert_set_up("open_cabinet") as (world, setup, plan):
         base = world.proprioception().base_pose
-        door = DoorGeometry.read(world, setup["articulation"])
+        door = read_door(world, setup["articulation"])
         toward = to_base(door.handle(0.0) - 0.015 * door.normal(0.0), base) - to_base(door.handle(0.0), base)
         positions = plan.positions.copy()
         positions[:2] += toward

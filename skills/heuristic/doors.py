@@ -13,8 +13,8 @@ This skill measures it instead, from a head scan with the detector's mask of the
 * The hinge: at the end of the front farther from the handle (handles are mounted by the free
   edge), ``door_thickness`` behind the face.
 
-From that door model the motion is the scripted expert's (`worlds.experts.doors`, whose geometry
-and reach helpers take the door as an argument and read no ground truth here): a base pose from
+From that door model the motion is the scripted expert's (`worlds.door_geometry`, which both
+plan with; it takes the door as an argument and reads no ground truth): a base pose from
 which the hooked grasp can follow the whole swing with the base driving along its heading,
 clear of the obstacles on the robot's map; a drive there; a second scan from close by, whose
 door model gives the keyframes, level gripper poses along the swing that the executor's IK
@@ -50,7 +50,7 @@ from skills.motion.base_planner import BasePath, BasePlanner, GridMap
 from skills.motion.follower import FollowerConfig, PathFollower
 from skills.slap.execution import ExecutionConfig, KeyframeExecutor, execute_keyframes
 from skills.slap.skill import arm_obstacles
-from worlds.experts.doors import (
+from worlds.door_geometry import (
     DoorGeometry,
     arc_standoff,
     level_keyframes,

@@ -1,4 +1,4 @@
-"""The expert framework: what a scripted expert is, what it plans, and the geometry it shares.
+"""The expert framework: what a scripted expert is, what it plans, and the ground truth it reads.
 
 An expert is, with the success checks, the only code that reads ground truth (DESIGN.md). It
 does three things for one skill:
@@ -14,7 +14,11 @@ does three things for one skill:
   (``holds``), run right after the set-up grasp (`after_setup_grasp`).
 
 Executing a plan is not the expert's business: `skills.slap.execution` runs it through the
-robot's controllers, the same way it will run the learned policy's predictions.
+robot's controllers, the same way it will run the learned policy's predictions. The geometry the
+experts plan with reads no ground truth and lives below them: `worlds.geometry` (angles,
+rotations, frames), `worlds.reach` (the gripper's fixed-base reach, keyframes from it),
+`worlds.moving_standoff` (base poses that reach a whole path), `worlds.planar` (distances on the
+floor) and `worlds.door_geometry` (a hinged door's motion).
 """
 
 from __future__ import annotations
@@ -26,15 +30,7 @@ from typing import Protocol
 import mujoco
 import numpy as np
 
-from worlds.experts.reach import Reach, ReachTable
 from worlds.world import World
-
-# The base footprint as a circle in the base frame (the axle is near the front of the body).
-BASE_CENTRE = (-0.08, 0.0)
-BASE_RADIUS = 0.24
-# Where the arm's tube leaves the mast and where the wrist sits at arm = 0 (base frame, x and y).
-ARM_ROOT = (-0.021, -0.10)
-WRIST_AT_ZERO = (-0.021, -0.145)
 
 
 @dataclass(frozen=True)
@@ -76,55 +72,7 @@ def after_setup_grasp(expert: Expert, world: World, rng: np.random.Generator, se
         hook(world, rng, setup)
 
 
-# ---- small geometry ------------------------------------------------------------------------------
-def rot2(angle: float | np.ndarray) -> np.ndarray:
-    c, s = np.cos(angle), np.sin(angle)
-    return np.array([[c, -s], [s, c]])
-
-
-def rot_z(angle: float) -> np.ndarray:
-    c, s = math.cos(angle), math.sin(angle)
-    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
-
-
-def quaternion(R: np.ndarray) -> np.ndarray:
-    q = np.zeros(4)
-    mujoco.mju_mat2Quat(q, np.ascontiguousarray(R[:3, :3], dtype=float).reshape(-1))
-    return -q if q[0] < 0 else q
-
-
-def to_base(points: np.ndarray, base: tuple[float, float, float]) -> np.ndarray:
-    """World (odometry) points (..., 3) into the base frame at ``base``."""
-    x, y, yaw = base
-    p = np.asarray(points, dtype=float)
-    local = p.copy()
-    c, s = math.cos(yaw), math.sin(yaw)
-    dx, dy = p[..., 0] - x, p[..., 1] - y
-    local[..., 0] = c * dx + s * dy
-    local[..., 1] = -s * dx + c * dy
-    return local
-
-
-def point_segment_distance(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """2-D distance from points p (..., 2) to segments a-b (..., 2), broadcasting."""
-    ab = b - a
-    t = np.clip(np.sum((p - a) * ab, axis=-1) / np.maximum(np.sum(ab * ab, axis=-1), 1e-12), 0.0, 1.0)
-    return np.linalg.norm(p - (a + t[..., None] * ab), axis=-1)
-
-
-def segment_distance(a0, a1, b0, b1) -> np.ndarray:
-    """2-D distance between segments a0-a1 and b0-b1 (arrays (..., 2)), 0 where they cross."""
-    def cross(u, v):
-        return u[..., 0] * v[..., 1] - u[..., 1] * v[..., 0]
-
-    d1, d2 = cross(a1 - a0, b0 - a0), cross(a1 - a0, b1 - a0)
-    d3, d4 = cross(b1 - b0, a0 - b0), cross(b1 - b0, a1 - b0)
-    crossing = (d1 * d2 < 0) & (d3 * d4 < 0)
-    dist = np.minimum(np.minimum(point_segment_distance(a0, b0, b1), point_segment_distance(a1, b0, b1)),
-                      np.minimum(point_segment_distance(b0, a0, a1), point_segment_distance(b1, a0, a1)))
-    return np.where(crossing, 0.0, dist)
-
-
+# ---- the world's obstacles, from the ground truth -----------------------------------------------
 def furniture_rects(world: World) -> np.ndarray:
     """(F, 4) footprints (x0, y0, x1, y1) of every piece of furniture, world frame."""
     from worlds.apartment.geometry import footprint_rect
@@ -144,84 +92,6 @@ def wall_rects(world: World) -> np.ndarray:
         ext = np.abs(R[:2, :2]) @ half[:2]
         out.append([centre[0] - ext[0], centre[1] - ext[1], centre[0] + ext[0], centre[1] + ext[1]])
     return np.array(out).reshape(-1, 4)
-
-
-def rect_distance(p: np.ndarray, rects: np.ndarray) -> np.ndarray:
-    """Distance from points p (N, 2) to the nearest rectangle (F, 4): (N,)."""
-    if len(rects) == 0:
-        return np.full(len(p), np.inf)
-    dx = np.maximum(np.maximum(rects[None, :, 0] - p[:, None, 0], p[:, None, 0] - rects[None, :, 2]), 0.0)
-    dy = np.maximum(np.maximum(rects[None, :, 1] - p[:, None, 1], p[:, None, 1] - rects[None, :, 3]), 0.0)
-    return np.hypot(dx, dy).min(axis=1)
-
-
-@dataclass(frozen=True)
-class MovingStandoff:
-    """A standoff for a path the base follows by driving along its heading (see `moving_standoff`)."""
-
-    pose: tuple[float, float, float]
-    reaches: list[Reach]
-
-
-def moving_standoff(table: ReachTable, points: np.ndarray, approach: np.ndarray, arm_directions: list[float],
-                    obstacles: np.ndarray, panels: list[tuple[np.ndarray, np.ndarray]] | None,
-                    rng: np.random.Generator, arm0: tuple[float, float] = (0.3, 0.45),
-                    forward_range: tuple[float, float] = (-0.3, 1.0), tries: int = 40,
-                    base_clearance: float = 0.04, arm_clearance: float = 0.045,
-                    stats: dict | None = None) -> MovingStandoff | None:
-    """A base pose from which the gripper can follow ``points`` (J, 3 world) pointing along
-    ``approach`` (J, 2 world) exactly, the base driving along its heading as needed.
-
-    Candidates: the arm pointing along one of ``arm_directions`` (world angles, rad), the arm
-    extended ``arm0`` (random in the range) at the first point. Feasible when every point has a
-    solution with the base's travel in ``forward_range``, the base (at each point's travel) keeps
-    clear of ``obstacles`` (F, 4 rectangles) and of the panel, and the arm's tube of the panel.
-    """
-    from worlds.experts.reach import solve_moving, yaw_index
-
-    for _ in range(tries):
-        alpha = float(arm_directions[int(rng.integers(len(arm_directions)))])
-        heading = alpha + math.pi / 2
-        R = rot2(heading)
-        a_dir = np.array([*(R.T @ approach[0][:2]), 0.0])
-        i = yaw_index(table, a_dir)
-        if i is None:
-            continue
-        a0 = float(rng.uniform(*arm0))
-        base_xy = points[0, :2] - R @ (table.g[i][:2] + np.array([0.0, -a0]))
-        pose = (float(base_xy[0]), float(base_xy[1]), float(heading))
-        local = to_base(points, pose)
-        reaches = []
-        for k in range(len(points)):
-            d = np.array([*(R.T @ approach[k][:2]), 0.0])
-            found = solve_moving(table, local[k], d, margin=0.02)
-            if found is None or not forward_range[0] <= found[1] <= forward_range[1]:
-                _count(stats, f"reach{k}")
-                break
-            reach, fwd = found
-            centre = base_xy + R @ np.array([fwd + BASE_CENTRE[0], BASE_CENTRE[1]])
-            if rect_distance(centre[None], obstacles)[0] < BASE_RADIUS + base_clearance:
-                _count(stats, f"furniture{k}")
-                break
-            if panels is not None:
-                p0, p1 = panels[k]
-                if point_segment_distance(centre, p0, p1) < BASE_RADIUS + base_clearance:
-                    _count(stats, f"panel{k}")
-                    break
-                root = base_xy + R @ np.array([fwd + ARM_ROOT[0], ARM_ROOT[1]])
-                wrist = base_xy + R @ np.array([fwd + WRIST_AT_ZERO[0], WRIST_AT_ZERO[1] - reach.arm])
-                if segment_distance(root, wrist, p0, p1) < arm_clearance:
-                    _count(stats, f"arm{k}")
-                    break
-            reaches.append(reach)
-        else:
-            return MovingStandoff(pose, reaches)
-    return None
-
-
-def _count(stats: dict | None, key: str) -> None:
-    if stats is not None:
-        stats[key] = stats.get(key, 0) + 1
 
 
 # ---- setup helpers (constructed states, before an episode) ---------------------------------------
@@ -248,18 +118,3 @@ def set_object(world: World, name: str, position, yaw: float = 0.0) -> None:
 
 def site_local(world: World, site: str) -> np.ndarray:
     return np.array(world.model.site_pos[world.model.site(site).id], dtype=float)
-
-
-def keyframes(reaches: list[tuple[Reach, bool]]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Positions, quaternions and gripper flags (base frame) of keyframes given as fixed-base
-    solutions with a closed flag each."""
-    from worlds.experts.reach import GRASP_FRAME, _kinematics
-
-    kin = _kinematics()
-    positions, quats, grip = [], [], []
-    for reach, closed in reaches:
-        T = kin.frame_pose(reach.state(), GRASP_FRAME)
-        positions.append(T[:3, 3])
-        quats.append(quaternion(T))
-        grip.append(1.0 if closed else 0.0)
-    return np.array(positions), np.array(quats), np.array(grip)

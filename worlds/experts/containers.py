@@ -14,9 +14,11 @@ from dataclasses import dataclass
 import numpy as np
 
 from worlds import success as S
-from worlds.experts.base import ExpertPlan, keyframes, rot2, set_object, to_base
+from worlds.experts.base import ExpertPlan, set_object
 from worlds.experts.place import front_pose, hanging_drop, held_reaches, wrist_reaches
 from worlds.experts.take import support_sides
+from worlds.geometry import rot2, to_base
+from worlds.reach import keyframes
 from worlds.world import World
 
 DOWN = -math.pi / 2

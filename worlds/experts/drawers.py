@@ -15,21 +15,12 @@ from dataclasses import dataclass
 import numpy as np
 
 from worlds import success as S
-from worlds.experts.base import (
-    BASE_CENTRE,
-    BASE_RADIUS,
-    ExpertPlan,
-    furniture_rects,
-    keyframes,
-    rect_distance,
-    rot2,
-    set_joint,
-    site_local,
-    to_base,
-    wall_rects,
-)
-from worlds.experts.reach import DOWNWARD, HORIZONTAL, Reach, solve_moving, table
+from worlds.experts.base import ExpertPlan, furniture_rects, set_joint, site_local, wall_rects
+from worlds.geometry import rot2, to_base, wrap_angle
 from worlds.joint_limits import ARM_RANGE, LIFT_RANGE
+from worlds.moving_standoff import BASE_CENTRE, BASE_RADIUS
+from worlds.planar import rect_distance
+from worlds.reach import DOWNWARD, HORIZONTAL, Reach, keyframes, solve_moving, table
 from worlds.world import World
 
 OPEN_FRACTION = 0.5
@@ -125,7 +116,7 @@ def _down_reach(tb, p: np.ndarray, closing_angle: float) -> Reach | None:
     grasp centre."""
     best = None
     for yaw in (closing_angle, closing_angle - math.pi, closing_angle + math.pi):
-        yaw = (yaw + math.pi) % (2 * math.pi) - math.pi if abs(yaw) > 2 * math.pi else yaw
+        yaw = wrap_angle(yaw) if abs(yaw) > 2 * math.pi else yaw
         if not -1.7 <= yaw <= 3.9:
             continue
         g = tb.pose(Reach(0.0, 0.0, yaw, tb.pitch, tb.roll))

@@ -13,8 +13,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from worlds import success as S
-from worlds.experts.base import ExpertPlan, keyframes, set_object, to_base
+from worlds.experts.base import ExpertPlan, set_object
 from worlds.experts.place import front_pose, hanging_drop, held_reaches
+from worlds.geometry import to_base
+from worlds.reach import keyframes
 from worlds.world import World
 
 PERSON = "human"

@@ -13,22 +13,14 @@ from dataclasses import dataclass
 import numpy as np
 
 from worlds import success as S
-from worlds.experts.base import (
-    BASE_CENTRE,
-    BASE_RADIUS,
-    ExpertPlan,
-    furniture_rects,
-    keyframes,
-    point_segment_distance,
-    rect_distance,
-    rot2,
-    set_joint,
-    to_base,
-    wall_rects,
-)
-from worlds.experts.doors import DoorGeometry, close_all
-from worlds.experts.reach import GRASP_FRAME, Reach, _kinematics
+from worlds.experts.base import ExpertPlan, furniture_rects, set_joint, wall_rects
+from worlds.experts.doors import close_all, read_door
+from worlds.geometry import rot2, to_base
 from worlds.joint_limits import ARM_RANGE, LIFT_RANGE
+from worlds.kinematics import GRASP_FRAME
+from worlds.moving_standoff import BASE_CENTRE, BASE_RADIUS
+from worlds.planar import point_segment_distance, rect_distance
+from worlds.reach import Reach, keyframes, kinematics
 from worlds.world import World
 
 HELD = "bottle"
@@ -42,7 +34,7 @@ def wrist_reaches(points_base: np.ndarray, yaw: float, pitch: float, roll: float
     """Keyframes with the wrist fixed at (yaw, pitch, roll): the base drives along its heading,
     the arm and lift put the grasp centre on each point (base frame); raises when one is out of
     the arm's or the lift's range."""
-    kin = _kinematics()
+    kin = kinematics()
     zero = Reach(0.0, 0.0, yaw, pitch, roll)
     g = kin.frame_pose(zero.state(), GRASP_FRAME)[:3, 3]
     out = []
@@ -62,13 +54,13 @@ def held_reaches(world: World, points_base: np.ndarray) -> list[Reach]:
 
 def in_gripper_frame(world: World, name: str) -> np.ndarray:
     """The held object's pose (4x4, its base frame) in the grasp frame, from the grasp it has now."""
-    grasp = _kinematics().frame_pose(world.joint_state(), GRASP_FRAME)
+    grasp = kinematics().frame_pose(world.joint_state(), GRASP_FRAME)
     return np.linalg.inv(grasp) @ world.ground_truth().object_pose(name)
 
 
 def hanging_drop(world: World, name: str) -> float:
     """How far the held object's bottom hangs below the grasp centre now (m)."""
-    kin = _kinematics()
+    kin = kinematics()
     grasp = kin.frame_pose(world.joint_state(), GRASP_FRAME)[:3, 3]
     return float(grasp[2] - world.ground_truth().object_position(name)[2])
 
@@ -77,7 +69,7 @@ def front_pose(world: World, spot: np.ndarray, normal: np.ndarray, arm: float, r
                 panel: tuple[np.ndarray, np.ndarray] | None = None) -> tuple[float, float, float]:
     """The base pose putting ``spot`` under the (downward) gripper at extension ``arm``, the arm
     pointing against ``normal`` (+-3 deg); raises when the base would hit furniture or the door."""
-    kin = _kinematics()
+    kin = kinematics()
     alpha = math.atan2(-normal[1], -normal[0]) + float(rng.uniform(-0.05, 0.05))
     heading = alpha + math.pi / 2
     R = rot2(heading)
@@ -118,7 +110,7 @@ class PlaceInFridge:
         close_all(world)
         truth = world.ground_truth()
         door_name = next(a.name for a in truth.index.articulations.values() if a.category == "fridge")
-        door = DoorGeometry.read(world, door_name)
+        door = read_door(world, door_name)
         theta = float(rng.uniform(math.radians(66), math.radians(80)))
         set_joint(world, door.joint, theta)
         shelf = truth.surfaces("fridge/shelf")[0]
@@ -137,7 +129,7 @@ class PlaceInFridge:
         raise RuntimeError("no standoff in front of the fridge shelf")
 
     def plan(self, world: World, rng: np.random.Generator, setup: dict) -> ExpertPlan:
-        door = DoorGeometry.read(world, setup["articulation"])
+        door = read_door(world, setup["articulation"])
         base = world.proprioception().base_pose
         spot = np.asarray(setup["spot"])
         drop = hanging_drop(world, HELD)

@@ -18,11 +18,13 @@ import numpy as np
 
 from worlds import success as S
 from worlds.apartment.objects import candy_offsets
-from worlds.experts.base import ExpertPlan, keyframes, set_object, to_base
+from worlds.experts.base import ExpertPlan, set_object
 from worlds.experts.containers import container_frame, move_near_edge, stand_at_support
 from worlds.experts.place import in_gripper_frame, wrist_reaches
-from worlds.experts.reach import GRASP_FRAME, Reach, _kinematics
+from worlds.geometry import to_base
 from worlds.joint_limits import WRIST_YAW_RANGE
+from worlds.kinematics import GRASP_FRAME
+from worlds.reach import Reach, keyframes, kinematics
 from worlds.world import World
 
 CUP = "cup of candies"
@@ -100,7 +102,7 @@ class PourIntoBowl:
 
     def plan(self, world: World, rng: np.random.Generator, setup: dict) -> ExpertPlan:
         truth = world.ground_truth()
-        kin = _kinematics()
+        kin = kinematics()
         base = world.proprioception().base_pose
         joints = world.joint_state()
         cup_in_grasp = in_gripper_frame(world, CUP)

@@ -13,18 +13,11 @@ from dataclasses import dataclass
 import numpy as np
 
 from worlds import success as S
-from worlds.experts.base import (
-    BASE_CENTRE,
-    BASE_RADIUS,
-    ExpertPlan,
-    furniture_rects,
-    keyframes,
-    rect_distance,
-    rot2,
-    to_base,
-    wall_rects,
-)
-from worlds.experts.reach import HORIZONTAL, Reach, solve_moving, table
+from worlds.experts.base import ExpertPlan, furniture_rects, wall_rects
+from worlds.geometry import rot2, to_base
+from worlds.moving_standoff import BASE_CENTRE, BASE_RADIUS
+from worlds.planar import rect_distance
+from worlds.reach import HORIZONTAL, Reach, keyframes, solve_moving, table
 from worlds.world import World
 
 PAD_OFFSET = 0.013

@@ -14,11 +14,13 @@ from dataclasses import dataclass
 import numpy as np
 
 from worlds import success as S
-from worlds.experts.base import ExpertPlan, keyframes, to_base
+from worlds.experts.base import ExpertPlan
 from worlds.experts.containers import stand_at_support
 from worlds.experts.place import hanging_drop, in_gripper_frame, wrist_reaches
-from worlds.experts.reach import GRASP_FRAME, Reach, _kinematics
+from worlds.geometry import to_base
 from worlds.joint_limits import WRIST_YAW_RANGE
+from worlds.kinematics import GRASP_FRAME
+from worlds.reach import Reach, keyframes, kinematics
 from worlds.world import World
 
 TOOL = "sponge"
@@ -79,7 +81,7 @@ class WipeTable:
         return {"stain": stain.name, "centre": centre.tolist(), "standoff": pose}
 
     def plan(self, world: World, rng: np.random.Generator, setup: dict) -> ExpertPlan:
-        kin = _kinematics()
+        kin = kinematics()
         base = world.proprioception().base_pose
         joints = world.joint_state()
         _, tiles = stain_tiles(world)

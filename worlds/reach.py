@@ -1,4 +1,5 @@
-"""Fixed-base reach of the Stretch's gripper, for experts planning keyframes.
+"""Fixed-base reach of the Stretch's gripper, for planning keyframes (the experts, and the door
+motion the heuristic door skill shares with them).
 
 With the base still and the wrist's pitch and roll fixed, the grasp centre is
 ``g(yaw) + (0, -arm, lift)`` in the base frame: the lift moves it straight up,
@@ -16,6 +17,7 @@ from functools import lru_cache
 
 import numpy as np
 
+from worlds.geometry import mujoco_quaternion
 from worlds.joint_limits import ARM_RANGE, LIFT_RANGE
 from worlds.kinematics import GRASP_FRAME, JointState, StretchKinematics
 
@@ -43,7 +45,7 @@ class ReachTable:
     def __init__(self, pitch: float, roll: float, yaw_range: tuple[float, float] = (-1.57, 1.57),
                  samples: int = 629) -> None:
         self.pitch, self.roll = pitch, roll
-        self.kin = _kinematics()
+        self.kin = kinematics()
         yaws = np.linspace(*yaw_range, samples)
         poses = [self.kin.frame_pose(JointState((0, 0, 0), 0.0, 0.0, float(y), pitch, roll, 0.0, 0.0, 0.0),
                                      GRASP_FRAME) for y in yaws]
@@ -108,7 +110,8 @@ class ReachTable:
 
 
 @lru_cache(maxsize=1)
-def _kinematics() -> StretchKinematics:
+def kinematics() -> StretchKinematics:
+    """The one robot model the reach tables and the experts' forward kinematics share."""
     return StretchKinematics()
 
 
@@ -152,3 +155,16 @@ def solve_moving(tb: ReachTable, point: np.ndarray, approach: np.ndarray, margin
             <= LIFT_RANGE[1] - margin):
         return None
     return Reach(lift, arm, float(tb.yaws[i]), tb.pitch, tb.roll, forward), forward
+
+
+def keyframes(reaches: list[tuple[Reach, bool]]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Positions, quaternions and gripper flags (base frame) of keyframes given as fixed-base
+    solutions with a closed flag each."""
+    kin = kinematics()
+    positions, quats, grip = [], [], []
+    for reach, closed in reaches:
+        T = kin.frame_pose(reach.state(), GRASP_FRAME)
+        positions.append(T[:3, 3])
+        quats.append(mujoco_quaternion(T))
+        grip.append(1.0 if closed else 0.0)
+    return np.array(positions), np.array(quats), np.array(grip)
