@@ -38,7 +38,7 @@ from planner.recovery import (
 from planner.scheduling import hands_free
 from skills.base import ExecutionState, SkillContext, SkillRegistry, SkillResult
 from skills.failures import FailureKind
-from skills.heuristic.common import look_around
+from skills.looking import look_around
 
 
 class PlanRejected(ValueError):

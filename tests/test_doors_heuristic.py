@@ -8,8 +8,8 @@ import pytest
 from agent.skill_choice import SkillChoice, build_registry
 from skills.base import RoutedSkill
 from skills.heuristic.doors import CloseHingedDoorSkill, OpenHingedDoorSkill, door_angle, obstacle_rects, perceive_door
-from skills.heuristic.fronts import facing_yaw
 from skills.motion.base_planner import GridMap
+from skills.motion.standoff import facing_yaw
 from tests.test_fronts import _free_grid, _fridge
 from worlds import make
 from worlds import success as S
@@ -76,7 +76,7 @@ def test_the_skills_open_and_close_the_default_apartments_fridge_from_before_its
     world = make(seed=0, split="seen", render_gripper_camera=False)
     try:
         from skills.context import context_for
-        from skills.heuristic.common import look_around
+        from skills.looking import look_around
 
         fridge = next(f for f in world.apartment.furniture if f.category == "fridge")
         c, s = math.cos(fridge.pose.yaw), math.sin(fridge.pose.yaw)

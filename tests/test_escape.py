@@ -6,8 +6,9 @@ from types import SimpleNamespace
 import numpy as np
 
 from skills.base import ExecutionState
-from skills.heuristic.common import ESCAPE_RADII, _step_clear, base_planner, escape_path
+from skills.base_planning import base_planner
 from skills.motion.base_planner import PlannerConfig
+from skills.navigation import ESCAPE_RADII, _step_clear, escape_path
 from skills.world_model import WorldModel
 
 

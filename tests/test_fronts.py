@@ -5,16 +5,10 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from skills.heuristic.fronts import (
-    FaceCandidate,
-    FrontConfig,
-    face_candidates,
-    facing_yaw,
-    receptacle_front,
-    unseen_open_faces,
-)
+from skills.heuristic.fronts import FaceCandidate, FrontConfig, face_candidates, receptacle_front, unseen_open_faces
 from skills.heuristic.goto import look_poses_before, open_front_poses
 from skills.motion.base_planner import GridMap
+from skills.motion.standoff import facing_yaw
 
 
 def _face(rng, n, x=None, y=None, xr=(0, 0), yr=(0, 0), z=(0.1, 1.7)):

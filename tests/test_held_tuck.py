@@ -1,4 +1,4 @@
-"""Driving with an object held from the side (skills.heuristic.common: tuck_held, untuck_held):
+"""Driving with an object held from the side (skills.stowing: tuck_held, untuck_held):
 turned to point backwards, the object hangs over the base's rear corner instead of 0.41 m out
 beside it, so the base plans with a footprint hardly wider than the base."""
 
@@ -9,10 +9,11 @@ import numpy as np
 import pytest
 
 from perception.detector import DetectorConfig, NoiseModel
+from skills.base_planning import carried_footprint
 from skills.context import context_for
-from skills.heuristic.common import TUCK_YAW, carried_footprint, overhang, tuck_held, untuck_held
 from skills.heuristic.goto import GotoSkill
 from skills.heuristic.pick import PickUpSkill
+from skills.stowing import TUCK_YAW, overhang, tuck_held, untuck_held
 from worlds import World, WorldConfig
 from worlds import success as S
 from worlds.testbeds import tabletop
@@ -82,7 +83,7 @@ def test_overhang_is_the_reach_of_the_disc_beyond_the_base_rectangle():
 def test_a_hold_tilted_down_is_tucked_too_but_not_one_hanging_lower(holding_a_bottle):
     """The tilted side grasp (0.7 rad down) held, not set down again (an apple from under a
     shelf's next level): tucked like a level one; pitched past `TUCK_MAX_TILT`, not."""
-    from skills.heuristic.common import TUCK_MAX_TILT
+    from skills.stowing import TUCK_MAX_TILT
     from worlds import RobotCommand
 
     world, ctx = holding_a_bottle

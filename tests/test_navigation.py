@@ -142,8 +142,10 @@ def test_a_payload_needs_a_positive_radius():
 
 def test_a_start_within_the_margin_of_a_table_is_stepped_off_before_planning():
     from perception.detector import DetectorConfig
+    from skills.base_planning import base_planner
     from skills.context import context_for
-    from skills.heuristic.common import NavigationConfig, base_planner, drive_to, look_around
+    from skills.looking import look_around
+    from skills.navigation import NavigationConfig, drive_to
     from worlds import World, WorldConfig
     from worlds.testbeds import tabletop
 

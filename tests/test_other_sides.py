@@ -6,9 +6,10 @@ from types import SimpleNamespace
 import numpy as np
 
 from skills.base import ExecutionState
-from skills.heuristic.common import arm_direction, base_planner
+from skills.base_planning import base_planner
 from skills.heuristic.other_sides import other_side_standoffs
 from skills.motion.base_planner import PlannerConfig
+from skills.motion.standoff import arm_direction
 from skills.world_model import WorldModel
 
 

@@ -13,7 +13,6 @@ from perception.detector import Detection, DetectorConfig, NoiseModel
 from skills.base import SkillFailure, SkillRegistry, timed_run
 from skills.context import context_for
 from skills.failures import FailureKind
-from skills.heuristic.common import SEARCH_POSES, observe_views
 from skills.heuristic.goto import GotoSkill
 from skills.heuristic.grasping import (
     FLAT_TOP_MIN_SPAN,
@@ -26,6 +25,7 @@ from skills.heuristic.grasping import (
 from skills.heuristic.pick import PickConfig, PickUpSkill
 from skills.heuristic.place import PlaceConfig, PlaceOnSkill, free_spots, surface_levels
 from skills.heuristic.ways_in import pre_grasp, pushes_ahead
+from skills.looking import SEARCH_POSES, observe_views
 from skills.motion.standoff import standoff_pose
 from tests.helpers import sponge_seen_from
 from worlds import World, WorldConfig, make

@@ -10,8 +10,8 @@ import numpy as np
 import pytest
 
 from perception.detector import DetectorConfig, NoiseModel
+from skills.base_planning import PAYLOAD_SLACK, base_planner, carried_footprint
 from skills.context import context_for
-from skills.heuristic.common import PAYLOAD_SLACK, base_planner, carried_footprint
 from skills.heuristic.goto import GotoSkill
 from skills.heuristic.grasping import (
     GRASP_CENTER_BEYOND_PADS,

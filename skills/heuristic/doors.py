@@ -43,13 +43,16 @@ from scipy.spatial import cKDTree
 from perception.pointcloud import voxelize
 from perception.scan import HeadScanConfig
 from skills.base import SkillContext, SkillFailure, SkillResult, timed_run
+from skills.base_planning import base_planner
 from skills.failures import FailureKind
-from skills.heuristic.common import NavigationConfig, base_planner, drive_to, masked_scan, stow_arm
 from skills.heuristic.fronts import FrontConfig, receptacle_front
+from skills.looking import masked_scan
 from skills.motion.base_planner import BasePath, BasePlanner, GridMap
 from skills.motion.follower import FollowerConfig, PathFollower
+from skills.navigation import NavigationConfig, drive_to
 from skills.slap.execution import ExecutionConfig, KeyframeExecutor, execute_keyframes
 from skills.slap.skill import arm_obstacles
+from skills.stowing import stow_arm
 from worlds.door_geometry import (
     DoorGeometry,
     arc_standoff,

@@ -27,7 +27,7 @@ import numpy as np
 from perception.pointcloud import deproject
 from skills.base import SkillContext, SkillFailure
 from skills.failures import FailureKind
-from skills.heuristic.common import believed_position, find_in_view
+from skills.heuristic.finding import believed_position, find_in_view
 from skills.heuristic.pick import reach_first
 from skills.heuristic.place import (
     approach_obstacles,

@@ -27,7 +27,6 @@ result is then `None` or, with a handle glimpsed at an angle, still the front.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -177,8 +176,3 @@ def unseen_open_faces(faces: list[FaceCandidate], config: FrontConfig | None = N
     config = config or FrontConfig()
     return sorted((f for f in faces if not f.seen and f.free_share >= config.min_free_share),
                   key=lambda f: (f.handle_points < config.min_handle_points, -f.free_share))
-
-
-def facing_yaw(normal: tuple[float, float]) -> float:
-    """Heading of a base whose arm (its -y side) points against ``normal``, i.e. at the face."""
-    return math.atan2(-normal[1], -normal[0]) + math.pi / 2

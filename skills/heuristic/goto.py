@@ -15,7 +15,7 @@ for the skill that follows; when X is hidden there (the depth at its pixel lies 
 front of it: an object under a shelf's next level), the look is taken from farther out on
 the same line and the robot comes back. Holding something level from the side, the robot
 drives with it turned to point backwards, over the base's rear corner, and turns it back on
-arrival (`skills.heuristic.common.tuck_held`).
+arrival (`skills.stowing.tuck_held`).
 
 For box-like receptacles (``front_targets``: fridge, cabinet, drawers) the standoff is then
 moved before the receptacle's front (`skills.heuristic.fronts`): a head scan with the detector's
@@ -47,26 +47,17 @@ from perception.maps import hidden_at
 from perception.scan import HeadScanConfig
 from planner.vocabulary import VOCABULARY, Kind
 from skills.base import SkillContext, SkillFailure, SkillResult, timed_run
+from skills.base_planning import base_planner
 from skills.failures import FailureKind
-from skills.heuristic.common import (
-    FARTHER_LOOKS,
-    HIDDEN_TOLERANCE,
-    NavigationConfig,
-    base_planner,
-    drive_to,
-    find_in_view,
-    look_around,
-    look_from_farther,
-    masked_scan,
-    stow_arm,
-    tuck_held,
-    untuck_held,
-)
-from skills.heuristic.fronts import FrontConfig, face_candidates, facing_yaw, unseen_open_faces
+from skills.heuristic.finding import FARTHER_LOOKS, HIDDEN_TOLERANCE, find_in_view, look_from_farther
+from skills.heuristic.fronts import FrontConfig, face_candidates, unseen_open_faces
 from skills.heuristic.handover import HandOverConfig, hand_spots
 from skills.heuristic.inspection import InspectionConfig, look_at_surface, next_inspection
+from skills.looking import look_around, masked_scan
 from skills.motion.base_planner import BasePlanner, GridMap
-from skills.motion.standoff import StandoffConfig, StandoffSearchConfig, in_reach, rank_standoffs
+from skills.motion.standoff import StandoffConfig, StandoffSearchConfig, facing_yaw, in_reach, rank_standoffs
+from skills.navigation import NavigationConfig, drive_to
+from skills.stowing import stow_arm, tuck_held, untuck_held
 
 
 @dataclass(frozen=True)

@@ -20,8 +20,8 @@ import numpy as np
 from perception.scan import HeadScanConfig
 from skills.base import SkillContext, SkillFailure
 from skills.failures import FailureKind
-from skills.heuristic.common import masked_scan
 from skills.heuristic.place import PlaceConfig, PlaceOnSkill, free_spots
+from skills.looking import masked_scan
 
 PERSON = "human"
 

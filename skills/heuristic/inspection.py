@@ -20,7 +20,7 @@ import numpy as np
 
 from perception.maps import OccupancyMap
 from skills.base import SkillContext
-from skills.heuristic.common import HEAD_HEIGHT, head_angles_to, observe_views
+from skills.looking import HEAD_HEIGHT, head_angles_to, observe_views
 from skills.motion.base_planner import BasePlanner
 from worlds.joint_limits import HEAD_PAN_RANGE
 

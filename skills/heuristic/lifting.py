@@ -10,7 +10,7 @@ from dataclasses import replace
 import numpy as np
 
 from skills.base import SkillContext
-from skills.heuristic.common import STOW_HELD_LIFT
+from skills.stowing import STOW_HELD_LIFT
 from worlds.control import GRIPPER_CLOSED
 from worlds.joint_limits import LIFT_RANGE
 from worlds.kinematics import JointState

@@ -14,9 +14,9 @@ import math
 import numpy as np
 
 from skills.base import SkillContext
-from skills.heuristic.common import arm_direction, base_planner
+from skills.base_planning import base_planner
 from skills.motion.base_planner import PlannerConfig
-from skills.motion.standoff import StandoffSearchConfig, rank_standoffs
+from skills.motion.standoff import StandoffSearchConfig, arm_direction, rank_standoffs
 
 
 def _angle(u: np.ndarray, v: np.ndarray) -> float:

@@ -27,19 +27,9 @@ from perception.maps import hidden_at
 from perception.pointcloud import deproject, voxelize
 from planner.vocabulary import VOCABULARY
 from skills.base import SkillContext, SkillFailure, SkillResult, timed_run
+from skills.base_planning import base_planner
 from skills.failures import FailureKind
-from skills.heuristic.common import (
-    FARTHER_LOOKS,
-    HIDDEN_TOLERANCE,
-    NavigationConfig,
-    arm_direction,
-    base_planner,
-    believed_position,
-    drive_to,
-    find_in_view,
-    look_from_farther,
-    stow_arm,
-)
+from skills.heuristic.finding import FARTHER_LOOKS, HIDDEN_TOLERANCE, believed_position, find_in_view, look_from_farther
 from skills.heuristic.grasping import (
     SIDE_MIN_HEIGHT,
     GraspConfig,
@@ -67,7 +57,9 @@ from skills.heuristic.ways_in import (
 from skills.motion.base_planner import QUICK_SOLVE_ITERATIONS, BasePath, PlannerConfig
 from skills.motion.follower import FollowerConfig, PathFollower
 from skills.motion.ik import IKConfig, IKResult
-from skills.motion.standoff import standoff_pose
+from skills.motion.standoff import arm_direction, standoff_pose
+from skills.navigation import NavigationConfig, drive_to
+from skills.stowing import stow_arm
 from worlds.control import GRIPPER_CLOSED, GRIPPER_OPEN, RobotCommand
 from worlds.geometry import wrap_angle
 from worlds.kinematics import JointState

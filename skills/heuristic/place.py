@@ -20,18 +20,14 @@ from scipy import ndimage
 from perception.pointcloud import PointCloud, deproject, voxelize
 from skills.base import SkillContext, SkillFailure, SkillResult, timed_run
 from skills.failures import FailureKind
-from skills.heuristic.common import (
-    NEAR_FLOOR_POSES,
-    arm_direction,
-    believed_position,
-    find_in_view,
-    observe_views,
-    stow_arm,
-)
+from skills.heuristic.finding import believed_position, find_in_view
 from skills.heuristic.grasping import GraspConfig, side_pointings, solve_side
 from skills.heuristic.pick import FIXED_BASE_IK, PickConfig, reach_first
 from skills.heuristic.ways_in import LIFT_TOP, pre_grasp
+from skills.looking import NEAR_FLOOR_POSES, observe_views
 from skills.motion.arm import Payload
+from skills.motion.standoff import arm_direction
+from skills.stowing import stow_arm
 from worlds.control import GRIPPER_CLOSED, GRIPPER_OPEN, RobotCommand
 from worlds.joint_limits import LIFT_RANGE
 from worlds.kinematics import JointState

@@ -30,11 +30,12 @@ import numpy as np
 
 from skills.base import SkillContext, SkillFailure, SkillResult, timed_run
 from skills.failures import FailureKind
-from skills.heuristic.common import arm_direction, stow_arm
 from skills.heuristic.pick import locate, move_base_to, reach_first
 from skills.heuristic.place import approach_obstacles, check_still_held, finger_closing
 from skills.motion.arm import Payload
 from skills.motion.ik import StretchIK
+from skills.motion.standoff import arm_direction
+from skills.stowing import stow_arm
 from worlds.control import GRIPPER_CLOSED
 from worlds.joint_limits import ARM_RANGE, LIFT_RANGE, WRIST_PITCH_RANGE, WRIST_ROLL_RANGE, WRIST_YAW_RANGE
 from worlds.kinematics import JointState

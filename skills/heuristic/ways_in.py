@@ -19,9 +19,9 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from skills.base import SkillContext
-from skills.heuristic.common import arm_direction
 from skills.heuristic.grasping import GraspPlan, opening_for
 from skills.motion.arm import ArmMotion
+from skills.motion.standoff import arm_direction
 from worlds.control import GRIPPER_OPEN
 from worlds.kinematics import JointState
 

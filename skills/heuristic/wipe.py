@@ -26,12 +26,16 @@ from perception.pointcloud import deproject
 from planner.vocabulary import CORE_WIPE_TOOLS
 from skills.base import SkillContext, SkillFailure, SkillResult, timed_run
 from skills.failures import FailureKind
-from skills.heuristic.common import NavigationConfig, arm_direction, believed_position, drive_to, look_at, stow_arm
+from skills.heuristic.finding import believed_position
 from skills.heuristic.other_sides import other_side_standoffs
 from skills.heuristic.pick import move_base_to, reach_first
 from skills.heuristic.place import approach_obstacles, check_still_held
+from skills.looking import look_at
 from skills.motion.arm import Payload
 from skills.motion.contact import TouchConfig, lower_until_contact
+from skills.motion.standoff import arm_direction
+from skills.navigation import NavigationConfig, drive_to
+from skills.stowing import stow_arm
 from worlds.control import GRIPPER_CLOSED, RobotCommand
 from worlds.joint_limits import ARM_RANGE
 from worlds.kinematics import JointState

@@ -31,6 +31,17 @@ from worlds.geometry import wrap_angle, wrap_angles
 ARM_SIDE = -math.pi / 2
 
 
+def arm_direction(yaw: float) -> np.ndarray:
+    """The horizontal unit vector the arm extends along for a base heading ``yaw``: the
+    Stretch's arm reaches out to the base's right."""
+    return np.array([math.cos(yaw - math.pi / 2), math.sin(yaw - math.pi / 2)])
+
+
+def facing_yaw(normal: tuple[float, float]) -> float:
+    """Heading of a base whose arm (its -y side) points against ``normal``, i.e. at the face."""
+    return math.atan2(-normal[1], -normal[0]) + math.pi / 2
+
+
 @dataclass(frozen=True)
 class StandoffConfig:
     """distance: from p to the base's axle (m), where a top-down grasp reaches comfortably (the arm

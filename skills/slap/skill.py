@@ -26,13 +26,16 @@ from perception.maps import OccupancyMap
 from perception.pointcloud import PointCloud, to_base, voxelize
 from perception.scan import HeadScanConfig, head_scan, mask_channel, scan_cloud
 from skills.base import SkillContext, SkillFailure, SkillResult, timed_run
+from skills.base_planning import base_planner
 from skills.failures import FailureKind
-from skills.heuristic.common import NavigationConfig, base_planner, drive_to, look_around, stow_arm
-from skills.heuristic.fronts import facing_yaw
+from skills.looking import look_around
+from skills.motion.standoff import facing_yaw
+from skills.navigation import NavigationConfig, drive_to
 from skills.slap.approach import FaceFitError, approach_pose, demo_like_poses, face_frame
 from skills.slap.demos import MASK_CHANNEL, proprio_vector
 from skills.slap.execution import ExecutionConfig, PressConfig, execute_keyframes
 from skills.slap.policy import SlapPolicy, SlapPrediction
+from skills.stowing import stow_arm
 from worlds.geometry import rot_z, wrap_angle
 from worlds.kinematics import JointState
 from worlds.observation import Observation
