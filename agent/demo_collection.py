@@ -27,7 +27,7 @@ from perception.detector import DetectorConfig, SegmentationDetector
 from perception.scan import HeadScanConfig
 from perception.text import TextEncoder
 from skills.failures import FailureKind, describe
-from skills.heuristic.grasping import solve_downward
+from skills.heuristic.grasp_kinematics import solve_downward
 from skills.motion.arm import ArmMotion
 from skills.motion.ik import IKConfig, StretchIK
 from skills.slap.demos import Demo

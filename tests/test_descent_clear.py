@@ -1,5 +1,5 @@
 """A top-down grasp's final move against what stands beside the object, and the quarter-turned
-grasp tried when it is blocked (skills.heuristic.ways_in, skills.heuristic.pick.plan_grasps)."""
+grasp tried when it is blocked (skills.heuristic.ways_in, skills.heuristic.grasp_choice.plan_grasps)."""
 
 import math
 from dataclasses import replace
@@ -7,8 +7,8 @@ from types import SimpleNamespace
 
 import numpy as np
 
-from skills.heuristic.grasping import GraspConfig, GraspPlan
-from skills.heuristic.pick import plan_grasps
+from skills.heuristic.grasp_choice import plan_grasps
+from skills.heuristic.grasp_geometry import GraspConfig, GraspPlan
 from skills.heuristic.ways_in import FINGERTIP_SHORTFALL, descent_clear, descent_opening, final_move_clear
 from skills.motion.arm import ArmMotion
 from skills.motion.ik import StretchIK

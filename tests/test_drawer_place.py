@@ -6,7 +6,7 @@ import pytest
 from agent.skill_choice import SkillChoice, build_registry
 from skills.base import RoutedSkill
 from skills.heuristic.drawer_place import DrawerPlaceConfig, drawer_opening
-from skills.heuristic.place import PlaceInSkill
+from skills.heuristic.place_in import PlaceInSkill
 
 
 def _open_drawer(pulled: float) -> np.ndarray:

@@ -93,7 +93,7 @@ def test_top_down_grasp_holds_lemon_through_lift_and_drive(kin):
 def test_the_robot_models_pad_gap_is_the_gap_the_fingers_open():
     """The openings the pick skill commands come from `pad_gap` (robot model); the simulated
     pads must open that wide, within 2 mm, from closed to fully open."""
-    from skills.heuristic.grasping import opening_for, pad_gap
+    from skills.heuristic.grasp_kinematics import opening_for, pad_gap
     from skills.motion.ik import StretchIK
 
     ik = StretchIK()

@@ -7,14 +7,15 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from skills.heuristic.grasping import (
+from skills.heuristic.grasp_geometry import (
     GRASP_CENTER_BEYOND_PADS,
     GraspConfig,
     object_bottom,
     plan_top_down,
     surface_under,
 )
-from skills.heuristic.pick import TAKE_CONFIG, PickConfig
+from skills.heuristic.pick import TAKE_CONFIG
+from skills.heuristic.pick_config import PickConfig
 
 TABLE = 0.731
 

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from perception.maps import OccupancyConfig, OccupancyMap
-from skills.heuristic.pick import PickConfig
+from skills.heuristic.pick_config import PickConfig
 from skills.heuristic.ways_in import (
     LOWER_APPROACH,
     SHALLOW_RISE,
@@ -105,7 +105,7 @@ def test_the_arm_spheres_cover_the_bracket_under_the_wrist():
 def test_only_the_unseen_furniture_tops_near_the_base_join_the_collision_cloud():
     from types import SimpleNamespace
 
-    from skills.heuristic.pick import MAPPED_TOPS_RADIUS, mapped_tops
+    from skills.heuristic.locating import MAPPED_TOPS_RADIUS, mapped_tops
 
     occ = OccupancyMap(OccupancyConfig(bounds=(0.0, 0.0, 4.0, 4.0)))
     # The base at (1, 1) facing +x (the arm reaches toward -y). Occupied, 0.9 m tops: a counter edge

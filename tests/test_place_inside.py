@@ -7,8 +7,9 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from skills.heuristic.pick import PickConfig
-from skills.heuristic.place import INNER_CLEARANCE, TILTED_RAISE, PlaceInSkill, PlaceOnSkill
+from skills.heuristic.pick_config import PickConfig
+from skills.heuristic.place import PlaceOnSkill
+from skills.heuristic.place_in import INNER_CLEARANCE, TILTED_RAISE, PlaceInSkill
 from skills.heuristic.ways_in import pre_grasp
 from skills.motion.arm import ArmMotion, Payload
 from skills.motion.ik import StretchIK
@@ -94,7 +95,7 @@ def test_the_receptacle_above_the_level_is_an_obstacle_and_the_object_comes_in_u
 def test_the_roof_over_a_spot_inside_comes_from_the_map():
     """Where the held object hides part of a cabinet's top from the look, the map's tops stand in:
     occupied cells near the spots, higher than the level by more than INNER_CLEARANCE."""
-    from skills.heuristic.place import ROOF_RADIUS
+    from skills.heuristic.place_in import ROOF_RADIUS
     from skills.world_model import WorldModel
 
     model = WorldModel(detector=None)

@@ -5,7 +5,7 @@ from types import SimpleNamespace
 
 import numpy as np
 
-from skills.heuristic.grasping import GraspPlan
+from skills.heuristic.grasp_geometry import GraspPlan
 from skills.heuristic.ways_in import side_opening
 from skills.motion.arm import ArmMotion
 from skills.motion.ik import StretchIK

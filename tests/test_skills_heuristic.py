@@ -14,7 +14,7 @@ from skills.base import SkillFailure, SkillRegistry, timed_run
 from skills.context import context_for
 from skills.failures import FailureKind
 from skills.heuristic.goto import GotoSkill
-from skills.heuristic.grasping import (
+from skills.heuristic.grasp_geometry import (
     FLAT_TOP_MIN_SPAN,
     GRASP_CENTER_BEYOND_PADS,
     across_arm,
@@ -22,7 +22,8 @@ from skills.heuristic.grasping import (
     plan_top_down,
     under_pads,
 )
-from skills.heuristic.pick import PickConfig, PickUpSkill
+from skills.heuristic.pick import PickUpSkill
+from skills.heuristic.pick_config import PickConfig
 from skills.heuristic.place import PlaceConfig, PlaceOnSkill, free_spots, surface_levels
 from skills.heuristic.ways_in import pre_grasp, pushes_ahead
 from skills.looking import SEARCH_POSES, observe_views
@@ -412,7 +413,7 @@ def test_an_approach_over_a_spot_counts_only_when_the_way_down_onto_it_is_clear_
     """Traced (place_on, unseen seed 103): the way over the first spot was clear, the gripper's
     body then came down on a basket beside it. A point where the body stands at the target,
     10 cm under where it waits, blocks only the lowering."""
-    from skills.heuristic.place import held_over
+    from skills.heuristic.placing import held_over
     from skills.motion.arm import ArmMotion, Payload
 
     arm = ArmMotion(robot=None)

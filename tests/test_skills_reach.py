@@ -13,7 +13,8 @@ from perception.detector import DetectorConfig, NoiseModel
 from skills.base_planning import PAYLOAD_SLACK, base_planner, carried_footprint
 from skills.context import context_for
 from skills.heuristic.goto import GotoSkill
-from skills.heuristic.grasping import (
+from skills.heuristic.grasp_choice import gripper_pointing, solve_grasp, solve_where_stopped
+from skills.heuristic.grasp_geometry import (
     GRASP_CENTER_BEYOND_PADS,
     SIDE_MIN_HEIGHT,
     TILT_MIN_HEIGHT,
@@ -21,20 +22,11 @@ from skills.heuristic.grasping import (
     plan_side,
     plan_tilted,
     plan_top_down,
-    side_pointings,
-    solve_downward,
-    solve_side,
 )
-from skills.heuristic.pick import (
-    FIXED_BASE_IK,
-    SPILLABLE_SIDE_MIN_HEIGHT,
-    PickUpSkill,
-    gripper_pointing,
-    solve_grasp,
-    solve_where_stopped,
-    support_height,
-)
+from skills.heuristic.grasp_kinematics import side_pointings, solve_downward, solve_side
+from skills.heuristic.pick import SPILLABLE_SIDE_MIN_HEIGHT, PickUpSkill, support_height
 from skills.heuristic.place import PlaceOnSkill
+from skills.heuristic.reaching import FIXED_BASE_IK
 from skills.motion.arm import _SPHERES
 from skills.motion.base_planner import BasePlanner, GridMap, PlannerConfig, _turn
 from skills.motion.ik import IKConfig, StretchIK

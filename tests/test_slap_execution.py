@@ -13,7 +13,7 @@ import pytest
 from perception.detector import DetectorConfig, NoiseModel
 from skills.context import context_for
 from skills.failures import FailureKind
-from skills.heuristic.grasping import downward_targets
+from skills.heuristic.grasp_kinematics import downward_targets
 from skills.motion.arm import ArmMotion
 from skills.motion.ik import IKResult, StretchIK
 from skills.slap.execution import HALF_TURN, ExecutionConfig, KeyframeExecutor, arc_points, circle_through, offset_pose

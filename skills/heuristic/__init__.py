@@ -24,6 +24,6 @@ def argument_heuristics() -> dict:
     keyed by verb: open_object, close_object and place_in on hinged-door receptacles, place_in
     on open drawers."""
     from skills.heuristic.doors import CloseHingedDoorSkill, OpenHingedDoorSkill
-    from skills.heuristic.place import PlaceInSkill
+    from skills.heuristic.place_in import PlaceInSkill
 
     return {"open_object": OpenHingedDoorSkill(), "close_object": CloseHingedDoorSkill(), "place_in": PlaceInSkill()}

@@ -28,8 +28,7 @@ from perception.pointcloud import deproject
 from skills.base import SkillContext, SkillFailure
 from skills.failures import FailureKind
 from skills.heuristic.finding import believed_position, find_in_view
-from skills.heuristic.pick import reach_first
-from skills.heuristic.place import (
+from skills.heuristic.placing import (
     approach_obstacles,
     check_still_held,
     finger_closing,
@@ -37,6 +36,7 @@ from skills.heuristic.place import (
     let_go,
     sparse_points,
 )
+from skills.heuristic.reaching import reach_first
 from skills.motion.arm import Payload
 from worlds.control import GRIPPER_CLOSED
 

@@ -17,19 +17,22 @@ from dataclasses import dataclass, replace
 import numpy as np
 from scipy import ndimage
 
-from perception.pointcloud import PointCloud, deproject, voxelize
+from perception.pointcloud import deproject
 from skills.base import SkillContext, SkillFailure, SkillResult, timed_run
 from skills.failures import FailureKind
 from skills.heuristic.finding import believed_position, find_in_view
-from skills.heuristic.grasping import GraspConfig, side_pointings, solve_side
-from skills.heuristic.pick import FIXED_BASE_IK, PickConfig, reach_first
-from skills.heuristic.ways_in import LIFT_TOP, pre_grasp
-from skills.looking import NEAR_FLOOR_POSES, observe_views
+from skills.heuristic.placing import (
+    approach_obstacles,
+    check_holding,
+    check_still_held,
+    finger_closing,
+    held_over,
+    let_go,
+)
+from skills.heuristic.reaching import reach_first
 from skills.motion.arm import Payload
 from skills.motion.standoff import arm_direction
-from skills.stowing import stow_arm
-from worlds.control import GRIPPER_CLOSED, GRIPPER_OPEN, RobotCommand
-from worlds.joint_limits import LIFT_RANGE
+from worlds.control import GRIPPER_CLOSED
 from worlds.kinematics import JointState
 
 
@@ -76,6 +79,10 @@ class PlaceConfig:
             raise ValueError(f"looks must be at least 1, got {self.looks}")
         if not self.approach_heights or min(self.approach_heights) <= 0 or self.rise <= 0:
             raise ValueError(f"approach heights and rise must be positive, got {self.approach_heights}, {self.rise}")
+
+
+# How far (m) above a set-down object's top the points over its spot start to count as obstacles.
+OVER_SPOT_MARGIN = 0.05
 
 
 def surface_levels(points: np.ndarray, min_share: float = 0.08) -> list[float]:
@@ -270,203 +277,3 @@ class PlaceOnSkill:
             if len(spots):
                 return spots, height
         return None
-
-
-def finger_closing(ctx: SkillContext) -> np.ndarray:
-    """The horizontal direction the fingers close along now (unit, odometry frame)."""
-    frames = ctx.ik.kin.frame_poses(ctx.robot.proprioception().joints,
-                                    ("link_gripper_fingertip_left", "link_gripper_fingertip_right"))
-    axis = frames["link_gripper_fingertip_left"][:2, 3] - frames["link_gripper_fingertip_right"][:2, 3]
-    return axis / max(np.linalg.norm(axis), 1e-9)
-
-
-def check_holding(ctx: SkillContext) -> None:
-    """Fail before placing when nothing is held, or what was held has slipped out."""
-    if ctx.state.held is None:
-        raise SkillFailure(FailureKind.NOT_HELD, "pick something up first")
-    check_still_held(ctx, "before placing")
-
-
-def check_still_held(ctx: SkillContext, when: str) -> None:
-    """Fail (and forget the object) when the fingers have closed on nothing: the object was lost
-    on the way, and what the plan does next must start from picking it up again. Wherever the
-    map saw it before, it is not there now (it was in the gripper): those sightings are dropped,
-    and the floor around the base is looked at, where it most likely fell, so that a new search
-    starts from there."""
-    width = ctx.robot.proprioception().gripper_width
-    if width < PickConfig().held_width:
-        lost = ctx.state.held
-        ctx.state.held = None
-        ctx.state.held_side = False
-        if lost is not None:
-            ctx.world_model.instances.retire(lost)
-            observe_views(ctx, NEAR_FLOOR_POSES, [lost])
-        raise SkillFailure(FailureKind.GRASP_LOST, f"the {lost} slipped out of the gripper {when} "
-                           f"(finger gap {width * 1000:.0f} mm)")
-
-
-def held_over(target: JointState, height: float) -> JointState:
-    """Where the held object waits before it is lowered onto ``target``: ``height`` (m) above
-    it (`ways_in.pre_grasp`: the lift raised, or along the arm where the lift has no room)."""
-    return pre_grasp(target, PickConfig(grasp=GraspConfig(approach_height=height)))
-
-
-def let_go(ctx: SkillContext, target: JointState, back_out: bool, rise: float, retract: bool) -> str | None:
-    """Open the fingers at ``target`` and withdraw: first 12 cm back along the arm when
-    ``back_out`` (the gripper points along it: held from the side or tilted, a straight rise
-    would drag the object), then ``rise`` (m) up, then, when ``retract`` (inside a receptacle),
-    out along the arm before the wrist folds, which would sweep its sides; then stowed.
-    Returns what was held."""
-    ctx.robot.step(RobotCommand(gripper=GRIPPER_OPEN), duration=1.2)
-    held = ctx.state.held
-    ctx.state.held, ctx.state.held_side = None, False
-    if back_out:
-        ctx.arm.move_to(replace(ctx.robot.proprioception().joints, arm=max(0.0, target.arm - 0.12)), None,
-                        gripper=GRIPPER_OPEN)
-    ctx.arm.move_to(replace(ctx.robot.proprioception().joints, lift=min(LIFT_RANGE[1], target.lift + rise)), None,
-                    gripper=GRIPPER_OPEN)
-    if retract:
-        ctx.arm.move_to(replace(ctx.robot.proprioception().joints, arm=0.0), None, gripper=GRIPPER_OPEN)
-    stow_arm(ctx)
-    return held
-
-
-def sparse_points(xyz: np.ndarray, voxel: float = 0.02) -> np.ndarray:
-    """``xyz`` (odometry frame) de-duplicated on a ``voxel`` (m) grid: what the arm's collision
-    check needs, at a fraction of the points."""
-    if not len(xyz):
-        return np.zeros((0, 3))
-    return voxelize(PointCloud(xyz, np.zeros_like(xyz, dtype=np.uint8), "odom"), voxel,
-                    backend="numpy").xyz.astype(float)
-
-
-def approach_obstacles(ctx: SkillContext, scene: np.ndarray, spot: np.ndarray, top: float | None = None
-                       ) -> np.ndarray:
-    """The scene at 2 cm, without the robot's own points, the held object (a column around the
-    grasp centre, from the object's bottom up) and the column above the spot, up to ``top`` (m)
-    when given: what hangs over the spot higher than that is in the arm's way (traced: the
-    column took out the front edge of a cabinet's top over the shelf spot, the detector's eroded
-    mask had left it out of the cabinet's points, and the wrist struck it on the way in)."""
-    sparse = sparse_points(scene)
-    joints = ctx.robot.proprioception().joints
-    own = ctx.world_model.occupancy.self_mask(sparse, joints)
-    grasp = ctx.ik.forward(joints)[:3, 3]
-    held = ((np.linalg.norm(sparse[:, :2] - grasp[:2], axis=1) < 0.08)
-            & (sparse[:, 2] > grasp[2] - ctx.state.held_drop - 0.03) & (sparse[:, 2] < grasp[2] + 0.25))
-    far = np.linalg.norm(sparse[:, :2] - spot[:2], axis=1) > 0.12
-    if top is not None:
-        far |= sparse[:, 2] > top
-    return sparse[~own & ~held & far]
-
-
-# A receptacle's inner level: at least INNER_MIN_POINTS of its points lie over the level's extent
-# (plus INNER_MARGIN, m) and more than INNER_CLEARANCE (m) above it.
-INNER_MARGIN = 0.02
-INNER_CLEARANCE = 0.05
-INNER_MIN_POINTS = 30
-# How far (m) around a spot inside a receptacle the map's obstacle tops count as its roof.
-ROOF_RADIUS = 0.35
-# How far (m) above a set-down object's top the points over its spot start to count as obstacles.
-OVER_SPOT_MARGIN = 0.05
-# How much higher (m) a tilted gripper brings its object (its bottom lies lower under the grasp
-# centre than when held from above: about 1 cm for an apple turned to 0.3 rad).
-TILTED_RAISE = 0.02
-# Inside a receptacle the object is brought lower over its spot when the level above leaves no
-# room for 10 cm (a cabinet's shelf: the downward gripper stands 33 cm from its grasp centre to
-# the top of the arm).
-INSIDE_CONFIG = PlaceConfig(approach_heights=(0.1, 0.07, 0.045, 0.03))
-# Drawers: their floor is hidden behind their front, the object is let go over the opening.
-DRAWERS = ("top drawer", "bottom drawer")
-
-
-class PlaceInSkill(PlaceOnSkill):
-    """place_in(Y) for a fridge or cabinet the agent opened: the held object goes onto the free
-    flat space of one of Y's inner levels (its shelf or floor), exactly as place_on puts it on a
-    surface; into an open drawer it is let go over the opening (`skills.heuristic.drawer_place`).
-    The levels come from Y's mask seen through the open door; a level above
-    ``max_level_height`` (the top of a fridge) is not used, nor one with nothing of Y above it
-    (the top of a cabinet). Unlike the learned place_in skills,
-    demonstrated with objects held from above, it sets down objects taken from the side too."""
-
-    verb = "place_in"
-    receptacles = ("fridge", "cabinet", *DRAWERS)
-
-    def __init__(self, config: PlaceConfig | None = None) -> None:
-        super().__init__(config or INSIDE_CONFIG)
-
-    def handles(self, argument: str) -> bool:
-        return argument in self.receptacles
-
-    def _lowered(self, ctx: SkillContext, goal: np.ndarray, target: JointState, obstacles: np.ndarray,
-                 payload: Payload) -> tuple[JointState, tuple[float, JointState], bool]:
-        """Under a low shelf or top the downward gripper does not fit (it stands 33 cm from its
-        grasp centre to the top of the arm: a 0.86 m cabinet's top meets the arm over its 0.48 m
-        shelf): the gripper is turned toward level, pointing along the arm, the object still in
-        it, as far as needed (``tilts``, rad below level, in order) for an approach to be clear.
-        The object's bottom then lies lower under the grasp centre than held from above; it is
-        brought ``TILTED_RAISE`` higher, and the lowering stops on contact."""
-        now = ctx.robot.proprioception().joints
-        position = np.asarray(goal, dtype=float) + np.array([0.0, 0.0, TILTED_RAISE])
-        for tilt in self.config.tilts:
-            result = solve_side(ctx.ik, position, side_pointings(ctx.ik, now, position, tilt=tilt), now,
-                                FIXED_BASE_IK, tilt=tilt)
-            if not result.success:
-                continue
-            tilted = replace(result.state, gripper=now.gripper)
-            for h in self.config.approach_heights:
-                above = replace(tilted, lift=min(LIFT_TOP, tilted.lift + h))
-                if ctx.arm.first_clear_order(now, above, obstacles, payload) is not None:
-                    return tilted, (h, above), True
-        return super()._lowered(ctx, goal, target, obstacles, payload)
-
-    def _structure(self, points: np.ndarray, height: float) -> np.ndarray:
-        """The receptacle's points above the chosen level (the shelf or top over it, its sides,
-        its door): traced, a cabinet's top was left out of the arm's check with the rest of its
-        points, and the wrist struck it on the way over the shelf."""
-        return sparse_points(points[points[:, 2] > height + INNER_CLEARANCE])
-
-    def _find_spots(self, ctx: SkillContext, surface: str, count: int = 8, spacing: float = 0.06
-                    ) -> tuple[np.ndarray, float, np.ndarray, np.ndarray]:
-        spots, height, scene, structure = super()._find_spots(ctx, surface, count, spacing)
-        return spots, height, scene, np.concatenate([structure, self._roof(ctx, spots, height)])
-
-    @staticmethod
-    def _roof(ctx: SkillContext, spots: np.ndarray, height: float) -> np.ndarray:
-        """What the map says hangs over the spots: a point at the top of every occupied cell
-        within ``ROOF_RADIUS`` of a spot whose top stands higher than ``INNER_CLEARANCE`` over
-        the level. Traced: the held apple, stowed high before the head, hid the front edge of a
-        cabinet's top from the look for spots, the arm's check passed through it and the wrist
-        struck it; the map had seen that top from the approach."""
-        occ = ctx.world_model.occupancy
-        cfg = occ.config
-        above = occ.occupied & (occ.top > height + INNER_CLEARANCE)
-        i, j = np.nonzero(above)
-        xy = np.column_stack([cfg.bounds[0] + (i + 0.5) * cfg.cell_size, cfg.bounds[1] + (j + 0.5) * cfg.cell_size])
-        if not len(xy) or not len(spots):
-            return np.zeros((0, 3))
-        near = np.min(np.linalg.norm(xy[:, None, :] - np.asarray(spots)[None, :, :2], axis=2), axis=1) <= ROOF_RADIUS
-        tops = occ.top[i[near], j[near]].astype(float)
-        # Two layers 2 cm apart: a slab, not a sheet the spheres' check could graze.
-        return np.concatenate([np.column_stack([xy[near], tops]), np.column_stack([xy[near], tops - 0.02])])
-
-    def _usable_level(self, points: np.ndarray, level: np.ndarray, height: float) -> bool:
-        """An inner level has the receptacle above it (its top, a shelf); the carcass's top has
-        nothing of it above, and an object set there is on the cabinet, not in it (traced: a
-        0.86 m cabinet's top was the highest level in view, below ``max_level_height``). Only
-        points over the level count: the open door stands beside the carcass."""
-        lo, hi = level[:, :2].min(axis=0) - INNER_MARGIN, level[:, :2].max(axis=0) + INNER_MARGIN
-        over = np.all((points[:, :2] >= lo) & (points[:, :2] <= hi), axis=1) & (points[:, 2] > height + INNER_CLEARANCE)
-        return int(over.sum()) >= INNER_MIN_POINTS
-
-    def _run(self, ctx: SkillContext, surface: str) -> dict:
-        if surface not in self.receptacles:
-            raise SkillFailure(FailureKind.NO_SKILL,
-                               f"this skill places into {', '.join(self.receptacles)}, not {surface!r}")
-        if surface not in ctx.state.opened:
-            raise SkillFailure(FailureKind.NOT_OPEN, f"the {surface} is not open (open_object it first)")
-        if surface in DRAWERS:
-            from skills.heuristic.drawer_place import place_in_drawer  # it builds on this module
-
-            check_holding(ctx)
-            return place_in_drawer(ctx, surface)
-        return super()._run(ctx, surface)

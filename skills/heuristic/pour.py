@@ -30,8 +30,9 @@ import numpy as np
 
 from skills.base import SkillContext, SkillFailure, SkillResult, timed_run
 from skills.failures import FailureKind
-from skills.heuristic.pick import locate, move_base_to, reach_first
-from skills.heuristic.place import approach_obstacles, check_still_held, finger_closing
+from skills.heuristic.locating import locate
+from skills.heuristic.placing import approach_obstacles, check_still_held, finger_closing
+from skills.heuristic.reaching import move_base_to, reach_first
 from skills.motion.arm import Payload
 from skills.motion.ik import StretchIK
 from skills.motion.standoff import arm_direction

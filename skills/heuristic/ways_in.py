@@ -14,22 +14,18 @@ from __future__ import annotations
 
 import math
 from dataclasses import replace
-from typing import TYPE_CHECKING
 
 import numpy as np
 
 from skills.base import SkillContext
-from skills.heuristic.grasping import GraspPlan, opening_for
-from skills.motion.arm import ArmMotion
+from skills.heuristic.grasp_geometry import GraspPlan
+from skills.heuristic.grasp_kinematics import opening_for
+from skills.heuristic.pick_config import PickConfig
+from skills.motion.arm import LIFT_TOP, ArmMotion
 from skills.motion.standoff import arm_direction
 from worlds.control import GRIPPER_OPEN
 from worlds.kinematics import JointState
 
-if TYPE_CHECKING:
-    from skills.heuristic.pick import PickConfig
-
-# The highest lift (m) a pre-grasp or a raised gripper is sent to.
-LIFT_TOP = 1.09
 # Pad openings (m wider than the object) tried, after wide open, for a side grasp's final move.
 SIDE_MARGINS = (0.02, 0.0)
 # Radius (m) of the final move's corridor, left out of the approach's collision check.

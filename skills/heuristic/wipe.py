@@ -28,8 +28,8 @@ from skills.base import SkillContext, SkillFailure, SkillResult, timed_run
 from skills.failures import FailureKind
 from skills.heuristic.finding import believed_position
 from skills.heuristic.other_sides import other_side_standoffs
-from skills.heuristic.pick import move_base_to, reach_first
-from skills.heuristic.place import approach_obstacles, check_still_held
+from skills.heuristic.placing import approach_obstacles, check_still_held
+from skills.heuristic.reaching import move_base_to, reach_first
 from skills.looking import look_at
 from skills.motion.arm import Payload
 from skills.motion.contact import TouchConfig, lower_until_contact
