@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from skills.heuristic.fronts import FaceCandidate, FrontConfig, face_candidates, receptacle_front, unseen_open_faces
-from skills.heuristic.goto import look_poses_before, open_front_poses
+from skills.heuristic.goto_poses import look_poses_before, open_front_poses
 from skills.motion.base_planner import GridMap
 from skills.motion.standoff import facing_yaw
 

@@ -7,7 +7,8 @@ import pytest
 from perception.detector import DetectorConfig
 from skills.context import context_for
 from skills.failures import FailureKind
-from skills.heuristic.goto import GotoSkill, look_poses_around
+from skills.heuristic.goto import GotoSkill
+from skills.heuristic.goto_poses import look_poses_around
 from skills.heuristic.handover import HandOverConfig, HandOverSkill, hand_spots
 from skills.heuristic.pick import PickUpSkill
 from worlds import make
