@@ -1,5 +1,5 @@
 """Feeling a surface with the lift (skills.motion.contact) and pressing a learned wipe's keyframes
-onto the table by feel (skills.slap.execution.PressConfig)."""
+onto the table by feel (skills.slap.keyframe_behaviours.PressConfig)."""
 
 import dataclasses
 from types import SimpleNamespace
@@ -8,7 +8,8 @@ import numpy as np
 import pytest
 
 from skills.motion.contact import TouchConfig, lower_until_contact
-from skills.slap.execution import ExecutionConfig, KeyframeExecutor, PressConfig
+from skills.slap.execution import ExecutionConfig, KeyframeExecutor
+from skills.slap.keyframe_behaviours import PressConfig
 
 
 class _Lift:

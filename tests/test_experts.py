@@ -17,7 +17,8 @@ from skills.failures import FailureKind
 from skills.motion.arm import ArmMotion
 from skills.motion.ik import StretchIK
 from skills.slap.demos import DemoFile
-from skills.slap.execution import ExecutionConfig, arc_points, circle_through, execute_keyframes
+from skills.slap.execution import ExecutionConfig, execute_keyframes
+from skills.slap.keyframe_paths import arc_points, circle_through
 from tests.helpers import face_open_floor
 from worlds import make
 from worlds.experts import EXPERTS, expert_for

@@ -16,7 +16,8 @@ from skills.failures import FailureKind
 from skills.heuristic.grasp_kinematics import downward_targets
 from skills.motion.arm import ArmMotion
 from skills.motion.ik import IKResult, StretchIK
-from skills.slap.execution import HALF_TURN, ExecutionConfig, KeyframeExecutor, arc_points, circle_through, offset_pose
+from skills.slap.execution import HALF_TURN, ExecutionConfig, KeyframeExecutor
+from skills.slap.keyframe_paths import arc_points, circle_through, offset_pose
 from skills.slap.skill import LEARNED_EXECUTION
 from worlds import World, WorldConfig
 from worlds.geometry import matrix_quaternion

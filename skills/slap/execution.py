@@ -45,16 +45,19 @@ the first keyframe), ``BLOCKED`` (the arm did not track the path), ``PHYSICS_FAU
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field, replace
+from dataclasses import replace
 
 import numpy as np
 
 from skills.failures import FailureKind, describe
 from skills.motion.arm import ARM_JOINTS, ArmMotion
 from skills.motion.base_planner import BasePath
-from skills.motion.contact import TouchConfig, lower_until_contact
+from skills.motion.contact import lower_until_contact
 from skills.motion.follower import FollowerConfig, PathFollower, Robot
 from skills.motion.ik import IKConfig, IKResult, StretchIK
+from skills.slap.execution_config import ExecutionConfig, ExecutionResult
+from skills.slap.keyframe_behaviours import HookRetries, LetGo, PullShort, PushThrough, TouchDown
+from skills.slap.keyframe_paths import arc_points, chord_turn, circle_through
 from worlds.control import GRIPPER_CLOSED, GRIPPER_OPEN, ControlLimits, RobotCommand
 from worlds.geometry import base_transform, matrix_quaternion, pose_matrix, rot_z, slerp, wrap_angle
 from worlds.kinematics import JointState
@@ -66,149 +69,6 @@ SAMPLE_IK = IKConfig(base_forward_limit=0.0, base_yaw_limit=0.0, restarts=0, max
 MOVING_SAMPLE_IK = IKConfig(base_forward_limit=0.2, base_yaw_limit=0.0, restarts=0, max_iterations=80)
 FINE_BASE = FollowerConfig(max_linear=0.1, max_angular=0.4, position_tolerance=0.008,
                            heading_tolerance=math.radians(0.6))
-
-
-@dataclass(frozen=True)
-class PressConfig:
-    """Pressing a held tool onto a surface by feel, for skills whose keyframes wipe a surface.
-
-    A learned keyframe is a centimetre or two off in height: above the surface it presses
-    nothing, below it the stiff lift would press tens of newtons. So the first keyframe reached
-    by a closed-gripper move down by at least ``min_descent`` (and steeper than 45 degrees) - the
-    touch-down - is approached ``approach`` higher than predicted and then lowered by feel
-    (`lower_until_contact`) at most ``max_descent``; every later keyframe within ``band`` of the
-    touch-down's predicted height is a pressed one and goes to ``depth`` under the felt
-    surface. The wiped surfaces (tables, counters) are level, so the pressed keyframes are
-    levelled, not shifted: their predicted heights differ by noise (a traced learned wipe's
-    return lane rose 1.8 cm above its touch-down and, shifted with it, wiped nothing).
-    """
-
-    min_descent: float = 0.015
-    approach: float = 0.02
-    max_descent: float = 0.06
-    depth: float = 0.003
-    band: float = 0.02
-    touch: TouchConfig = field(default_factory=TouchConfig)
-
-    def __post_init__(self) -> None:
-        if min(self.min_descent, self.max_descent, self.band) <= 0 or self.approach < 0 or self.depth < 0:
-            raise ValueError("min_descent, max_descent and band must be > 0, approach and depth >= 0")
-
-
-@dataclass(frozen=True)
-class ExecutionConfig:
-    """How keyframes are connected.
-
-    Fields:
-        spacing: m between Cartesian path samples; angle_step: rad between them (orientation).
-        arc_max_turn: rad; a closed-gripper chain whose chords turn less than this at a keyframe
-            is interpolated on the circle through three consecutive keyframes.
-        max_yaw_relax: rad; how far the orientation about the vertical may be relaxed for a
-            fixed-base solution inside a Cartesian segment.
-        base_ik: IK limits for the first keyframe when it needs the base to move (forward m, yaw rad).
-        max_base_travel: m; how far the base may drive along its heading to follow a Cartesian
-            segment (it never turns there).
-        base_speed: m/s; the base's speed along such a segment, at most.
-        heading_gain: 1/s; the base turns back to the start heading at this rate times the
-            error while it follows a segment.
-        gripper_seconds: s to wait for the gripper to open or close.
-        track_tolerance: m; largest gripper position error at a keyframe before the motion
-            counts as blocked.
-        sample_tolerance: m; an intermediate path sample the IK misses by less than this (and 5 deg)
-            is commanded as solved (the path, not the keyframe, is approximate there).
-        settle_seconds: s the arm is given at each keyframe to finish its motion.
-        keyframe_position_tolerance (m), keyframe_angle_tolerance (rad): how closely the IK must
-            meet a keyframe's pose. The experts' exact keyframes use the IK's own 5 mm / 3 deg; a
-            learned policy's keyframes are estimates, and a few degrees of wrist pitch the Stretch
-            cannot reach from its base should not stop a drawer pull, so `SlapSkill` loosens them.
-        insertion_retries: (sideways m, turn rad) offsets tried in turn when the open gripper is
-            blocked short of a keyframe where it is to close (a finger meant for the slot behind
-            a handle struck the door or the bar); see `KeyframeExecutor._insert`. Empty: none
-            (the experts' exact keyframes need none); `SlapSkill` sets them. insertion_tolerance:
-            m; a retry counts when it ends this near its keyframe (a finger 1.5 cm short of it
-            has the bar at its tip, and the bar slips out on the pull).
-        let_go_radius: m; where the closed gripper is blocked on the move that ends a pull and
-            only an open keyframe within this of it follows, it lets go there and the sequence
-            counts as done (`KeyframeExecutor._lets_go_after`); where a pull stops short of its
-            keyframe (``pull_reach_slack``), an open keyframe within this of that keyframe is
-            taken where the pull stopped. 0: never (the experts).
-        press: press a held tool onto the surface by feel (`PressConfig`); None: keyframes'
-            heights are taken as given (the experts, every skill that wipes nothing).
-        pull_reach_slack: m; where the gripper holds from keyframe k-1 to keyframe k and
-            keyframe k lies out of the arm's reach by at most this (the IK's best attempt), the
-            path is followed as far as the arm reaches and keyframe k becomes where it stopped
-            (`KeyframeExecutor._pulls_short`): a door swung 75 instead of 80 degrees is open,
-            while failing there leaves it a third open with the arm on the handle. 0: never
-            (the experts' keyframes are reachable; a held object must reach its release).
-        push_through: m; where the closed gripper pushes from keyframe k-1 to keyframe k and
-            moves back after it (the shut of a close), the push goes on along its horizontal
-            direction by up to this far until the arm is blocked or out of reach, and keyframe
-            k becomes where it stopped (`KeyframeExecutor._push_on`). A local crop does not show
-            how far a drawer stands open, so a learned shut can end 8 cm before the front is
-            home; pushing until the drawer stops the gripper is what a person does. 0: never
-            (the experts' shut keyframes are exact).
-        push_block: m; the gripper lagging its step by more than this ends the push-through
-            (what was pushed is home).
-    """
-
-    spacing: float = 0.015
-    angle_step: float = math.radians(4.0)
-    arc_max_turn: float = math.radians(60.0)
-    max_yaw_relax: float = math.radians(35.0)
-    base_ik: IKConfig = field(default_factory=lambda: IKConfig(base_forward_limit=0.3, base_yaw_limit=0.4))
-    max_base_travel: float = 1.3
-    base_speed: float = 0.12
-    heading_gain: float = 3.0
-    gripper_seconds: float = 1.2
-    track_tolerance: float = 0.04
-    sample_tolerance: float = 0.02
-    settle_seconds: float = 1.0
-    keyframe_position_tolerance: float = 0.005
-    keyframe_angle_tolerance: float = math.radians(3.0)
-    insertion_retries: tuple[tuple[float, float], ...] = ()
-    insertion_tolerance: float = 0.012
-    let_go_radius: float = 0.0
-    press: PressConfig | None = None
-    pull_reach_slack: float = 0.0
-    push_through: float = 0.0
-    push_block: float = 0.015
-
-    def __post_init__(self) -> None:
-        if self.spacing <= 0 or self.angle_step <= 0:
-            raise ValueError("spacing and angle_step must be positive")
-        if not 0 < self.arc_max_turn < math.pi:
-            raise ValueError("arc_max_turn must be in (0, pi)")
-        if self.max_yaw_relax < 0 or self.track_tolerance <= 0:
-            raise ValueError("max_yaw_relax must be >= 0 and track_tolerance > 0")
-        if self.pull_reach_slack < 0:
-            raise ValueError(f"pull_reach_slack must be >= 0 m, got {self.pull_reach_slack}")
-        if self.push_through < 0 or self.push_block <= 0:
-            raise ValueError(f"push_through must be >= 0 m and push_block > 0 m, got {self.push_through}, "
-                             f"{self.push_block}")
-
-
-@dataclass(frozen=True)
-class ExecutionResult:
-    """success; reason (empty on success, else the kind and detail in words, for people);
-    keyframes reached; the largest gripper position error (m) at a keyframe; note: what the
-    execution did differently from the keyframes (a hook retry, letting go early), else empty;
-    ``kind``: UNREACHABLE, COLLISION, BLOCKED or PHYSICS_FAULT (None on success), what callers
-    read, and ``detail``, the reason without the kind's words, so that a skill passing the
-    failure on (`skills.base.SkillFailure`) shows the same reason."""
-
-    success: bool
-    reason: str
-    reached: int
-    max_error: float = 0.0
-    note: str = ""
-    kind: FailureKind | None = None
-    detail: str = ""
-
-    @classmethod
-    def failed(cls, kind: FailureKind, detail: str, reached: int, max_error: float = 0.0,
-               note: str = "") -> ExecutionResult:
-        """A failure of ``kind``: its reason is the kind and ``detail`` in words."""
-        return cls(False, describe(kind, detail), reached, max_error, note, kind, detail)
 
 
 class _Failed(Exception):
@@ -225,56 +85,6 @@ class _Failed(Exception):
 # A half turn about the gripper's axis (the grasp frame's x, pointing out of the fingers),
 # applied on the right of a gripper pose: the parallel fingers trade places.
 HALF_TURN = np.diag([1.0, -1.0, -1.0, 1.0])
-
-
-def circle_through(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> tuple[np.ndarray, float, np.ndarray] | None:
-    """Centre, radius and unit normal of the circle through three points, None if collinear."""
-    ab, ac = b - a, c - a
-    n = np.cross(ab, ac)
-    nn = float(np.dot(n, n))
-    if nn < 1e-10:
-        return None
-    centre = a + (np.dot(ac, ac) * np.cross(n, ab) + np.dot(ab, ab) * np.cross(ac, n)) / (2 * nn)
-    return centre, float(np.linalg.norm(a - centre)), n / math.sqrt(nn)
-
-
-def arc_points(p0: np.ndarray, p1: np.ndarray, circle: tuple[np.ndarray, float, np.ndarray],
-               n: int) -> list[np.ndarray]:
-    """``n`` points from p0 (excluded) to p1 (included) along the shorter arc of ``circle``."""
-    centre, _, normal = circle
-    u0, u1 = p0 - centre, p1 - centre
-    angle = math.atan2(float(np.dot(np.cross(u0, u1), normal)), float(np.dot(u0, u1)))
-    out = []
-    for t in np.linspace(0.0, 1.0, n + 1)[1:]:
-        a = angle * t
-        # Rodrigues rotation of u0 about the normal.
-        u = u0 * math.cos(a) + np.cross(normal, u0) * math.sin(a) + normal * np.dot(normal, u0) * (1 - math.cos(a))
-        out.append(centre + u)
-    return out
-
-
-def offset_pose(pose: np.ndarray, pivot: np.ndarray, closing_local: np.ndarray, sideways: float,
-                 turn: float) -> np.ndarray:
-    """``pose`` turned by ``turn`` about the vertical through ``pivot``, then moved ``sideways``
-    along its own closing axis (``closing_local``, in the pose's frame), made horizontal."""
-    out = pose.copy()
-    R = rot_z(turn)
-    out[:3, :3] = R @ pose[:3, :3]
-    out[:3, 3] = pivot + R @ (pose[:3, 3] - pivot)
-    axis = out[:3, :3] @ closing_local
-    axis[2] = 0.0
-    norm = float(np.linalg.norm(axis))
-    if norm > 1e-6:
-        out[:3, 3] += sideways * axis / norm
-    return out
-
-
-def _turn(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> float:
-    u, v = b - a, c - b
-    nu, nv = np.linalg.norm(u), np.linalg.norm(v)
-    if nu < 0.01 or nv < 0.01:
-        return math.pi
-    return math.acos(float(np.clip(np.dot(u, v) / (nu * nv), -1.0, 1.0)))
 
 
 class KeyframeExecutor:
@@ -455,12 +265,8 @@ class KeyframeExecutor:
                           motion.reason)
 
     def _touches_down(self, k: int, targets: list[np.ndarray], closed: np.ndarray) -> bool:
-        """Whether the move to keyframe k is the touch-down of a held tool (see `PressConfig`)."""
-        press = self.config.press
-        if press is None or not (closed[k - 1] and closed[k]):
-            return False
-        step = targets[k][:3, 3] - targets[k - 1][:3, 3]
-        return bool(-step[2] >= press.min_descent and -step[2] > float(np.linalg.norm(step[:2])))
+        """Whether the move to keyframe k is the touch-down of a held tool (`TouchDown`)."""
+        return TouchDown(self.config.press).applies(k, targets, closed)
 
     def _press(self, k: int, targets: list[np.ndarray]) -> None:
         """The touch-down keyframe k approached ``approach`` higher, then the tool lowered by feel;
@@ -476,26 +282,13 @@ class KeyframeExecutor:
             raise _Failed(FailureKind.BLOCKED, f"the held tool met no surface within {press.max_descent * 100:.0f} cm"
                           f" under keyframe {k}")
         felt = self.kin.frame_pose(self._joints(), "link_grasp_center")[:3, 3]
-        for j in range(k + 1, len(targets)):
-            if abs(float(targets[j][2, 3]) - predicted) <= press.band:
-                targets[j] = targets[j].copy()
-                targets[j][2, 3] = float(felt[2]) - press.depth
-        targets[k] = targets[k].copy()
-        targets[k][2, 3] = float(felt[2])
+        TouchDown(press).level(k, targets, predicted, felt)
         off_mm = (float(felt[2]) - predicted) * 1000
         self._notes.append(f"pressed by feel: the surface {off_mm:+.0f} mm from keyframe {k}")
 
     def _lets_go_after(self, k: int, targets: list[np.ndarray], closed: np.ndarray) -> bool:
-        """Whether keyframe k ends a pull and only letting go is left: the gripper closed over the
-        last three keyframes up to k, and one open keyframe after k within ``let_go_radius`` of
-        it (a door's slide off the bar, a drawer's lift off the handle). Where the closed
-        gripper is blocked on that last move, the door or drawer has been pulled, and letting
-        go where the arm stopped leaves it open; holding on would leave the arm on the handle."""
-        if self.config.let_go_radius <= 0 or k < 2 or k != len(targets) - 2:
-            return False
-        ending = float(np.linalg.norm(targets[k + 1][:3, 3] - targets[k][:3, 3]))
-        return bool(closed[k - 2] and closed[k - 1] and closed[k] and not closed[k + 1]
-                    and ending <= self.config.let_go_radius)
+        """Whether keyframe k ends a pull and only letting go is left (`LetGo.after`)."""
+        return LetGo(self.config.let_go_radius).after(k, targets, closed)
 
     def _insert(self, k: int, targets: list[np.ndarray], closed: np.ndarray, err: float) -> float:
         """Retry the open gripper's approach to grasp keyframe k from keyframe k-1, the pair
@@ -505,9 +298,10 @@ class KeyframeExecutor:
         finger into the door instead of the slot behind the bar; the arm stopping short is all
         the robot senses of it). The reached pair replaces keyframes k-1 and k; returns the
         remaining error at keyframe k."""
+        hook = HookRetries(self.config.insertion_retries, self.config.insertion_tolerance)
         closing, first = self._closing_axis(), err
-        for sideways, turn in self.config.insertion_retries:
-            shifted = [offset_pose(targets[i], targets[k][:3, 3], closing, sideways, turn) for i in (k - 1, k)]
+        for sideways, turn in hook.retries:
+            shifted = hook.shifted(targets, k, closing, sideways, turn)
             here = self.kin.frame_pose(self._joints(), "link_grasp_center")
             try:
                 self._cartesian(1, [here, shifted[0]], np.array([False, False]))
@@ -515,25 +309,12 @@ class KeyframeExecutor:
             except _Failed:
                 continue
             err = self._error(shifted[1])
-            if err <= self.config.insertion_tolerance:
+            if err <= hook.tolerance:
                 targets[k - 1], targets[k] = shifted
                 self._notes.append(f"keyframes {k - 1}-{k} shifted {sideways * 1000:+.0f} mm along the closing axis, "
                                    f"turned {math.degrees(turn):+.0f} deg (blocked {first * 1000:.0f} mm short)")
                 return err
         return err
-
-    def _release_where_stopped(self, k: int, targets: list[np.ndarray], closed: np.ndarray,
-                               stopped: np.ndarray) -> None:
-        """Keyframe k becomes ``stopped``, where a pull short of it ended; an open keyframe k+1
-        within ``let_go_radius`` of where k was (the release at the pull's end, which would lie
-        out of reach as well) moves there too, keeping its orientation."""
-        planned = targets[k][:3, 3].copy()
-        targets[k] = stopped
-        if (self.config.let_go_radius > 0 and k + 1 < len(targets) and not closed[k + 1]
-                and float(np.linalg.norm(targets[k + 1][:3, 3] - planned)) <= self.config.let_go_radius):
-            release = targets[k + 1].copy()
-            release[:3, 3] = stopped[:3, 3]
-            targets[k + 1] = release
 
     def _closing_axis(self) -> np.ndarray:
         """The axis the fingers close along, in the grasp-centre frame (from the fingertips now)."""
@@ -579,7 +360,7 @@ class KeyframeExecutor:
                 if i < 0 or m >= len(targets) or not closed[i] or not closed[j]:
                     continue
                 p = [targets[x][:3, 3] for x in (i, j, m)]
-                if _turn(*p) < self.config.arc_max_turn:
+                if chord_turn(*p) < self.config.arc_max_turn:
                     circle = circle_through(*p)
                     if circle is not None and circle[1] < 5.0:
                         break
@@ -599,11 +380,8 @@ class KeyframeExecutor:
         return poses, circle is not None
 
     def _pulls_short(self, k: int, closed: np.ndarray, end: IKResult) -> bool:
-        """Whether an unreachable keyframe k is followed as far as the arm reaches instead of
-        failing: the gripper holds from k-1 to k and the IK's best attempt misses k by at most
-        ``pull_reach_slack`` (in position; the orientation within the keyframe tolerance)."""
-        return bool(k >= 1 and closed[k - 1] and closed[k] and end.position_error <= self.config.pull_reach_slack
-                    and end.angle_error <= self.config.keyframe_angle_tolerance)
+        """Whether an unreachable keyframe k is followed as far as the arm reaches (`PullShort`)."""
+        return PullShort(self.config.pull_reach_slack, self.config.keyframe_angle_tolerance).applies(k, closed, end)
 
     def _cartesian(self, k: int, targets: list[np.ndarray], closed: np.ndarray) -> None:
         end = self.reach_ik.solve(targets[k], self._joints())
@@ -648,7 +426,7 @@ class KeyframeExecutor:
                 raise _Failed(FailureKind.UNREACHABLE,
                               f"keyframe {k} (the pull stopped {miss * 1000:.0f} mm short of it)")
             self._notes.append(f"pulled to {miss * 1000:.0f} mm short of keyframe {k} (out of reach)")
-            self._release_where_stopped(k, targets, closed, stopped)
+            LetGo(self.config.let_go_radius).release_where_stopped(k, targets, closed, stopped)
 
     def _step_to(self, result: IKResult, k: int) -> None:
         """Command one path sample's IK solution at the joints' speed limits, the base's forward
@@ -687,15 +465,8 @@ class KeyframeExecutor:
             before = now
 
     def _pushes_on(self, k: int, targets: list[np.ndarray], closed: np.ndarray) -> bool:
-        """Whether keyframe k ends a push to go on with (``push_through``): the gripper closed from
-        k-1 through k+1, and the move after k goes back against the push (the retreat)."""
-        if self.config.push_through <= 0 or k < 1 or k + 1 >= len(targets):
-            return False
-        if not (closed[k - 1] and closed[k] and closed[k + 1]):
-            return False
-        push = targets[k][:2, 3] - targets[k - 1][:2, 3]
-        back = targets[k + 1][:2, 3] - targets[k][:2, 3]
-        return bool(np.linalg.norm(push) > 1e-3 and float(np.dot(push, back)) < 0.0)
+        """Whether keyframe k ends a push to go on with (`PushThrough`)."""
+        return PushThrough(self.config.push_through).applies(k, targets, closed)
 
     def _push_on(self, k: int, targets: list[np.ndarray]) -> None:
         """Go on pushing past keyframe k along the push's horizontal direction, ``spacing`` at a

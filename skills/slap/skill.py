@@ -33,7 +33,8 @@ from skills.motion.standoff import facing_yaw
 from skills.navigation import NavigationConfig, drive_to
 from skills.slap.approach import FaceFitError, approach_pose, demo_like_poses, face_frame
 from skills.slap.demos import MASK_CHANNEL, proprio_vector
-from skills.slap.execution import ExecutionConfig, PressConfig, execute_keyframes
+from skills.slap.execution import ExecutionConfig, execute_keyframes
+from skills.slap.keyframe_behaviours import PressConfig
 from skills.slap.policy import SlapPolicy, SlapPrediction
 from skills.stowing import stow_arm
 from worlds.geometry import rot_z, wrap_angle
