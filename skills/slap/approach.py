@@ -180,6 +180,25 @@ def face_frame(cloud: PointCloud | np.ndarray, point, mask: np.ndarray | None = 
     a base-frame cloud). Raises `FaceFitError` when no face can be trusted.
     """
     config = config or FaceConfig()
+    xyz, mask = _masked_points(cloud, mask)
+    p = np.asarray(point, dtype=np.float64).reshape(3)
+    near = xyz[mask]
+    near = near[np.linalg.norm(near - p, axis=1) <= config.radius]
+    if len(near) < config.min_points:
+        raise FaceFitError(f"too few mask points: {len(near)} within {config.radius} m of the interaction "
+                           f"point (need {config.min_points})")
+    rng = np.random.default_rng(config.seed)
+    if len(near) > config.max_points:
+        near = near[rng.choice(len(near), config.max_points, replace=False)]
+    xy = near[:, :2]
+    view = np.asarray(viewpoint, dtype=np.float64)
+    distances, support = _vertical_planes(xy, p, view, config, rng)
+    inliers = _best_refined_plane(xy, p, view, distances, support, config)
+    return _frame_on(xy, near, inliers, p, view, config)
+
+
+def _masked_points(cloud: PointCloud | np.ndarray, mask: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:
+    """The cloud's points (N, 3, float64) and the mask (N, bool) `face_frame` fits."""
     if isinstance(cloud, PointCloud):
         xyz = cloud.xyz
         if mask is None:
@@ -192,18 +211,15 @@ def face_frame(cloud: PointCloud | np.ndarray, point, mask: np.ndarray | None = 
     mask = np.ones(len(xyz), bool) if mask is None else np.asarray(mask, dtype=bool).reshape(-1)
     if len(mask) != len(xyz):
         raise FaceFitError(f"the mask has {len(mask)} entries for {len(xyz)} points")
-    p = np.asarray(point, dtype=np.float64).reshape(3)
-    near = xyz[mask]
-    near = near[np.linalg.norm(near - p, axis=1) <= config.radius]
-    if len(near) < config.min_points:
-        raise FaceFitError(f"too few mask points: {len(near)} within {config.radius} m of the interaction "
-                           f"point (need {config.min_points})")
-    rng = np.random.default_rng(config.seed)
-    if len(near) > config.max_points:
-        near = near[rng.choice(len(near), config.max_points, replace=False)]
-    xy = near[:, :2]
-    # RANSAC over vertical planes, all hypotheses at once; pairs 3-15 cm apart (local pairs lie on
-    # one face far more often than random ones).
+    return xyz, mask
+
+
+def _vertical_planes(xy: np.ndarray, p: np.ndarray, view: np.ndarray, config: FaceConfig,
+                     rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+    """RANSAC over vertical planes, all hypotheses at once: each point's distance to each
+    hypothesis (H, M) and each hypothesis's support (its inliers; -1 where it has the point
+    behind it)."""
+    # Pairs 3-15 cm apart (local pairs lie on one face far more often than random ones).
     i, j = rng.integers(len(xy), size=(2, 4 * config.iterations))
     direction = xy[j] - xy[i]
     length = np.linalg.norm(direction, axis=1)
@@ -214,7 +230,6 @@ def face_frame(cloud: PointCloud | np.ndarray, point, mask: np.ndarray | None = 
     direction, anchor = direction[good] / length[good, None], xy[i[good]]
     normals = np.column_stack([-direction[:, 1], direction[:, 0]])
     # Orient each hypothesis toward the viewpoint; the point must not lie behind its face.
-    view = np.asarray(viewpoint, dtype=np.float64)
     normals *= np.where(np.einsum("hk,hk->h", normals, view - anchor) < 0, -1.0, 1.0)[:, None]
     ahead = np.einsum("hk,hk->h", normals, p[:2] - anchor) >= -config.max_behind
     if not ahead.any():
@@ -222,6 +237,13 @@ def face_frame(cloud: PointCloud | np.ndarray, point, mask: np.ndarray | None = 
                            "interaction point behind it")
     distances = np.abs(np.einsum("hk,hmk->hm", normals, xy[None] - anchor[:, None]))
     support = np.where(ahead, (distances < config.inlier_distance).sum(axis=1), -1)
+    return distances, support
+
+
+def _best_refined_plane(xy: np.ndarray, p: np.ndarray, view: np.ndarray, distances: np.ndarray,
+                        support: np.ndarray, config: FaceConfig) -> np.ndarray:
+    """The inliers (M, bool) of the first of the ``candidates`` best-supported hypotheses that,
+    refined by least squares, keeps the point in front and fits tightly."""
     inliers, rejected = None, []
     for best in np.argsort(-support, kind="stable")[:config.candidates]:
         if support[best] < 3:
@@ -243,6 +265,13 @@ def face_frame(cloud: PointCloud | np.ndarray, point, mask: np.ndarray | None = 
     if inliers is None:
         raise FaceFitError("degenerate fit: every well-supported vertical plane has "
                            + (", ".join(sorted(set(rejected))) or "fewer than 3 points"))
+    return inliers
+
+
+def _frame_on(xy: np.ndarray, near: np.ndarray, inliers: np.ndarray, p: np.ndarray, view: np.ndarray,
+              config: FaceConfig) -> FaceFrame:
+    """The face frame on the plane fitted to ``inliers``, after the checks of its support, its
+    extent and the viewpoint's side (see the module docstring)."""
     count = int(inliers.sum())
     if count < max(3, config.min_inlier_share * len(xy)):
         raise FaceFitError(f"degenerate fit: the best vertical plane holds {count} of {len(xy)} mask points "
