@@ -365,6 +365,21 @@ class InstanceMap:
         a false detection is rarely repeated but often looked at again.
         """
         usable = [d for d in detections if d.centroid is not None and d.score >= self.config.min_score]
+        taken = self._match(usable)
+        ids = []
+        for di, d in enumerate(usable):
+            inst = self._fuse(d, taken.get(di), time)
+            if image is not None:
+                _, (depth,) = project(image, d.centroid)
+                inst.apparent_area = max(inst.apparent_area, d.pixels * float(depth) ** 2)
+            ids.append(inst.id)
+        if image is not None:
+            self._count_misses(image, queried, ids)
+        return ids
+
+    def _match(self, usable: list[Detection]) -> dict[int, int]:
+        """Which instance each detection (by index) goes to: pairs of the same category within
+        ``merge_distance``, taken greedily from the closest, each side at most once."""
         pairs = []
         for di, d in enumerate(usable):
             for inst in self._instances:
@@ -378,29 +393,30 @@ class InstanceMap:
             if di not in taken_det and iid not in taken_inst:
                 taken_det[di] = iid
                 taken_inst.add(iid)
-        ids = []
-        for di, d in enumerate(usable):
-            if di in taken_det:
-                inst = self._instances[taken_det[di]]
-                n = inst.observations
-                inst.position = (inst.position * n + d.centroid) / (n + 1)
-                inst.observations = n + 1
-                inst.score = max(inst.score, d.score)
-                inst.last_seen = time
-            else:
-                inst = MappedInstance(len(self._instances), d.category, np.array(d.centroid, dtype=np.float64),
-                                      1, d.score, time)
-                self._instances.append(inst)
-            if image is not None:
-                _, (depth,) = project(image, d.centroid)
-                inst.apparent_area = max(inst.apparent_area, d.pixels * float(depth) ** 2)
-            ids.append(inst.id)
-        if image is not None:
-            looked_for = [i for i in self._instances if i.category in queried and not i.retired and i.id not in ids]
-            for inst in looked_for:
-                if self.would_show(inst, image):
-                    inst.misses += 1
-        return ids
+        return taken_det
+
+    def _fuse(self, d: Detection, iid: int | None, time: float) -> MappedInstance:
+        """Detection ``d`` averaged into instance ``iid``, or a new instance when None."""
+        if iid is not None:
+            inst = self._instances[iid]
+            n = inst.observations
+            inst.position = (inst.position * n + d.centroid) / (n + 1)
+            inst.observations = n + 1
+            inst.score = max(inst.score, d.score)
+            inst.last_seen = time
+            return inst
+        inst = MappedInstance(len(self._instances), d.category, np.array(d.centroid, dtype=np.float64),
+                              1, d.score, time)
+        self._instances.append(inst)
+        return inst
+
+    def _count_misses(self, image: CameraImage, queried: Sequence[str], ids: list[int]) -> None:
+        """A miss for every instance of the ``queried`` categories that ``image`` shows in plain
+        view (`would_show`) without a detection this frame (``ids``)."""
+        looked_for = [i for i in self._instances if i.category in queried and not i.retired and i.id not in ids]
+        for inst in looked_for:
+            if self.would_show(inst, image):
+                inst.misses += 1
 
     def would_show(self, inst: MappedInstance, image: CameraImage) -> bool:
         """Whether ``image`` has ``inst`` in plain view: in front of the camera, inside the image
