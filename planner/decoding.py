@@ -327,63 +327,77 @@ def decode_plan(
         raise ValueError("decoding needs a non-empty prompt")
     if draft and crop is None:
         raise ValueError("decoding with a draft needs crop() to undo rejected draft tokens")
-    walk = _Walk(codec, max_calls)
-    pending = list(prompt_ids)
-    tokens = forwards = drafted = accepted = misses = 0
-    substitutes: dict[str, str] = {}
+    return _Decoding(codec, feed, score, list(prompt_ids), max_calls, draft, crop).run()
 
-    def choose(node: TrieNode, hidden: torch.Tensor) -> int:
+
+class _Decoding:
+    """One greedy constrained decoding (`decode_plan`): the walk through the tries, the tokens
+    waiting for the model's next pass, the draft's noun substitutions and the counts reported."""
+
+    def __init__(self, codec: SkillCodec, feed: Feed, score: Score, pending: list[int], max_calls: int,
+                 draft: Sequence[SkillCall], crop: Callable[[int], None] | None) -> None:
+        self.codec, self.feed, self.score = codec, feed, score
+        self.max_calls, self.draft, self.crop = max_calls, draft, crop
+        self.walk = _Walk(codec, max_calls)
+        self.pending = pending
+        self.tokens = self.forwards = self.drafted = self.accepted = self.misses = 0
+        self.substitutes: dict[str, str] = {}
+
+    def run(self) -> Decoded:
+        walk = self.walk
+        while not walk.done:
+            drafting = (self.draft and self.misses < MAX_DRAFT_MISSES and walk.at_call_start
+                        and len(walk.calls) < len(self.draft))
+            if drafting and self._speculate():
+                continue
+            node = walk.node
+            if len(node.children) == 1:
+                token = next(iter(node.children))
+            else:
+                hidden = self.feed(self.pending, 1)[0]
+                self.forwards += 1
+                self.pending = []
+                token = self._choose(node, hidden)
+            self.pending.append(token)
+            self._take(token)
+        return Decoded(Plan(tuple(walk.calls)), self.tokens, self.forwards, self.drafted, self.accepted)
+
+    def _choose(self, node: TrieNode, hidden: torch.Tensor) -> int:
         allowed = node.child_ids
-        return int(allowed[int(torch.argmax(score(hidden, allowed)))])
+        return int(allowed[int(torch.argmax(self.score(hidden, allowed)))])
 
-    def take(token: int) -> None:
-        nonlocal tokens
-        tokens += 1
-        index = len(walk.calls)
-        call = walk.advance(token)
-        if call is not None and index < len(draft) and draft[index].arg != call.arg:
-            substitutes[draft[index].arg] = call.arg
+    def _take(self, token: int) -> None:
+        self.tokens += 1
+        index = len(self.walk.calls)
+        call = self.walk.advance(token)
+        if call is not None and index < len(self.draft) and self.draft[index].arg != call.arg:
+            self.substitutes[self.draft[index].arg] = call.arg
 
-    def speculate() -> bool:
+    def _speculate(self) -> bool:
         """Verify the draft's remaining calls in one pass; False when there is nothing to draft."""
-        nonlocal pending, forwards, drafted, accepted, misses
-        rest = [SkillCall(c.verb, substitutes.get(c.arg, c.arg)) for c in draft[len(walk.calls) : max_calls]]
-        guess = codec.draft_ids(rest, len(walk.calls), max_calls)
+        walk = self.walk
+        rest = [SkillCall(c.verb, self.substitutes.get(c.arg, c.arg))
+                for c in self.draft[len(walk.calls) : self.max_calls]]
+        guess = self.codec.draft_ids(rest, len(walk.calls), self.max_calls)
         if not guess:
             return False
-        hidden = feed(pending + guess, len(guess) + 1)
-        forwards += 1
-        drafted += len(guess)
-        pending = []
+        hidden = self.feed(self.pending + guess, len(guess) + 1)
+        self.forwards += 1
+        self.drafted += len(guess)
+        self.pending = []
         for j, token in enumerate(guess):
             node = walk.node
             if len(node.children) > 1:
-                chosen = choose(node, hidden[j])
+                chosen = self._choose(node, hidden[j])
                 if chosen != token:
-                    crop(len(guess) - j)
-                    misses += 1
-                    pending = [chosen]
-                    take(chosen)
+                    self.crop(len(guess) - j)
+                    self.misses += 1
+                    self.pending = [chosen]
+                    self._take(chosen)
                     return True
-            accepted += 1
-            take(token)
+            self.accepted += 1
+            self._take(token)
             if walk.done:
                 return True
-        pending = []
+        self.pending = []
         return True
-
-    while not walk.done:
-        drafting = draft and misses < MAX_DRAFT_MISSES and walk.at_call_start and len(walk.calls) < len(draft)
-        if drafting and speculate():
-            continue
-        node = walk.node
-        if len(node.children) == 1:
-            token = next(iter(node.children))
-        else:
-            hidden = feed(pending, 1)[0]
-            forwards += 1
-            pending = []
-            token = choose(node, hidden)
-        pending.append(token)
-        take(token)
-    return Decoded(Plan(tuple(walk.calls)), tokens, forwards, drafted, accepted)
