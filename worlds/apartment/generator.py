@@ -23,6 +23,11 @@ Splits (as the SLAP paper's two test conditions; `SplitRanges` holds the numbers
 Every layout is checked for reachability: the robot's start and a standoff spot in
 front of every piece of furniture lie in one connected free region of the floor,
 for a robot of radius `ROBOT_RADIUS`. A layout that fails is redrawn.
+
+One module of some 570 lines: furniture, objects and the start pose are drawn from one generator
+in one order, which every seeded apartment (and so every recorded episode) depends on; here that
+order reads top to bottom. The pieces it builds with live beside it (`layout`, `furniture`,
+`objects`, `stains`, `parts`).
 """
 
 from __future__ import annotations
