@@ -41,7 +41,7 @@ from planner.verbs import spec_of
 from planner.vocabulary import Verb
 from skills.base import ExecutionState, SkillContext, SkillRegistry, SkillResult
 from skills.failures import FailureKind
-from skills.heuristic.common import look_around
+from skills.looking import look_around
 
 
 class PlanRejected(ValueError):

@@ -17,20 +17,14 @@ from skills.failures import FailureKind
 from skills.motion.arm import ArmMotion
 from skills.motion.ik import StretchIK
 from skills.slap.demos import DemoFile
-from skills.slap.execution import (
-    ExecutionConfig,
-    arc_points,
-    base_transform,
-    circle_through,
-    execute_keyframes,
-    matrix_quaternion,
-    pose_matrix,
-)
+from skills.slap.execution import ExecutionConfig, execute_keyframes
+from skills.slap.keyframe_paths import arc_points, circle_through
 from tests.helpers import face_open_floor
 from worlds import make
 from worlds.experts import EXPERTS, expert_for
-from worlds.experts.reach import DOWNWARD, HORIZONTAL, Reach, solve_moving, table
+from worlds.geometry import base_transform, matrix_quaternion, pose_matrix
 from worlds.kinematics import GRASP_FRAME, JointState, StretchKinematics
+from worlds.reach import DOWNWARD, HORIZONTAL, Reach, solve_moving, table
 
 
 def test_every_expert_names_its_randomization_and_success_and_three_phrasings():

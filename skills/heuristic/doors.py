@@ -13,8 +13,8 @@ This skill measures it instead, from a head scan with the detector's mask of the
 * The hinge: at the end of the front farther from the handle (handles are mounted by the free
   edge), ``door_thickness`` behind the face.
 
-From that door model the motion is the scripted expert's (`worlds.experts.doors`, whose geometry
-and reach helpers take the door as an argument and read no ground truth here): a base pose from
+From that door model the motion is the scripted expert's (`worlds.door_geometry`, which both
+plan with; it takes the door as an argument and reads no ground truth): a base pose from
 which the hooked grasp can follow the whole swing with the base driving along its heading,
 clear of the obstacles on the robot's map; a drive there; a second scan from close by, whose
 door model gives the keyframes, level gripper poses along the swing that the executor's IK
@@ -43,14 +43,17 @@ from scipy.spatial import cKDTree
 from perception.pointcloud import voxelize
 from perception.scan import HeadScanConfig
 from skills.base import SkillContext, SkillFailure, SkillResult, timed_run
+from skills.base_planning import base_planner
 from skills.failures import FailureKind
-from skills.heuristic.common import NavigationConfig, base_planner, drive_to, masked_scan, stow_arm
 from skills.heuristic.fronts import FrontConfig, receptacle_front
+from skills.looking import masked_scan
 from skills.motion.base_planner import BasePath, BasePlanner, GridMap
 from skills.motion.follower import FollowerConfig, PathFollower
-from skills.slap.execution import ExecutionConfig, KeyframeExecutor, base_transform, execute_keyframes, pose_matrix
+from skills.navigation import NavigationConfig, drive_to
+from skills.slap.execution import ExecutionConfig, KeyframeExecutor, execute_keyframes
 from skills.slap.skill import arm_obstacles
-from worlds.experts.doors import (
+from skills.stowing import stow_arm
+from worlds.door_geometry import (
     DoorGeometry,
     arc_standoff,
     level_keyframes,
@@ -60,6 +63,7 @@ from worlds.experts.doors import (
     push_line,
     push_standoff,
 )
+from worlds.geometry import base_transform, pose_matrix, wrap_angle
 from worlds.kinematics import JointState
 
 HINGED = ("fridge", "cabinet")
@@ -375,7 +379,7 @@ class OpenHingedDoorSkill(_HingedDoorSkill):
         base = ctx.robot.proprioception().base_pose
         details = {"standoff": list(standoff), "bar": door.bar.tolist(), "hinge": door.hinge.tolist(),
                    "remeasured": remeasured,
-                   "heading_error_deg": math.degrees((base[2] - standoff[2] + math.pi) % (2 * math.pi) - math.pi)}
+                   "heading_error_deg": math.degrees(wrap_angle(base[2] - standoff[2]))}
         _execute(ctx, cloud, level_keyframes(*open_path(door.geometry(cfg.door_thickness), cfg.open_angle), base),
                  base, cfg.execution, details)
         if cfg.verify:

@@ -27,13 +27,18 @@ from perception.pointcloud import PointCloud, to_base, voxelize
 from perception.scan import HeadScanConfig, head_scan, mask_channel, scan_cloud
 from planner.verbs import RECEIVERS, SKILL_INSTRUCTIONS, SKILL_PREFIXES, spec_of
 from skills.base import SkillContext, SkillFailure, SkillResult, timed_run
+from skills.base_planning import base_planner
 from skills.failures import FailureKind
-from skills.heuristic.common import NavigationConfig, base_planner, drive_to, look_around, stow_arm
-from skills.heuristic.fronts import facing_yaw
+from skills.looking import look_around
+from skills.motion.standoff import facing_yaw
+from skills.navigation import NavigationConfig, drive_to
 from skills.slap.approach import FaceFitError, approach_pose, demo_like_poses, face_frame
 from skills.slap.demos import MASK_CHANNEL, proprio_vector
-from skills.slap.execution import ExecutionConfig, PressConfig, execute_keyframes
+from skills.slap.execution import ExecutionConfig, execute_keyframes
+from skills.slap.keyframe_behaviours import PressConfig
 from skills.slap.policy import SlapPolicy, SlapPrediction
+from skills.stowing import stow_arm
+from worlds.geometry import rot_z, wrap_angle
 from worlds.kinematics import JointState
 from worlds.observation import Observation
 
@@ -155,8 +160,7 @@ def arm_obstacles(odom_cloud: PointCloud, joints: JointState, first_keyframe: np
 
 def _base_to_odom(base_pose: tuple[float, float, float]):
     x, y, yaw = base_pose
-    c, s = math.cos(yaw), math.sin(yaw)
-    rot = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+    rot = rot_z(yaw)
 
     def convert(points: np.ndarray) -> np.ndarray:
         return np.asarray(points, dtype=float).reshape(-1, 3) @ rot.T + np.array([x, y, 0.0])
@@ -298,7 +302,7 @@ class SlapSkill:
             goal = self._free_goal(ctx, seen.base_pose, approach_pose(stats, odom_frame), stats, odom_frame)
             x, y, yaw = seen.base_pose
             offset = math.hypot(goal[0] - x, goal[1] - y)
-            turn = abs((goal[2] - yaw + math.pi) % (2 * math.pi) - math.pi)
+            turn = abs(wrap_angle(goal[2] - yaw))
             info = {"goal": list(goal), "start": list(seen.base_pose), "offset_m": offset, "turn_rad": turn,
                     "face_frame_pose": list(here)}
             if (offset <= self.approach_tolerance[0] and turn <= self.approach_tolerance[1]) or (

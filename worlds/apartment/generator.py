@@ -23,6 +23,11 @@ Splits (as the SLAP paper's two test conditions; `SplitRanges` holds the numbers
 Every layout is checked for reachability: the robot's start and a standoff spot in
 front of every piece of furniture lie in one connected free region of the floor,
 for a robot of radius `ROBOT_RADIUS`. A layout that fails is redrawn.
+
+One module of some 570 lines: furniture, objects and the start pose are drawn from one generator
+in one order, which every seeded apartment (and so every recorded episode) depends on; here that
+order reads top to bottom. The pieces it builds with live beside it (`layout`, `furniture`,
+`objects`, `stains`, `parts`).
 """
 
 from __future__ import annotations
@@ -37,7 +42,7 @@ from scipy import ndimage
 
 from worlds import contacts
 from worlds.apartment import furniture as fur
-from worlds.apartment.geometry import Pose2D, Rect, footprint_rect, wrap_angle, yaw_to_quat
+from worlds.apartment.geometry import Pose2D, Rect, footprint_rect
 from worlds.apartment.layout import SIDE_YAW, Layout, sample_layout
 from worlds.apartment.objects import (
     CANDY_COLOURS,
@@ -50,6 +55,7 @@ from worlds.apartment.objects import (
 )
 from worlds.apartment.parts import FurnitureInfo, GeomStyle, ObjectInfo, Stain, Surface, Volume, add_box
 from worlds.apartment.stains import STAIN_STREAM, add_stains, plan_stains
+from worlds.geometry import wrap_angle, yaw_to_quat
 
 SPLITS = ("seen", "unseen")
 # Clearance kept around the robot's start and along corridors: enough for it to turn in place.
