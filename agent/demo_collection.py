@@ -28,7 +28,7 @@ from perception.scan import HeadScanConfig
 from perception.text import TextEncoder
 from skills.failures import FailureKind, describe
 from skills.heuristic.grasp_kinematics import solve_downward
-from skills.motion.arm import ArmMotion
+from skills.motion.arm import LIFT_TOP, ArmMotion
 from skills.motion.ik import IKConfig, StretchIK
 from skills.slap.demos import Demo
 from skills.slap.execution import ExecutionConfig, execute_keyframes
@@ -258,7 +258,7 @@ def grasp_for_setup(world, ik: StretchIK, arm: ArmMotion, name: str) -> str:
     high = replace(world.joint_state(), lift=0.95)
     turned = replace(high, wrist_yaw=target.wrist_yaw, wrist_pitch=target.wrist_pitch, wrist_roll=target.wrist_roll)
     reach = replace(turned, arm=target.arm)
-    above = replace(target, lift=min(1.09, target.lift + 0.15))
+    above = replace(target, lift=min(LIFT_TOP, target.lift + 0.15))
     for step, goal in (("raise the lift", high), ("turn the wrist", turned), ("reach out", reach),
                        ("move above the object", above), ("descend to the object", target)):
         if not arm.move_to(goal, None, gripper=GRIPPER_OPEN).success:

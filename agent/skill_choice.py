@@ -4,7 +4,7 @@ per call.
 The default takes the heuristic skill where one exists and the learned one otherwise, as the
 SKILLS.md table assigns them, with one measured exception: open_object, close_object and
 place_in on a hinged-door receptacle (fridge, cabinet) run heuristic skills
-(`skills.heuristic.doors`, `skills.heuristic.place.PlaceInSkill`), because the learned opening
+(`skills.heuristic.doors`, `skills.heuristic.place_in.PlaceInSkill`), because the learned opening
 opened no door in the unseen evaluation (BENCHMARKS.md), the learned closing needs a face fit
 that an open door in front of the robot often spoils, and the learned placing was demonstrated
 with objects held from above while the heuristic pick takes tall ones from the side;

@@ -107,6 +107,11 @@ class VerbSpec:
 
 def _spec_problems(spec: VerbSpec) -> list[str]:
     """Why ``spec`` contradicts itself, one line per problem; empty when it does not."""
+    return _hand_problems(spec) + _goal_problems(spec)
+
+
+def _hand_problems(spec: VerbSpec) -> list[str]:
+    """What contradicts itself in the row's arguments and its effects on the hand and on doors."""
     problems = []
     if not spec.arguments:
         problems.append("it accepts no noun kind")
@@ -118,14 +123,20 @@ def _spec_problems(spec: VerbSpec) -> list[str]:
         problems.append("it cannot need the gripper both full and empty")
     if spec.opens and spec.closes:
         problems.append("it cannot both open and close")
+    if spec.receiver is not None and not spec.needs_held:
+        problems.append("a verb whose argument is the held object needs it held")
+    return problems
+
+
+def _goal_problems(spec: VerbSpec) -> list[str]:
+    """What contradicts itself in the row's goal, failure kinds and learned skill."""
+    problems = []
     if spec.goal is not None and spec.goal not in GOAL_KINDS:
         problems.append(f"unknown goal kind {spec.goal!r}; kinds: {', '.join(GOAL_KINDS)}")
     if spec.empties != (spec.goal in DELIVERY_GOALS):
         problems.append(f"a verb that empties the gripper, and only such a verb, has a delivery goal {DELIVERY_GOALS}")
     if (spec.opens, spec.closes) != (spec.goal == "open", spec.goal == "closed"):
         problems.append('opening has the goal "open" and closing "closed", and no other verb has either')
-    if spec.receiver is not None and not spec.needs_held:
-        problems.append("a verb whose argument is the held object needs it held")
     if stray := [kind for kind in (*spec.failures, *spec.failures_carrying) if kind not in FAILURE_KINDS]:
         problems.append(f"unknown failure kinds {stray}; kinds: {', '.join(FAILURE_KINDS)}")
     if (spec.skill_prefix is None) != (spec.skill_instruction is None):
