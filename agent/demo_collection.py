@@ -9,7 +9,7 @@ the robot first grasps the object physically, top-down, from the floor beside it
 head scan and turns it into a base-frame cloud carrying the detector's binary mask of the target
 ("semantic", with the detector's noise model), records the proprioception, then runs the expert's
 keyframe plan through `skills.slap.execution` and keeps the demo only if the world's success
-check passes after physics settles. No state is shared between episodes (DESIGN.md), so episodes
+check passes after physics settles. No state is shared between episodes (docs/DESIGN.md), so episodes
 can run in any order or in parallel.
 """
 

@@ -2,7 +2,7 @@
 per call.
 
 The default takes the heuristic skill where one exists and the learned one otherwise, as the
-SKILLS.md table assigns them, with one measured exception: open_object, close_object and
+docs/SKILLS.md table assigns them, with one measured exception: open_object, close_object and
 place_in on a hinged-door receptacle (fridge, cabinet) run heuristic skills
 (`skills.heuristic.doors`, `skills.heuristic.place_in.PlaceInSkill`), because the learned opening
 opened no door in the unseen evaluation (BENCHMARKS.md), the learned closing needs a face fit
@@ -12,7 +12,7 @@ and place_in on a drawer runs `skills.heuristic.drawer_place`, because the learn
 object go over the drawer's front instead of its opening in two of three end-to-end episodes
 (measured on dev seeds). `open_object=slap` (or `open_object(fridge)=slap`,
 `place_in(top drawer)=slap`) brings the learned one back. hand_over,
-pour_into and wipe, learned in the SKILLS.md table, have learned skills in the shipped
+pour_into and wipe, learned in the docs/SKILLS.md table, have learned skills in the shipped
 checkpoints (16 skills) and heuristic ones (`skills.heuristic.handover`, `skills.heuristic.pour`,
 `skills.heuristic.wipe`); the heuristic ones stay the default, as every end-to-end figure in
 BENCHMARKS.md was measured with them (3/3 on the pouring and wiping tasks), and `hand_over=slap`,

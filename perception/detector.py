@@ -5,7 +5,7 @@ one. Its masks are the renderer's instance segments (which the `Observation`
 carries without saying what they are); what each segment *is* comes from a
 ``label_source`` the caller passes in, normally `labels_from_ground_truth` of the
 world. This is the one place in perception allowed to know that mapping: it is
-the detector's sensor model, as DESIGN.md permits.
+the detector's sensor model, as docs/DESIGN.md permits.
 
 What makes it a detector rather than an oracle:
 

@@ -1,7 +1,7 @@
 """The planner benchmark: the paper's table (verb, noun, accuracy, task correctness, latency).
 
 Cases come from a split of the default dataset or from any case file in the
-SKILLS.md format. ``limit`` keeps the run short without letting family 4 (half
+docs/SKILLS.md format. ``limit`` keeps the run short without letting family 4 (half
 of every split) swamp the others: the cases are spread as evenly as possible
 over the families (``dataset.allocate``), drawn with a seeded RNG. The overall
 row pools the chosen cases, so it is family-balanced; the split-weighted task
@@ -107,7 +107,7 @@ class PlannerBenchConfig:
     Attributes:
         mode: ``lora`` or ``icl``.
         split: dataset split to score (ignored when ``cases`` is given).
-        cases: a case file (SKILLS.md JSONL format) instead of a split.
+        cases: a case file (docs/SKILLS.md JSONL format) instead of a split.
         limit: at most this many cases, spread over families.
         seed: seeds the choice of cases.
         examples: in-context examples: ``structure`` or ``similar`` (retrieved by the instruction's

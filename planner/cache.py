@@ -69,7 +69,7 @@ def dataset_dir(seed: int = 0, root: Path | str | None = None, log: Log = log_to
 
 
 def read_cases(path: Path | str) -> Iterator[CaseRecord]:
-    """Read a dataset split or any case file in the SKILLS.md format."""
+    """Read a dataset split or any case file in the docs/SKILLS.md format."""
     for row in read_split(path):
         family = row.get("family")
         yield CaseRecord(

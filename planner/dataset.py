@@ -22,6 +22,9 @@ tuples, so a seed always gives byte-identical files.
 
 Files are written into a temporary directory next to the destination and
 renamed into place at the end, so an interrupted run leaves nothing half-written.
+
+One module for the generator's config, sampling and writing: the three depend on one
+another's determinism (seeded streams, ordered iteration), which is easier to keep whole.
 """
 
 from __future__ import annotations

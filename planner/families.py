@@ -4,8 +4,8 @@ Why data and not code: the generator, the benchmark and the tests all need the
 same answer to "what is the plan for family 4 with these nouns?". Each family
 lists its slots (X the object, Y a source or second surface, Z the destination,
 W a final surface), the kind of noun each slot takes, and its plan as steps over
-those slots, exactly as the SKILLS.md table writes it. ``Family.plan`` binds the
-slots and applies the one rule SKILLS.md adds: a family whose source is a
+those slots, exactly as the docs/SKILLS.md table writes it. ``Family.plan`` binds the
+slots and applies the one rule docs/SKILLS.md adds: a family whose source is a
 surface may be phrased without the source, and then the plan starts with
 ``goto(X)`` instead of ``goto(Y)``.
 
@@ -46,7 +46,7 @@ class Family:
     """One task family.
 
     Attributes:
-        id: 1..16, the row of the SKILLS.md table.
+        id: 1..16, the row of the docs/SKILLS.md table.
         name: the paper's family name.
         slots: the slots in the order the name mentions them.
         source: where X comes from: a surface, an articulated receptacle or the human.
@@ -100,7 +100,7 @@ class Family:
 
     @property
     def source_optional(self) -> bool:
-        """Whether an instruction may leave the source out (only surface sources, per SKILLS.md)."""
+        """Whether an instruction may leave the source out (only surface sources, per docs/SKILLS.md)."""
         return self.source is Kind.SURFACE
 
     def slot(self, name: str) -> Slot:
@@ -194,7 +194,7 @@ FAMILY_BY_ID: Mapping[int, Family] = MappingProxyType({family.id: family for fam
 
 
 def family(family_id: int) -> Family:
-    """Look a family up by its SKILLS.md number."""
+    """Look a family up by its docs/SKILLS.md number."""
     try:
         return FAMILY_BY_ID[family_id]
     except KeyError:

@@ -1,6 +1,6 @@
 """Skill code: parse it into typed calls, print it back, and check it against the vocabulary.
 
-This is the one module that knows the SKILLS.md grammar::
+This is the one module that knows the docs/SKILLS.md grammar::
 
     plan  := call ("\\n" call)*
     call  := VERB "(" STRING ")"

@@ -1,6 +1,6 @@
 """Free hands before opening: reorder a plan so that no open_object runs with a full gripper.
 
-The canonical plans of SKILLS.md open the destination after the object was picked up (family 4:
+The canonical plans of docs/SKILLS.md open the destination after the object was picked up (family 4:
 goto(Y) pick_up(X) goto(Z) open_object(Z) place_in(Z) close_object(Z)). A Stretch has one
 gripper, and every way it opens a door or drawer needs the fingers: run in that order, the
 robot would drop X to take the handle. The executor therefore runs an equivalent order, with

@@ -1,4 +1,4 @@
-"""Planner metrics, as SKILLS.md defines them.
+"""Planner metrics, as docs/SKILLS.md defines them.
 
 Predicted and gold plans are compared position by position over
 ``max(len(pred), len(gold))`` steps: a missing or extra step is wrong at its

@@ -18,6 +18,9 @@ Template syntax:
 Templates marked held out are never used for the train or test splits; they make
 the ``unseen-phrasing`` split. The last five of each family are held out, chosen
 for wording (verbs, idioms) that the train templates do not use.
+
+The file is long because it is data: 16 families of 25 templates each, kept in one place
+so that the held-out choice of each family can be read beside its train templates.
 """
 
 from __future__ import annotations

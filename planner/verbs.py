@@ -52,7 +52,7 @@ class VerbSpec:
 
     Fields:
         verb: the verb.
-        arguments: the noun kinds its argument may have (SKILLS.md's argument column).
+        arguments: the noun kinds its argument may have (docs/SKILLS.md's argument column).
         fills: a fetch: it needs an empty gripper and leaves its argument in it.
         empties: it puts the held object down or away: the gripper ends empty.
         needs_held: it needs an object in the gripper (every emptying verb, and the verbs that

@@ -1,7 +1,7 @@
 """The nouns and verbs skill code may use (what each verb does and accepts: `planner.verbs`).
 
 Why one module: the planner, the executor and the benchmarks must agree on the
-canonical names (``"kitchen counter"``, never ``"counter"``). SKILLS.md fixes a
+canonical names (``"kitchen counter"``, never ``"counter"``). docs/SKILLS.md fixes a
 core vocabulary; it is reproduced here verbatim and never renamed. The
 extended vocabulary adds the many more household nouns the dataset generator
 needs (the SLAP paper used more than 150 movable objects) and every category
@@ -23,7 +23,7 @@ from types import MappingProxyType
 
 
 class Verb(StrEnum):
-    """The ten skill verbs of the SKILLS.md grammar, in the order it lists them."""
+    """The ten skill verbs of the docs/SKILLS.md grammar, in the order it lists them."""
 
     GOTO = "goto"
     PICK_UP = "pick_up"
@@ -52,7 +52,7 @@ class Kind(StrEnum):
 
 HUMAN = "human"
 
-# --- Core vocabulary: SKILLS.md, verbatim -----------------------------------------------------------
+# --- Core vocabulary: docs/SKILLS.md, verbatim -----------------------------------------------------------
 
 CORE_MOVABLE: tuple[str, ...] = (
     "bottle", "water bottle", "cup", "mug", "bowl", "plate", "spoon", "lemon", "apple", "banana",
@@ -319,7 +319,7 @@ CORE_VOCABULARY = Vocabulary(
     pour_targets=CORE_POUR_TARGETS,
     wipe_targets=CORE_WIPE_TARGETS,
 )
-"""Only the SKILLS.md nouns; handy for small examples and prompts."""
+"""Only the docs/SKILLS.md nouns; handy for small examples and prompts."""
 
 VOCABULARY = Vocabulary(
     movable=_merge(CORE_MOVABLE, CORE_SPILLABLE, (name for _, _, names in HOME_GROUPS for name in names)),

@@ -14,7 +14,7 @@ from worlds.world import World
 
 def context_for(world: World, detector: DetectorConfig | None = None, robot: Robot | None = None) -> SkillContext:
     """A fresh context on ``world``. The detector's simulated sensor model is the one part that
-    reads the world's segmentation labels (DESIGN.md); skills receive only the detector.
+    reads the world's segmentation labels (docs/DESIGN.md); skills receive only the detector.
 
     ``robot`` replaces the world as the interface skills drive, e.g. a recording proxy around it.
     """

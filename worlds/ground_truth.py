@@ -1,7 +1,7 @@
 """Ground truth: the simulator's state of the apartment, by name.
 
 Only success checks, scripted experts and the detector's simulated sensor model
-may use this (DESIGN.md). Policies get an `Observation` instead.
+may use this (docs/DESIGN.md). Policies get an `Observation` instead.
 """
 
 from __future__ import annotations

@@ -1,7 +1,7 @@
 """Success checks: each a function of the ground truth, its condition in its docstring.
 
 A skill or task succeeds only when one of these says so after physics has
-settled (DESIGN.md). They read the simulator through `GroundTruth` and nothing
+settled (docs/DESIGN.md). They read the simulator through `GroundTruth` and nothing
 else, so they can be checked in constructed states.
 """
 

@@ -42,7 +42,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 
     planner = bench_sub.add_parser(
         "planner", help="planner accuracy and latency: verb, noun, acc, task correctness, p50/p95",
-        description="Plan the cases of a dataset split (or a case file in the SKILLS.md format) and print the "
+        description="Plan the cases of a dataset split (or a case file in the docs/SKILLS.md format) and print the "
                     "paper's table overall and per task family.")  # fmt: skip
     planner.add_argument("--mode", choices=("icl", "lora"), default="lora")
     planner.add_argument("--split", choices=("test", "unseen-phrasing", "unseen-objects"), default="test",

@@ -7,7 +7,7 @@ from skills.base import SkillRegistry
 
 
 def heuristic_registry() -> SkillRegistry:
-    """A registry with every heuristic skill, keyed by its SKILLS.md verb."""
+    """A registry with every heuristic skill, keyed by its docs/SKILLS.md verb."""
     from skills.heuristic.goto import GotoSkill
     from skills.heuristic.handover import HandOverSkill
     from skills.heuristic.pick import PickUpSkill, TakeFromHumanSkill

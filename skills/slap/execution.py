@@ -40,6 +40,9 @@ How a sequence runs:
 Failures come back as an `ExecutionResult` with a kind (`FailureKind`), which is what callers
 read, and a reason in words: ``UNREACHABLE`` (IK failed), ``COLLISION`` (no clear arm motion to
 the first keyframe), ``BLOCKED`` (the arm did not track the path), ``PHYSICS_FAULT``.
+
+The module is the executor's motions, one class: the behaviours that change them per verb
+live in `skills.slap.keyframe_behaviours`, the path shapes in `skills.slap.keyframe_paths`.
 """
 
 from __future__ import annotations

@@ -17,7 +17,7 @@ from worlds.apartment.geometry import Rect
 from worlds.apartment.parts import FurnitureInfo, GeomStyle, Stain, Surface, add_box
 from worlds.geometry import yaw_to_quat
 
-# The surfaces a plan may wipe (SKILLS.md's wipe targets) and what wipes them (its wipe tools).
+# The surfaces a plan may wipe (docs/SKILLS.md's wipe targets) and what wipes them (its wipe tools).
 WIPE_TARGETS = ("table", "kitchen counter", "coffee table", "desk")
 WIPE_TOOLS = ("sponge", "brush", "towel")
 STAIN_STREAM = 7

@@ -1,6 +1,6 @@
 """The expert framework: what a scripted expert is, what it plans, and the ground truth it reads.
 
-An expert is, with the success checks, the only code that reads ground truth (DESIGN.md). It
+An expert is, with the success checks, the only code that reads ground truth (docs/DESIGN.md). It
 does three things for one skill:
 
 * ``setup(world, rng)``: a constructed start state before the episode (a door ajar, a drawer
