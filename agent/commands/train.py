@@ -100,26 +100,8 @@ def _load_config(path: Path | None):
 
 
 def _train_slap(args: argparse.Namespace) -> int:
-    from skills.slap.demos import load_demos
-
     config = _load_config(args.config)  # bad settings fail before the demos are read
-    files = _find_demo_files(args.demos)
-    try:
-        demos = load_demos(files)
-    except (OSError, ValueError, KeyError) as err:
-        raise UsageError(f"could not read the demo files under {args.demos}: {err}") from None
-    available = sorted({d.skill for d in demos})
-    if not demos:
-        raise UsageError(f"the demo files under {args.demos} hold no episodes")
-    if args.skills.strip() == "all":
-        chosen = available
-    else:
-        chosen = sorted({s.strip() for s in args.skills.split(",") if s.strip()})
-        unknown = [s for s in chosen if s not in available]
-        if unknown or not chosen:
-            raise UsageError(f"--skills: no demos of {unknown or [args.skills]} under {args.demos}; "
-                             f"accepted: all, or a comma-separated list of {', '.join(available)}")
-    demos = [d for d in demos if d.skill in chosen]
+    demos, chosen, files = _chosen_demos(args)
     if args.out.exists() and not args.out.is_dir():
         raise UsageError(f"--out {args.out} exists and is not a folder")
 
@@ -135,7 +117,7 @@ def _train_slap(args: argparse.Namespace) -> int:
             monolithic_fit=dataclasses.replace(config.monolithic_fit, epochs=args.epochs))
     print(f"training {', '.join(config.models)} on {len(demos)} demos of {len(chosen)} skills "
           f"({', '.join(chosen)}) from {len(files)} file(s); seed {config.seed}, {config.threads} thread(s)")
-    results = train_slap(demos, args.out, config)
+    results = train_slap(demos, args.out, config, files=_file_records(files))
     for name, r in results.items():
         figures = ", ".join(f"{k} {v:.4g}" for k, v in r.best_metrics.items())
         print(f"{name}: best epoch {r.best_epoch}, loss {r.best_loss:.4g} ({figures}); {r.seconds:.0f} s "
@@ -174,8 +156,10 @@ def _register_peract(commands: argparse._SubParsersAction) -> None:
 
 
 def _chosen_demos(args: argparse.Namespace):
-    """(demos of the --skills asked for, chosen skill names, demo files), or UsageError."""
+    """(demos of the --skills asked for, chosen skill names, demo files), or UsageError; demos of
+    the unseen split are refused before anything is written."""
     from skills.slap.demos import load_demos
+    from skills.slap.training_demos import refuse_unseen
 
     files = _find_demo_files(args.demos)
     try:
@@ -193,7 +177,26 @@ def _chosen_demos(args: argparse.Namespace):
         if unknown or not chosen:
             raise UsageError(f"--skills: no demos of {unknown or [args.skills]} under {args.demos}; "
                              f"accepted: all, or a comma-separated list of {', '.join(available)}")
-    return [d for d in demos if d.skill in chosen], chosen, files
+    demos = [d for d in demos if d.skill in chosen]
+    try:
+        refuse_unseen(demos)
+    except ValueError as err:
+        raise UsageError(f"--demos {args.demos}: {err}") from None
+    return demos, chosen, files
+
+
+def _file_records(files: list[Path]) -> list[dict]:
+    """Each demo file's path, size and sha256, for the checkpoints' provenance."""
+    import hashlib
+
+    records = []
+    for path in files:
+        digest = hashlib.sha256()
+        with path.open("rb") as f:
+            for block in iter(lambda: f.read(1 << 20), b""):
+                digest.update(block)
+        records.append({"file": str(path), "bytes": path.stat().st_size, "sha256": digest.hexdigest()})
+    return records
 
 
 def _train_peract(args: argparse.Namespace) -> int:
@@ -223,7 +226,7 @@ def _train_peract(args: argparse.Namespace) -> int:
                          f"{config.model.max_keyframes}")
     print(f"training peract on {len(demos)} demos of {len(chosen)} skills ({', '.join(chosen)}) from "
           f"{len(files)} file(s); seed {config.seed}, {config.threads} thread(s), {config.fit.epochs} epochs")
-    r = train_peract(demos, args.out, config)
+    r = train_peract(demos, args.out, config, files=_file_records(files))
     figures = ", ".join(f"{k} {v:.4g}" for k, v in (r.last_val or r.last_train).items())
     print(f"peract: last epoch {r.last_epoch} ({'validation' if r.last_val else 'training'}: {figures}); "
           f"{r.seconds:.0f} s, {r.seconds_per_sample:.2f} s per sample -> {r.checkpoint}")

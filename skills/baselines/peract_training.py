@@ -239,17 +239,18 @@ class PerActResult:
 
 
 def train_peract(demos: list[Demo], out: str | Path, config: PerActTrainConfig | None = None,
-                 embedder: InstructionEmbedder | None = None) -> PerActResult:
+                 embedder: InstructionEmbedder | None = None, files: list[dict] | None = None) -> PerActResult:
     """Train the PerAct baseline on ``demos``; the checkpoint goes to ``out/peract``.
 
     ``embedder`` defaults to MiniLM; its name is recorded so `PerActPolicy` embeds the same way.
+    ``files`` describes the demo files, recorded in the checkpoint (`prepare_demos`).
     """
     config = config or PerActTrainConfig()
     longest = max((d.num_keyframes for d in demos), default=0)
     if longest > config.model.max_keyframes:
         raise ValueError(f"a demo has {longest} keyframes; model.max_keyframes is {config.model.max_keyframes}")
     torch.set_num_threads(config.threads)
-    run = prepare_demos(demos, config.val_fraction, config.seed, embedder)
+    run = prepare_demos(demos, config.val_fraction, config.seed, embedder, files)
     folder = Path(out) / OUT_NAME
     folder.mkdir(parents=True, exist_ok=True)
     train, val = run.capped(config.scene_cache_points, config.seed)

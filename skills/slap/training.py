@@ -126,14 +126,15 @@ class SlapTrainConfig:
 
 
 def train_slap(demos: list[Demo], out: str | Path, config: SlapTrainConfig | None = None,
-               embedder: InstructionEmbedder | None = None) -> dict[str, FitResult]:
+               embedder: InstructionEmbedder | None = None, files: list[dict] | None = None) -> dict[str, FitResult]:
     """Train the models ``config.models`` on ``demos``; checkpoints go to ``out/<model>``.
 
     ``embedder`` defaults to MiniLM; its name is recorded so `SlapPolicy` embeds the same way.
+    ``files`` describes the demo files, recorded in every checkpoint (`prepare_demos`).
     """
     config = config or SlapTrainConfig()
     torch.set_num_threads(config.threads)
-    run = prepare_demos(demos, config.val_fraction, config.seed, embedder)
+    run = prepare_demos(demos, config.val_fraction, config.seed, embedder, files)
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     scene_sets = run.capped(config.scene_cache_points, config.seed)
